@@ -1,0 +1,39 @@
+"""The public robot object: a robot description with its payload, kinematics and dynamics."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from dlcc.dynamics import RigidBodyModel
+from dlcc.kinematics import solve_ik
+from dlcc.model import RobotDescription, load_description, make_payload, with_payload
+
+
+class Robot(RigidBodyModel):
+    """A robot arm: fk, jacobian, ik, mass_matrix, coriolis, gravity, inverse/forward dynamics."""
+
+    def ik(self, position: np.ndarray, orientation: np.ndarray | None = None,
+           q_seed: np.ndarray | None = None) -> np.ndarray:
+        """Joint angles (rad) for a tool position (m) and optional (3, 3) orientation."""
+        return solve_ik(self, position, orientation, q_seed)
+
+    def with_payload(self, payload_kg: float, com: np.ndarray | None = None,
+                     inertia: np.ndarray | None = None) -> Robot:
+        """A new Robot carrying a payload at the tool frame (this one is unchanged)."""
+        return Robot(with_payload(self.description, make_payload(payload_kg, com, inertia)))
+
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+
+def load_robot(name_or_path: str | Path | RobotDescription, payload_kg: float = 0.0,
+               payload_com: np.ndarray | None = None,
+               payload_inertia: np.ndarray | None = None) -> Robot:
+    """Load a bundled robot by name or a robot file (.toml or .urdf), with a tool payload (kg)."""
+    description = (name_or_path if isinstance(name_or_path, RobotDescription)
+                   else load_description(name_or_path))
+    payload = make_payload(payload_kg, payload_com, payload_inertia)
+    return Robot(with_payload(description, payload))
