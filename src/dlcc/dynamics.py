@@ -4,8 +4,9 @@ This is the only module that imports Pinocchio. The Pinocchio model is built fro
 programmatically: joint i is a revolute joint about z_{i-1}, placed in joint i-1's frame by the
 fixed part of the previous DH transform, Tz(d_{i-1}) Tx(a_{i-1}) Rx(alpha_{i-1}), times
 Rz(theta_offset_i); link i's inertia, given in DH frame i, is moved into joint i's frame by
-Tz(d_i) Tx(a_i) Rx(alpha_i). The tool frame is attached to the last joint, and the payload
-(if any) is rigidly added to the last body at the tool frame.
+Tz(d_i) Tx(a_i) Rx(alpha_i); each drive's reflected rotor inertia is Pinocchio's joint armature
+(added to the diagonal of M by CRBA, and used by RNEA and ABA alike). The tool frame is attached
+to the last joint, and the payload (if any) is rigidly added to the last body at the tool frame.
 
 Equations of motion (Eq. 9 of the paper): M(q) qdd + C(q, qd) qd + G(q) = tau.
 All quantities are SI: rad, rad/s, rad/s^2, N m, m, kg.
@@ -53,6 +54,7 @@ def _build_dh_model(robot: RobotDescription) -> tuple[pin.Model, pin.SE3, int]:
         model.appendBodyToJoint(parent, link_frame.act(inertia), pin.SE3.Identity())
         model.addFrame(pin.Frame(f"link{index + 1}", parent, 0, link_frame, pin.FrameType.BODY))
         placement = link_frame
+    model.armature = np.array([link.armature for link in robot.links])
     return model, placement, parent
 
 
@@ -141,14 +143,15 @@ class RigidBodyModel:
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques M qdd + C qd + G by the recursive Newton-Euler algorithm, (dof,) N m."""
-        return pin.rnea(self.model, self.data, q, qd, qdd).copy()
+        return pin.rnea(self.model, self.data, q, qd, qdd)
 
+    # Pinocchio's bindings return fresh arrays from rnea and aba: no copy needed on this hot path.
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint accelerations under torques tau, articulated-body algorithm, (dof,) rad/s^2."""
-        return pin.aba(self.model, self.data, q, qd, tau).copy()
+        return pin.aba(self.model, self.data, q, qd, tau)
 
     def kinetic_energy(self, q: np.ndarray, qd: np.ndarray) -> float:
-        """Kinetic energy 0.5 qd^T M qd, J."""
+        """Kinetic energy 0.5 qd^T M qd (rotor armature included), J."""
         return float(pin.computeKineticEnergy(self.model, self.data, q, qd))
 
     def potential_energy(self, q: np.ndarray) -> float:

@@ -36,6 +36,7 @@ class Link:
     mass: float
     com: np.ndarray  # (3,) m, in link frame
     inertia: np.ndarray  # (3, 3) kg m^2, about the centre of mass, link-frame axes
+    armature: float = 0.0  # rotor inertia reflected to the joint (Jm G^2), kg m^2
 
 
 @dataclass(frozen=True)
@@ -155,6 +156,7 @@ def _parse_link(row: Table) -> Link:
         a=row.number("a"), alpha=row.number("alpha"), d=row.number("d"),
         theta_offset=row.number("theta_offset", 0.0), mass=mass,
         com=row.array("com", (3,)), inertia=inertia,
+        armature=row.number("armature", 0.0, minimum=0.0),
     )
 
 

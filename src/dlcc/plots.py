@@ -1,0 +1,92 @@
+"""Figures of results. The only module that imports matplotlib (Agg: files, never windows).
+
+Each function takes a result and returns a matplotlib Figure; none calls show().
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+JOINTS = 6
+
+
+def _grid(title: str) -> tuple[Figure, np.ndarray]:
+    figure, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True, constrained_layout=True)
+    figure.suptitle(title)
+    return figure, axes.ravel()
+
+
+def joint_angles(result) -> Figure:
+    """Desired vs actual joint angles (rad) against time."""
+    figure, axes = _grid(f"{result.scenario}: joint angles (payload {result.payload_kg:g} kg)")
+    for j, ax in enumerate(axes[:JOINTS]):
+        ax.plot(result.t, result.q_d[:, j], "--", label="desired")
+        ax.plot(result.t, result.q[:, j], label="actual")
+        ax.set_ylabel(f"q{j + 1} (rad)")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    for ax in axes[-2:]:
+        ax.set_xlabel("time (s)")
+    return figure
+
+
+def joint_torques(result) -> Figure:
+    """Commanded and applied torques with the speed-dependent bounds (paper Figs. 5 and 8)."""
+    figure, axes = _grid(f"{result.scenario}: joint torques and motor bounds")
+    for j, ax in enumerate(axes[:JOINTS]):
+        ax.plot(result.t, result.tau_command[:, j], label="commanded")
+        ax.plot(result.t, result.tau_applied[:, j], "--", label="applied")
+        ax.plot(result.t, result.tau_max[:, j], "r:", label="U_max(w)")
+        ax.plot(result.t, result.tau_min[:, j], "r-.", label="U_min(w)")
+        ax.set_ylabel(f"U{j + 1} (N m)")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    for ax in axes[-2:]:
+        ax.set_xlabel("time (s)")
+    return figure
+
+
+def path_3d(result, measured: np.ndarray | None = None, measured_label: str = "measured"
+            ) -> Figure:
+    """End-effector path desired vs actual in 3D (paper Figs. 4, 7, 12), in m."""
+    figure = plt.figure(figsize=(7, 6), constrained_layout=True)
+    ax = figure.add_subplot(projection="3d")
+    desired, actual = result.tool_position_desired, result.tool_position
+    ax.plot(*desired.T, "--", label="desired")
+    ax.plot(*actual.T, label="simulated")
+    if measured is not None:
+        ax.plot(*measured.T, ":", label=measured_label)
+    ax.scatter(*actual[0], marker="o", color="k", label="start")
+    ax.scatter(*actual[-1], marker="x", color="k", label="end")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title(f"{result.scenario}: end-effector path")
+    ax.legend()
+    return figure
+
+
+def tracking_error(result) -> Figure:
+    """Cartesian error e(t) of Eq. 24 (mm) with the error bound (paper Fig. 9)."""
+    figure, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
+    error = np.linalg.norm(result.tool_position_desired - result.tool_position, axis=1)
+    ax.plot(result.t, 1e3 * error, label="e(t)")
+    ax.axhline(1e3 * result.error_bound_m, color="r", ls="--", label="bound")
+    m = result.metrics
+    ax.plot(m.max_error_time_s, 1e3 * m.max_error_m, "ko",
+            label=f"max {1e3 * m.max_error_m:.2f} mm at {m.max_error_time_s:.2f} s")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("error (mm)")
+    ax.set_title(f"{result.scenario}: Cartesian tracking error (payload {result.payload_kg:g} kg)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return figure
+
+
+def close(figure: Figure) -> None:
+    plt.close(figure)

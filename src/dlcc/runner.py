@@ -1,0 +1,212 @@
+"""From a scenario to a simulation result: build robot, reference, plant and controller, run.
+
+`prepare` does the payload-independent work once (robot model, IK of the end points, joint
+references along the path), so capacity searches and gain sweeps reuse it; `run` simulates
+one payload and gain set; `simulate` is both in one call.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from dlcc.controller import Gains
+from dlcc.errors import InputError, UnreachableError
+from dlcc.metrics import Metrics, compute_metrics
+from dlcc.motors import MotorLimits
+from dlcc.robot import Robot, load_robot
+from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
+from dlcc.simulate import (
+    Reference,
+    RigidBodyPlant,
+    Sensors,
+    run_adaptive,
+    run_fixed_step,
+)
+from dlcc.trajectory import CartesianCircle, PointToPoint
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Payload-independent parts of a scenario, computed once."""
+
+    scenario: Scenario
+    robot: Robot  # without payload
+    trajectory: PointToPoint | CartesianCircle
+    reference: Reference
+    tool_desired: np.ndarray  # (N, 3) m
+    limits: MotorLimits
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """One closed-loop run: arrays on the time grid t (s) in SI units, and its metrics."""
+
+    scenario: str
+    payload_kg: float
+    error_bound_m: float
+    status: str
+    message: str
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    tau_command: np.ndarray
+    tau_applied: np.ndarray
+    tau_min: np.ndarray
+    tau_max: np.ndarray
+    tool_position: np.ndarray
+    tool_position_desired: np.ndarray
+    metrics: Metrics
+
+    @property
+    def within_error_bound(self) -> bool:
+        return self.status == "ok" and self.metrics.max_error_m <= self.error_bound_m
+
+    @property
+    def within_torque_bound(self) -> bool:
+        return self.status == "ok" and not self.metrics.saturated
+
+    def summary(self) -> dict:
+        """The run's headline numbers (JSON-ready)."""
+        return {
+            "scenario": self.scenario,
+            "status": self.status,
+            "message": self.message,
+            "payload_kg": self.payload_kg,
+            "error_bound_m": self.error_bound_m,
+            "within_error_bound": self.within_error_bound,
+            "within_torque_bound": self.within_torque_bound,
+            "duration_s": float(self.t[-1]),
+            **self.metrics.as_dict(),
+        }
+
+
+def _endpoint_q(robot: Robot, end: Endpoint, name: str, scenario: Scenario) -> np.ndarray:
+    if end.q is not None:
+        return end.q
+    try:
+        return robot.ik(end.position, q_seed=end.seed)
+    except UnreachableError as exc:
+        raise InputError(scenario.file, f"trajectory.{name}.position", end.position.tolist(),
+                         str(exc)) from None
+
+
+def build_trajectory(robot: Robot, scenario: Scenario) -> PointToPoint | CartesianCircle:
+    """The desired motion of a scenario (IK of Cartesian end points where needed)."""
+    spec = scenario.trajectory
+    if isinstance(spec, CircleSpec):
+        return CartesianCircle(
+            robot=robot, centre=spec.centre, radius=spec.radius, normal=spec.normal,
+            period=spec.period, duration=scenario.duration,
+            orientation=robot.fk(spec.orientation_q)[:3, :3], q_seed=spec.orientation_q,
+            start_angle=spec.start_angle, ramp_time=spec.ramp_time,
+            singularity_condition=spec.singularity_condition)
+    return PointToPoint(
+        q_start=_endpoint_q(robot, spec.start, "start", scenario),
+        q_goal=_endpoint_q(robot, spec.goal, "goal", scenario),
+        duration=spec.duration, kind=spec.profile, blend=spec.blend)
+
+
+def prepare(scenario: Scenario | str) -> Prepared:
+    """Robot, trajectory and sampled references of a scenario (payload-independent)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    robot = load_robot(scenario.robot)
+    if robot.dof != 6:
+        raise InputError(scenario.file, "robot", scenario.robot,
+                         f"dlcc scenarios need a 6-joint arm, this one has {robot.dof}")
+    trajectory = build_trajectory(robot, scenario)
+    steps = int(round(scenario.duration / scenario.step))
+    t = np.linspace(0.0, scenario.duration, steps + 1)
+    try:
+        reference = Reference.from_trajectory(trajectory, t)
+    except UnreachableError as exc:
+        raise InputError(scenario.file, "trajectory", "circle", str(exc)) from None
+    return Prepared(scenario=scenario, robot=robot, trajectory=trajectory,
+                    reference=reference, tool_desired=robot.tool_positions(reference.q),
+                    limits=MotorLimits.from_motors(robot.description.motors))
+
+
+def _controller_model(prepared: Prepared, payload_kg: float) -> Robot:
+    spec = prepared.scenario.controller
+    if spec.model_payload == "true":
+        return prepared.robot.with_payload(payload_kg)
+    if spec.model_payload == "nominal":
+        return prepared.robot.with_payload(spec.nominal_payload_kg)
+    return prepared.robot
+
+
+def _plant(prepared: Prepared, plant_model: Robot):
+    spec = prepared.scenario.plant
+    if spec.kind == "mujoco":
+        from dlcc.mujoco_plant import MujocoPlant  # only MuJoCo runs pay for importing it
+
+        return MujocoPlant(plant_model, prepared.limits, timestep=prepared.scenario.step,
+                           viscous_friction=spec.viscous_friction,
+                           coulomb_friction=spec.coulomb_friction, armature=spec.armature)
+    return RigidBodyPlant(plant_model, prepared.limits)
+
+
+def _progress_bar(enabled: bool, label: str):
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=100, desc=label, unit="%", delay=1.0, leave=False, file=sys.stderr)
+
+    def update(done: int, total: int) -> None:
+        bar.n = int(100 * done / max(total, 1))
+        bar.refresh()
+
+    return bar, update
+
+
+def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None = None,
+        progress: bool = False) -> SimulationResult:
+    """Simulate a prepared scenario with a payload (kg; default the scenario's) and gains."""
+    scenario = prepared.scenario
+    payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
+    gains = gains or Gains(kp=scenario.controller.kp, kd=scenario.controller.kd)
+    plant_model = prepared.robot.with_payload(payload)
+    controller_model = _controller_model(prepared, payload)
+    reference = prepared.reference
+    q0 = reference.q[0] + (scenario.initial_joint_offset
+                           if scenario.initial_joint_offset is not None else 0.0)
+    qd0 = np.zeros(prepared.robot.dof)
+    speed_limit = scenario.speed_limit_factor * prepared.robot.description.qd_max
+    if scenario.integrator == "adaptive":
+        trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
+                             prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
+    else:
+        bar, update = _progress_bar(progress, scenario.name)
+        sensors = scenario.sensors
+        trace = run_fixed_step(
+            _plant(prepared, plant_model), controller_model, gains, reference, q0, qd0,
+            control_every=scenario.control_every,
+            sensors=Sensors(sensors.encoder_resolution, sensors.position_noise,
+                            sensors.velocity_noise, sensors.seed),
+            delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
+            progress=update)
+        if bar is not None:
+            bar.close()
+    n = trace.samples
+    tool = plant_model.tool_positions(trace.q)
+    tool_desired = prepared.tool_desired[:n]
+    tau_min, tau_max = prepared.limits.bounds(trace.qd)
+    metrics = compute_metrics(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command,
+                              tool, tool_desired, prepared.limits)
+    return SimulationResult(
+        scenario=scenario.name, payload_kg=payload, error_bound_m=scenario.error_bound_m,
+        status=trace.status, message=trace.message, t=trace.t, q=trace.q, qd=trace.qd,
+        q_d=reference.q[:n], qd_d=reference.qd[:n], tau_command=trace.tau_command,
+        tau_applied=trace.tau_applied, tau_min=tau_min, tau_max=tau_max, tool_position=tool,
+        tool_position_desired=tool_desired, metrics=metrics)
+
+
+def simulate(scenario: Scenario | str, progress: bool = False) -> SimulationResult:
+    """Load (if given a name or path), prepare and simulate a scenario."""
+    return run(prepare(scenario), progress=progress)

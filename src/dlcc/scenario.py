@@ -1,0 +1,335 @@
+"""Scenarios: what to simulate, as a validated TOML file (the CLI and Python API take the same).
+
+A scenario names the robot and its true payload, the controller (its model of the payload and
+its gains), the desired motion, the simulation settings, the error bound, and optional plant,
+sensor, capacity-search and trade-off settings. Unknown keys are refused, so a misspelled key
+never passes silently. Lengths in m, angles in rad, times in s, masses in kg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from dlcc.errors import InputError
+from dlcc.schema import Table, read_toml
+
+CONTROLLER_MODELS = ("none", "true", "nominal")
+INTEGRATORS = ("rk4", "adaptive")
+PLANTS = ("dlcc", "mujoco")
+TRAJECTORIES = ("point-to-point", "circle")
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """FL gains (Kp in 1/s^2, Kd in 1/s) and what payload the controller's model carries."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    model_payload: str = "none"  # none: unknown load (paper); true: knows it; nominal: stated
+    nominal_payload_kg: float = 0.0
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    """A motion end: joint angles q (rad), or a tool position (m) solved by IK from a seed."""
+
+    q: np.ndarray | None = None
+    position: np.ndarray | None = None
+    seed: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class PointToPointSpec:
+    start: Endpoint
+    goal: Endpoint
+    duration: float
+    profile: str = "quintic"
+    blend: float = 0.25
+
+
+@dataclass(frozen=True)
+class CircleSpec:
+    centre: np.ndarray
+    radius: float
+    normal: np.ndarray
+    period: float
+    orientation_q: np.ndarray  # held tool orientation = that of FK(orientation_q); IK seed too
+    start_angle: float = 0.0
+    ramp_time: float = 0.0
+    singularity_condition: float = 1e3
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """The simulated arm: dlcc's own rigid-body model or MuJoCo, with unmodelled effects."""
+
+    kind: str = "dlcc"
+    viscous_friction: np.ndarray | None = None  # N m s/rad per joint (MuJoCo plant)
+    coulomb_friction: np.ndarray | None = None  # N m per joint (MuJoCo plant)
+    armature: np.ndarray | None = None  # extra rotor inertia, kg m^2 (MuJoCo plant)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    encoder_resolution: float = 0.0  # rad per count
+    position_noise: float = 0.0  # rad std
+    velocity_noise: float = 0.0  # rad/s std
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class CapacitySpec:
+    """DLCC search: start payload, step, ceiling and bisection resolution (kg)."""
+
+    start_kg: float = 0.1
+    step_kg: float = 0.1
+    ceiling_kg: float = 5.0
+    resolution_kg: float = 0.001
+
+
+@dataclass(frozen=True)
+class TradeoffSpec:
+    """Gain grid of the trade-off study: natural frequencies (rad/s) x damping ratios."""
+
+    natural_frequency: tuple[float, ...] = (4.0, 6.0, 8.0, 10.0, 12.0, 15.0, 20.0, 25.0)
+    damping_ratio: tuple[float, ...] = (0.7, 1.0, 1.5)
+    capacity: bool = True  # also search the DLCC at every grid point
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str
+    robot: str  # bundled name or resolved path
+    payload_kg: float
+    duration: float
+    step: float  # s, the largest step <= the requested one that divides the duration
+    control_every: int
+    integrator: str
+    error_bound_m: float
+    controller: ControllerSpec
+    trajectory: PointToPointSpec | CircleSpec
+    plant: PlantSpec = field(default_factory=PlantSpec)
+    sensors: SensorSpec = field(default_factory=SensorSpec)
+    control_delay_samples: int = 0
+    initial_joint_offset: np.ndarray | None = None
+    speed_limit_factor: float = 3.0  # divergence: |qd| above this times the joint speed limit
+    capacity: CapacitySpec = field(default_factory=CapacitySpec)
+    tradeoff: TradeoffSpec = field(default_factory=TradeoffSpec)
+    file: str = "<memory>"
+
+    def with_payload(self, payload_kg: float) -> Scenario:
+        """The same scenario with another true payload (kg)."""
+        return replace(self, payload_kg=float(payload_kg))
+
+    def with_gains(self, kp: np.ndarray, kd: np.ndarray) -> Scenario:
+        """The same scenario with other controller gains."""
+        return replace(self, controller=replace(self.controller, kp=np.asarray(kp, float),
+                                                kd=np.asarray(kd, float)))
+
+
+def bundled_scenarios() -> dict[str, str]:
+    """Bundled scenario names with their one-line descriptions."""
+    found = {}
+    for entry in sorted(resources.files("dlcc.scenarios").iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".toml"):
+            with resources.as_file(entry) as path:
+                found[entry.name[:-5]] = str(read_toml(path).get("description", ""))
+    return found
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario by bundled name or path."""
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        path = candidate
+    else:
+        entry = resources.files("dlcc.scenarios") / f"{name_or_path}.toml"
+        if not entry.is_file():
+            raise InputError("scenario", "name", str(name_or_path),
+                             f"not a bundled scenario ({', '.join(bundled_scenarios())}) "
+                             "nor an existing .toml file")
+        with resources.as_file(entry) as resolved:
+            path = Path(resolved)
+    return parse_scenario(read_toml(path), path)
+
+
+def parse_scenario(data: dict, source: str | Path) -> Scenario:
+    """Validate a scenario table (as read from TOML)."""
+    root = Table(data, source)
+    robot = root.string("robot", "seed6r")
+    local = Path(source).parent / robot
+    if robot.endswith((".toml", ".urdf")) and local.exists():
+        robot = str(local)
+    duration = root.number("duration", exclusive_minimum=0.0)
+    step = root.number("step", 0.001, exclusive_minimum=0.0)
+    control_period = root.number("control_period", step, exclusive_minimum=0.0)
+    ratio = control_period / step
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise root.error("control_period", control_period,
+                         f"must be a whole multiple of step = {step} s")
+    scenario = Scenario(
+        name=root.string("name"),
+        description=root.string("description", ""),
+        robot=robot,
+        payload_kg=root.number("payload_kg", 0.0, minimum=0.0),
+        duration=duration,
+        step=duration / math.ceil(duration / step - 1e-9),
+        control_every=int(round(ratio)),
+        integrator=root.string("integrator", "rk4", INTEGRATORS),
+        error_bound_m=root.number("error_bound_m", 0.010, exclusive_minimum=0.0),
+        controller=_controller(root.sub("controller")),
+        trajectory=_trajectory(root.sub("trajectory")),
+        plant=_plant(root.sub("plant", required=False)),
+        sensors=_sensors(root.sub("sensors", required=False)),
+        control_delay_samples=root.integer("control_delay_samples", 0, minimum=0),
+        initial_joint_offset=(root.array("initial_joint_offset", (6,))
+                              if root.has("initial_joint_offset") else None),
+        speed_limit_factor=root.number("speed_limit_factor", 3.0, exclusive_minimum=0.0),
+        capacity=_capacity(root.sub("capacity", required=False)),
+        tradeoff=_tradeoff(root.sub("tradeoff", required=False)),
+        file=str(source),
+    )
+    root.finish()
+    return scenario
+
+
+def _per_joint(table: Table, key: str, default=..., positive: bool = True) -> np.ndarray:
+    value = table.raw(key, default)
+    array = np.broadcast_to(np.array(value, dtype=float), (6,)).copy() \
+        if isinstance(value, int | float) and not isinstance(value, bool) \
+        else table.array(key, (6,), default)
+    if not np.all(np.isfinite(array)):
+        raise table.error(key, value, "must be finite")
+    if positive and np.any(array <= 0):
+        raise table.error(key, value, "every value must be > 0")
+    return array
+
+
+def _controller(table: Table) -> ControllerSpec:
+    has_frequency = table.has("natural_frequency")
+    has_gains = table.has("kp") or table.has("kd")
+    if has_frequency == has_gains:
+        raise table.error("natural_frequency", table.data.get("natural_frequency"),
+                          "give either natural_frequency (with damping_ratio) or kp and kd")
+    if has_frequency:
+        wn = _per_joint(table, "natural_frequency", positive=False)
+        zeta = _per_joint(table, "damping_ratio", 1.0, positive=False)
+        kp, kd = wn**2, 2.0 * zeta * wn
+    else:
+        kp = _per_joint(table, "kp", positive=False)
+        kd = _per_joint(table, "kd", positive=False)
+    # Hurwitz test of s^2 + kd s + kp: both roots in the open left half plane iff kp, kd > 0.
+    for key, values in (("kp", kp), ("kd", kd)):
+        if np.any(values <= 0):
+            joint = int(np.flatnonzero(values <= 0)[0])
+            raise table.error(
+                key if has_gains else "natural_frequency", values.tolist(),
+                f"joint {joint + 1}: s^2 + kd s + kp = 0 must have both roots in the open left "
+                "half plane, which needs kp > 0 and kd > 0")
+    model_payload = table.string("model_payload", "none", CONTROLLER_MODELS)
+    nominal = table.number("nominal_payload_kg", 0.0, minimum=0.0)
+    table.finish()
+    return ControllerSpec(kp=kp, kd=kd, model_payload=model_payload, nominal_payload_kg=nominal)
+
+
+def _endpoint(table: Table, key: str) -> Endpoint:
+    end = table.sub(key)
+    if end.has("q"):
+        point = Endpoint(q=end.array("q", (6,)))
+    else:
+        point = Endpoint(position=end.array("position", (3,)),
+                         seed=end.array("seed", (6,)) if end.has("seed") else None)
+    end.finish()
+    return point
+
+
+def _trajectory(table: Table) -> PointToPointSpec | CircleSpec:
+    kind = table.string("type", choices=TRAJECTORIES)
+    if kind == "point-to-point":
+        spec = PointToPointSpec(
+            start=_endpoint(table, "start"), goal=_endpoint(table, "goal"),
+            duration=table.number("duration", exclusive_minimum=0.0),
+            profile=table.string("profile", "quintic", ("quintic", "cubic", "trapezoidal")),
+            blend=table.number("blend", 0.25, exclusive_minimum=0.0, maximum=0.5),
+        )
+    else:
+        normal = table.array("normal", (3,))
+        if np.linalg.norm(normal) == 0:
+            raise table.error("normal", normal.tolist(), "plane normal must be non-zero")
+        spec = CircleSpec(
+            centre=table.array("centre", (3,)),
+            radius=table.number("radius", exclusive_minimum=0.0),
+            normal=normal,
+            period=table.number("period", exclusive_minimum=0.0),
+            orientation_q=table.array("orientation_q", (6,)),
+            start_angle=table.number("start_angle", 0.0),
+            ramp_time=table.number("ramp_time", 0.0, minimum=0.0),
+            singularity_condition=table.number("singularity_condition", 1e3,
+                                               exclusive_minimum=1.0),
+        )
+    table.finish()
+    return spec
+
+
+def _plant(table: Table | None) -> PlantSpec:
+    if table is None:
+        return PlantSpec()
+    kind = table.string("type", "dlcc", PLANTS)
+    optional = {}
+    for key in ("viscous_friction", "coulomb_friction", "armature"):
+        optional[key] = _per_joint(table, key, positive=False) if table.has(key) else None
+        if optional[key] is not None and np.any(optional[key] < 0):
+            raise table.error(key, optional[key].tolist(), "every value must be >= 0")
+        if optional[key] is not None and kind != "mujoco" and np.any(optional[key] > 0):
+            raise table.error(key, optional[key].tolist(),
+                              'unmodelled effects need type = "mujoco"')
+    table.finish()
+    return PlantSpec(kind=kind, **optional)
+
+
+def _sensors(table: Table | None) -> SensorSpec:
+    if table is None:
+        return SensorSpec()
+    spec = SensorSpec(
+        encoder_resolution=table.number("encoder_resolution", 0.0, minimum=0.0),
+        position_noise=table.number("position_noise", 0.0, minimum=0.0),
+        velocity_noise=table.number("velocity_noise", 0.0, minimum=0.0),
+        seed=table.integer("seed", 0, minimum=0),
+    )
+    table.finish()
+    return spec
+
+
+def _capacity(table: Table | None) -> CapacitySpec:
+    if table is None:
+        return CapacitySpec()
+    spec = CapacitySpec(
+        start_kg=table.number("start_kg", 0.1, minimum=0.0),
+        step_kg=table.number("step_kg", 0.1, exclusive_minimum=0.0),
+        ceiling_kg=table.number("ceiling_kg", 5.0, exclusive_minimum=0.0),
+        resolution_kg=table.number("resolution_kg", 0.001, exclusive_minimum=0.0),
+    )
+    if spec.start_kg > spec.ceiling_kg:
+        raise table.error("start_kg", spec.start_kg, f"must be <= ceiling_kg = {spec.ceiling_kg}")
+    table.finish()
+    return spec
+
+
+def _tradeoff(table: Table | None) -> TradeoffSpec:
+    if table is None:
+        return TradeoffSpec()
+    values = {}
+    for key in ("natural_frequency", "damping_ratio"):
+        array = table.array(key, (-1,), list(getattr(TradeoffSpec, key)))
+        if len(array) == 0 or np.any(array <= 0):
+            raise table.error(key, array.tolist(), "needs one or more values, all > 0")
+        values[key] = tuple(float(v) for v in array)
+    spec = TradeoffSpec(capacity=table.boolean("capacity", True), **values)
+    table.finish()
+    return spec

@@ -1,0 +1,218 @@
+"""Closed-loop simulation: plant, sampled FL controller, motor limits, sensors and delay.
+
+The plant is the arm with its true payload. Default integration is fixed-step RK4 (1 ms) with
+the controller sampled every `control_every` steps and its command held in between (zero-order
+hold); the motor bounds of Eqs. 22-23 depend on the instantaneous joint speed, so the held
+command is clipped at every RK4 stage. An adaptive mode (scipy solve_ivp) evaluates the
+controller continuously, as the ideal continuous-time closed loop, for reference.
+
+Runs are deterministic (sensor noise comes from a seeded generator). A run that produces a
+non-finite state or a joint speed beyond `speed_limit` stops early with status "diverged".
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from dlcc.controller import Gains, fl_torque
+from dlcc.dynamics import RigidBodyModel
+from dlcc.motors import MotorLimits
+
+STATUS_OK = "ok"
+STATUS_DIVERGED = "diverged"
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Desired joint trajectory sampled on the simulation time grid t (s): (N, dof) arrays."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+    @classmethod
+    def from_trajectory(cls, trajectory, t: np.ndarray) -> Reference:
+        q, qd, qdd = trajectory.sample(t)
+        return cls(t=t, q=q, qd=qd, qdd=qdd)
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Measurement model of q and qd: encoder quantisation (rad) and Gaussian noise (std)."""
+
+    encoder_resolution: float = 0.0  # rad per count; 0 = ideal
+    position_noise: float = 0.0  # rad (standard deviation)
+    velocity_noise: float = 0.0  # rad/s (standard deviation)
+    seed: int = 0
+
+    @property
+    def ideal(self) -> bool:
+        return self.encoder_resolution == 0 and self.position_noise == 0 and \
+            self.velocity_noise == 0
+
+    def measure(self, rng: np.random.Generator, q: np.ndarray, qd: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Measured (q, qd) from the true state."""
+        if self.encoder_resolution > 0:
+            q = np.round(q / self.encoder_resolution) * self.encoder_resolution
+        if self.position_noise > 0:
+            q = q + rng.normal(scale=self.position_noise, size=q.shape)
+        if self.velocity_noise > 0:
+            qd = qd + rng.normal(scale=self.velocity_noise, size=qd.shape)
+        return q, qd
+
+
+class RigidBodyPlant:
+    """dlcc's own plant: Pinocchio forward dynamics (ABA) integrated by fixed-step RK4."""
+
+    def __init__(self, model: RigidBodyModel, limits: MotorLimits):
+        self.model = model
+        self.limits = limits
+        self.q = np.zeros(model.dof)
+        self.qd = np.zeros(model.dof)
+
+    def reset(self, q: np.ndarray, qd: np.ndarray) -> None:
+        self.q = np.array(q, dtype=float)
+        self.qd = np.array(qd, dtype=float)
+
+    def step(self, tau_command: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray,
+                                                                  np.ndarray]:
+        """Advance dt (s) with the command held; returns (q, qd, torque applied at the start)."""
+        accel = self.model.forward_dynamics
+        saturate = self.limits.saturate
+        q, v = self.q, self.qd
+        half = 0.5 * dt
+        tau1 = saturate(tau_command, v)
+        a1 = accel(q, v, tau1)
+        v2 = v + half * a1
+        a2 = accel(q + half * v, v2, saturate(tau_command, v2))
+        v3 = v + half * a2
+        a3 = accel(q + half * v2, v3, saturate(tau_command, v3))
+        v4 = v + dt * a3
+        a4 = accel(q + dt * v3, v4, saturate(tau_command, v4))
+        sixth = dt / 6.0
+        self.q = q + sixth * (v + 2.0 * (v2 + v3) + v4)
+        self.qd = v + sixth * (a1 + 2.0 * (a2 + a3) + a4)
+        return self.q, self.qd, tau1
+
+
+@dataclass
+class Trace:
+    """Recorded closed-loop run on the time grid t (s); arrays (N, dof) unless noted."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau_command: np.ndarray
+    tau_applied: np.ndarray
+    status: str = STATUS_OK
+    message: str = ""
+    samples: int = 0  # rows filled (all of them unless the run diverged)
+    extra: dict = field(default_factory=dict)
+
+
+def run_fixed_step(
+    plant,
+    controller_model: RigidBodyModel,
+    gains: Gains,
+    reference: Reference,
+    q0: np.ndarray,
+    qd0: np.ndarray,
+    control_every: int = 1,
+    sensors: Sensors | None = None,
+    delay_samples: int = 0,
+    speed_limit: np.ndarray | float = np.inf,
+    progress=None,
+) -> Trace:
+    """Fixed-step closed loop on reference.t (uniform step); see the module docstring."""
+    t = reference.t
+    steps = len(t) - 1
+    dt = float(t[1] - t[0])
+    dof = len(q0)
+    q_log, qd_log = np.empty((steps + 1, dof)), np.empty((steps + 1, dof))
+    cmd_log, applied_log = np.empty((steps + 1, dof)), np.empty((steps + 1, dof))
+    plant.reset(q0, qd0)
+    q, qd = plant.q, plant.qd
+    rng = np.random.default_rng(sensors.seed if sensors else 0)
+    measuring = sensors is not None and not sensors.ideal
+    pending: deque[np.ndarray] = deque()
+    ref_q, ref_qd, ref_qdd = reference.q, reference.qd, reference.qdd
+    command = None
+    status, message, filled = STATUS_OK, "", steps + 1
+    for i in range(steps + 1):
+        if i % control_every == 0:
+            q_meas, qd_meas = sensors.measure(rng, q, qd) if measuring else (q, qd)
+            fresh = fl_torque(controller_model, gains, q_meas, qd_meas, ref_q[i], ref_qd[i],
+                              ref_qdd[i])
+            if delay_samples:
+                pending.append(fresh)
+                command = pending.popleft() if len(pending) > delay_samples else \
+                    (pending[0] if command is None else command)
+            else:
+                command = fresh
+        q_log[i] = q
+        qd_log[i] = qd
+        cmd_log[i] = command
+        if i == steps:
+            applied_log[i] = plant.limits.saturate(command, qd)
+            break
+        q, qd, applied_log[i] = plant.step(command, dt)
+        if not np.all(np.abs(qd) <= speed_limit) or not np.all(np.isfinite(q)):
+            status = STATUS_DIVERGED
+            message = (f"diverged at t = {t[i + 1]:.4f} s: joint speeds {np.round(qd, 3).tolist()}"
+                       f" rad/s (limit {np.round(speed_limit, 3).tolist()})")
+            filled = i + 1
+            break
+        if progress is not None and i % 250 == 0:
+            progress(i, steps)
+    if progress is not None:
+        progress(steps, steps)
+    return Trace(t=t[:filled], q=q_log[:filled], qd=qd_log[:filled],
+                 tau_command=cmd_log[:filled], tau_applied=applied_log[:filled],
+                 status=status, message=message, samples=filled)
+
+
+def run_adaptive(
+    plant_model: RigidBodyModel,
+    limits: MotorLimits,
+    controller_model: RigidBodyModel,
+    gains: Gains,
+    trajectory,
+    t: np.ndarray,
+    q0: np.ndarray,
+    qd0: np.ndarray,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    speed_limit: np.ndarray | float = np.inf,
+) -> Trace:
+    """Continuous-time closed loop (controller inside the ODE), scipy solve_ivp (DOP853)."""
+    dof = len(q0)
+
+    def command(time: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        q_d, qd_d, qdd_d = (x[0] for x in trajectory.sample(np.array([time])))
+        return fl_torque(controller_model, gains, q, qd, q_d, qd_d, qdd_d)
+
+    def rhs(time: float, state: np.ndarray) -> np.ndarray:
+        q, qd = state[:dof], state[dof:]
+        applied = limits.saturate(command(time, q, qd), qd)
+        return np.concatenate([qd, plant_model.forward_dynamics(q, qd, applied)])
+
+    def runaway(time: float, state: np.ndarray) -> float:
+        return float(np.min(speed_limit - np.abs(state[dof:])))
+
+    runaway.terminal = True
+    solution = solve_ivp(rhs, (t[0], t[-1]), np.concatenate([q0, qd0]), method="DOP853",
+                         t_eval=t, rtol=rtol, atol=atol, events=runaway)
+    q_log, qd_log = solution.y[:dof].T, solution.y[dof:].T
+    filled = len(solution.t)
+    cmd = np.array([command(tk, q_log[k], qd_log[k]) for k, tk in enumerate(solution.t)])
+    applied = limits.saturate(cmd, qd_log)
+    diverged = solution.status == 1 or not solution.success
+    return Trace(t=t[:filled], q=q_log, qd=qd_log, tau_command=cmd, tau_applied=applied,
+                 status=STATUS_DIVERGED if diverged else STATUS_OK,
+                 message=solution.message if diverged else "", samples=filled)

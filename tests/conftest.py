@@ -1,0 +1,57 @@
+"""Shared fixtures: the bundled robots, loaded once (Robot holds a Pinocchio workspace)."""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from dlcc.robot import Robot, load_robot
+
+BUNDLED = ("seed6r", "puma560")
+
+
+def load_quietly(name: str) -> Robot:
+    """Load a bundled robot, silencing puma560's (tested) triangle-inequality warnings."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return load_robot(name)
+
+
+@pytest.fixture(scope="session", params=BUNDLED)
+def robot(request) -> Robot:
+    return load_quietly(request.param)
+
+
+@pytest.fixture(scope="session")
+def seed6r() -> Robot:
+    return load_quietly("seed6r")
+
+
+@pytest.fixture(scope="session")
+def puma560() -> Robot:
+    return load_quietly("puma560")
+
+
+def planar_two_link(q, qd, m1, m2, l1, lc1, lc2, i1, i2, g):
+    """Textbook planar two-link arm (Spong, Hutchinson & Vidyasagar, Robot Modeling and
+    Control, Sec. 7.4), joints about z, angles from the x axis, gravity g along -y.
+
+    Returns (M, C, G) with C the Christoffel-symbol Coriolis matrix.
+    """
+    import numpy as np
+
+    c1, c2, c12 = np.cos(q[0]), np.cos(q[1]), np.cos(q[0] + q[1])
+    m11 = i1 + i2 + m1 * lc1**2 + m2 * (l1**2 + lc2**2 + 2 * l1 * lc2 * c2)
+    m12 = i2 + m2 * (lc2**2 + l1 * lc2 * c2)
+    m22 = i2 + m2 * lc2**2
+    h = -m2 * l1 * lc2 * np.sin(q[1])
+    mass = np.array([[m11, m12], [m12, m22]])
+    coriolis = np.array([[h * qd[1], h * (qd[0] + qd[1])], [-h * qd[0], 0.0]])
+    gravity = np.array([(m1 * lc1 + m2 * l1) * g * c1 + m2 * lc2 * g * c12, m2 * lc2 * g * c12])
+    return mass, coriolis, gravity
+
+
+@pytest.fixture(scope="session")
+def two_link_closed_form():
+    return planar_two_link

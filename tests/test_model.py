@@ -1,0 +1,504 @@
+"""Robot-file validation, bundled robots, payload attachment and URDF loading (issue #2)."""
+
+from __future__ import annotations
+
+import copy
+import math
+import shutil
+import tomllib
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import dlcc
+from dlcc.errors import InputError
+from dlcc.model import (
+    bundled_robots,
+    load_description,
+    make_payload,
+    parse_description,
+    resolve_robot_path,
+    with_payload,
+)
+from dlcc.robot import Robot
+
+DATA = Path(__file__).parent / "data"
+SEED_PATH = resolve_robot_path("seed6r")
+with open(SEED_PATH, "rb") as _handle:
+    SEED_DATA = tomllib.load(_handle)
+SEED_TEXT = SEED_PATH.read_text()
+
+
+def seed_data() -> dict:
+    return copy.deepcopy(SEED_DATA)
+
+
+def set_path(data: dict, path: tuple, value) -> None:
+    """Set data[path[0]][path[1]]... = value (a missing leaf is created)."""
+    for key in path[:-1]:
+        data = data[key]
+    data[path[-1]] = value
+
+
+def delete_path(data: dict, path: tuple) -> None:
+    for key in path[:-1]:
+        data = data[key]
+    del data[path[-1]]
+
+
+def assert_rejected(data: dict, field: str) -> InputError:
+    with pytest.raises(InputError) as info:
+        parse_description(data, "bad.toml")
+    error = info.value
+    assert error.field == field
+    assert f"'{field}'" in str(error)
+    assert "bad.toml" in str(error)
+    return error
+
+
+# -- rejected inputs ----------------------------------------------------------------------------
+NAN, INF = math.nan, math.inf
+SYMMETRIC_NOT_PSD = [[0.01, 0.1, 0.0], [0.1, 0.01, 0.0], [0.0, 0.0, 0.01]]  # eigenvalue -0.09
+NOT_SYMMETRIC = [[0.0075, 0.01, 0.0], [0.0, 0.196, 0.0], [0.0, 0.0, 0.196]]
+
+BAD_VALUES = {
+    # wrong row counts / shapes
+    "stall_torque 5 values": (("motors", "stall_torque"), [114.0, 98.0, 382.2, 40.4, 40.4],
+                              "motors.stall_torque"),
+    "no_load_speed 5 values": (("motors", "no_load_speed"), [1.32, 1.04, 0.73, 9.01, 9.01],
+                               "motors.no_load_speed"),
+    "no_load_speed 7 values": (("motors", "no_load_speed"), [1.0] * 7, "motors.no_load_speed"),
+    "com 2 numbers": (("links", 1, "com"), [0.1, 0.0], "links[1].com"),
+    "com 4 numbers": (("links", 1, "com"), [0.1, 0.0, 0.0, 0.0], "links[1].com"),
+    "inertia 3x2": (("links", 0, "inertia"), [[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]],
+                    "links[0].inertia"),
+    "inertia flat 9": (("links", 0, "inertia"), [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+                       "links[0].inertia"),
+    "inertia 2x2": (("links", 3, "inertia"), [[1.0, 0.0], [0.0, 1.0]], "links[3].inertia"),
+    "gravity 2 numbers": (("gravity",), [0.0, -9.81], "gravity"),
+    "gravity 4 numbers": (("gravity",), [0.0, 0.0, -9.81, 0.0], "gravity"),
+    "gravity a number": (("gravity",), -9.81, "gravity"),
+    # non-finite numbers
+    "mass nan": (("links", 2, "mass"), NAN, "links[2].mass"),
+    "mass inf": (("links", 2, "mass"), INF, "links[2].mass"),
+    "a -inf": (("links", 1, "a"), -INF, "links[1].a"),
+    "com nan": (("links", 4, "com"), [0.0, NAN, 0.0], "links[4].com"),
+    "inertia inf": (("links", 5, "inertia"), [[INF, 0, 0], [0, 1.0, 0], [0, 0, 1.0]],
+                    "links[5].inertia"),
+    "gravity nan": (("gravity",), [0.0, 0.0, NAN], "gravity"),
+    "stall_torque inf": (("motors", "stall_torque"), [114.0, 98.0, INF, 40.4, 40.4, 40.4],
+                         "motors.stall_torque"),
+    "q_max nan": (("links", 0, "q_max"), NAN, "links[0].q_max"),
+    "tool translation nan": (("tool", "translation"), [0.0, NAN, 0.0], "tool.translation"),
+    # physically impossible values
+    "mass negative": (("links", 2, "mass"), -1.0, "links[2].mass"),
+    "mass slightly negative": (("links", 5, "mass"), -1e-9, "links[5].mass"),
+    "inertia not symmetric": (("links", 1, "inertia"), NOT_SYMMETRIC, "links[1].inertia"),
+    "inertia not PSD": (("links", 2, "inertia"), SYMMETRIC_NOT_PSD, "links[2].inertia"),
+    "inertia negative diagonal": (("links", 3, "inertia"),
+                                  [[-0.001, 0, 0], [0, 0.0015, 0], [0, 0, 0.001]],
+                                  "links[3].inertia"),
+    "Us zero": (("motors", "stall_torque"), [114.0, 98.0, 382.2, 0.0, 40.4, 40.4],
+                "motors.stall_torque"),
+    "Us negative": (("motors", "stall_torque"), [-114.0, 98.0, 382.2, 40.4, 40.4, 40.4],
+                    "motors.stall_torque"),
+    "ws zero": (("motors", "no_load_speed"), [1.32, 1.04, 0.73, 9.01, 9.01, 0.0],
+                "motors.no_load_speed"),
+    "ws negative": (("motors", "no_load_speed"), [1.32, -1.04, 0.73, 9.01, 9.01, 9.01],
+                    "motors.no_load_speed"),
+    "q_min equal q_max": (("links", 3, "q_min"), math.pi, "links[3].q_min"),
+    "q_min above q_max": (("links", 1, "q_min"), 3.0, "links[1].q_min"),
+    "qd_max zero": (("links", 4, "qd_max"), 0.0, "links[4].qd_max"),
+    "qd_max negative": (("links", 0, "qd_max"), -1.0, "links[0].qd_max"),
+    # wrong types
+    "mass a string": (("links", 2, "mass"), "heavy", "links[2].mass"),
+    "mass a boolean": (("links", 2, "mass"), True, "links[2].mass"),
+    "com a string": (("links", 2, "com"), "0 0 0.1", "links[2].com"),
+    "motors not a table": (("motors",), [1.0, 2.0], "motors"),
+    "links not an array of tables": (("links",), {"a": 1.0}, "links"),
+    # unknown keys (a typo must not pass silently)
+    "unknown root key": (("gravty",), [0.0, 0.0, -9.81], "gravty"),
+    "unknown link key": (("links", 3, "mas"), 1.2, "links[3].mas"),
+    "unknown motors key": (("motors", "stall_torques"), [1.0] * 6, "motors.stall_torques"),
+    "unknown tool key": (("tool", "rotation"), [0.0, 0.0, 0.0], "tool.rotation"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_VALUES))
+def test_rejects_bad_value_naming_the_field(case):
+    path, value, field = BAD_VALUES[case]
+    data = seed_data()
+    set_path(data, path, value)
+    assert_rejected(data, field)
+
+
+MISSING = {
+    "link d": (("links", 4, "d"), "links[4].d"),
+    "link mass": (("links", 0, "mass"), "links[0].mass"),
+    "link inertia": (("links", 5, "inertia"), "links[5].inertia"),
+    "link q_max": (("links", 2, "q_max"), "links[2].q_max"),
+    "link qd_max": (("links", 2, "qd_max"), "links[2].qd_max"),
+    "root gravity": (("gravity",), "gravity"),
+    "root name": (("name",), "name"),
+    "root motors": (("motors",), "motors"),
+    "root links": (("links",), "links"),
+    "motors no_load_speed": (("motors", "no_load_speed"), "motors.no_load_speed"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MISSING))
+def test_rejects_missing_required_key(case):
+    path, field = MISSING[case]
+    data = seed_data()
+    delete_path(data, path)
+    error = assert_rejected(data, field)
+    assert "required" in error.rule
+
+
+def test_rejects_empty_links():
+    data = seed_data()
+    data["links"] = []
+    assert_rejected(data, "links")
+
+
+def test_optional_keys_may_be_omitted():
+    """theta_offset defaults to 0 and [tool] to the identity: omitting them is not an error."""
+    data = seed_data()
+    del data["tool"]
+    for row in data["links"]:
+        del row["theta_offset"]
+    data["links"][4]["theta_offset"] = SEED_DATA["links"][4]["theta_offset"]
+    desc = parse_description(data, "ok.toml")
+    np.testing.assert_array_equal(desc.tool, np.eye(4))
+    assert [link.theta_offset for link in desc.links] == [0, 0, 0, 0, math.pi / 2, 0]
+
+
+@settings(deadline=None, max_examples=40)
+@given(
+    link=st.integers(0, 5),
+    moments=st.tuples(*[st.floats(0.01, 1.0)] * 3),
+    angles=st.tuples(*[st.floats(-math.pi, math.pi)] * 3),
+    negative=st.floats(1e-6, 1.0),
+)
+def test_inertia_psd_check_is_frame_independent(link, moments, angles, negative):
+    """A rotated inertia R diag(I) R^T with one negative principal moment is rejected, with
+    positive moments accepted, whatever the rotation (the check is on eigenvalues)."""
+    from dlcc.model import rpy_to_matrix
+
+    rotation = rpy_to_matrix(np.array(angles))
+    good = rotation @ np.diag(moments) @ rotation.T
+    good = 0.5 * (good + good.T)
+    data = seed_data()
+    data["links"][link]["inertia"] = good.tolist()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # random moments may break the triangle
+        desc = parse_description(data, "ok.toml")
+    np.testing.assert_allclose(desc.links[link].inertia, good, rtol=0, atol=0)
+
+    bad = rotation @ np.diag([moments[0], moments[1], -negative]) @ rotation.T
+    data["links"][link]["inertia"] = (0.5 * (bad + bad.T)).tolist()
+    error = assert_rejected(data, f"links[{link}].inertia")
+    assert "semi-definite" in error.rule
+
+
+def test_nan_in_toml_file_names_file_and_field(tmp_path):
+    """A TOML `nan` written in a file: the message names the file path and the field."""
+    text = SEED_TEXT.replace("mass = 6.0", "mass = nan", 1)
+    assert text != SEED_TEXT
+    path = tmp_path / "robot_nan.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_description(path)
+    assert str(path) in str(info.value)
+    assert info.value.field == "links[1].mass"
+    assert "'links[1].mass'" in str(info.value)
+
+
+def test_inf_in_toml_file_names_file_and_field(tmp_path):
+    text = SEED_TEXT.replace("gravity = [0.0, 0.0, -9.81]", "gravity = [0.0, 0.0, -inf]", 1)
+    assert text != SEED_TEXT
+    path = tmp_path / "robot_inf.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(path)
+    assert str(path) in str(info.value)
+    assert info.value.field == "gravity"
+
+
+def test_typo_in_file_names_file_and_key(tmp_path):
+    text = SEED_TEXT.replace("no_load_speed =", "no_load_sped =", 1)
+    path = tmp_path / "typo.toml"
+    path.write_text(text)
+    with pytest.raises(InputError) as info:
+        load_description(path)
+    # the misspelling is reported: either as unknown or, first, the real key as missing
+    assert str(path) in str(info.value)
+    assert info.value.field in ("motors.no_load_sped", "motors.no_load_speed")
+
+
+def test_non_toml_file_is_rejected(tmp_path):
+    path = tmp_path / "garbage.toml"
+    path.write_text("this is [not toml\nmass = = 3\n")
+    with pytest.raises(InputError) as info:
+        load_description(path)
+    assert str(path) in str(info.value)
+    assert "TOML" in str(info.value)
+
+
+def test_missing_file_is_rejected(tmp_path):
+    path = tmp_path / "nowhere.toml"
+    with pytest.raises(InputError) as info:
+        load_description(path)
+    assert str(path) in str(info.value)
+
+
+def test_unknown_robot_name_is_rejected():
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot("no_such_robot_xyz")
+    assert "no_such_robot_xyz" in str(info.value)
+
+
+# -- triangle inequality ----------------------------------------------------------------------
+def test_puma560_warns_about_triangle_inequality_but_loads():
+    with pytest.warns(UserWarning) as records:
+        desc = load_description("puma560")
+    messages = [str(r.message) for r in records if issubclass(r.category, UserWarning)]
+    triangle = [m for m in messages if "triangle" in m]
+    assert len(triangle) == 2
+    assert any("links[0]" in m for m in triangle)
+    assert any("links[2]" in m for m in triangle)
+    assert not any(f"links[{i}]" in m for m in triangle for i in (1, 3, 4, 5))
+    assert desc.dof == 6
+    # loaded as given: link 1 keeps its published (impossible) inertia
+    np.testing.assert_array_equal(desc.links[0].inertia, np.diag([0.0, 0.35, 0.0]))
+
+
+def test_seed6r_loads_without_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        desc = load_description("seed6r")
+    assert desc.dof == 6
+
+
+def test_triangle_warning_names_the_offending_link():
+    data = seed_data()
+    data["links"][4]["inertia"] = [[0.001, 0.0, 0.0], [0.0, 0.001, 0.0], [0.0, 0.0, 0.003]]
+    with pytest.warns(UserWarning, match=r"links\[4\]"):
+        parse_description(data, "tri.toml")
+
+
+# -- bundled robots ---------------------------------------------------------------------------
+def test_bundled_robots_listed_with_descriptions():
+    robots = bundled_robots()
+    assert {"seed6r", "puma560"} <= set(robots)
+    for name in ("seed6r", "puma560"):
+        assert isinstance(robots[name], str) and robots[name].strip()
+
+
+def test_seed6r_motor_table_is_paper_table_1():
+    desc = load_description("seed6r")
+    np.testing.assert_array_equal(desc.motors.stall_torque, [114, 98, 382.2, 40.4, 40.4, 40.4])
+    np.testing.assert_array_equal(desc.motors.no_load_speed, [1.32, 1.04, 0.73, 9.01, 9.01, 9.01])
+
+
+# -- payload ----------------------------------------------------------------------------------
+@pytest.mark.parametrize("bad", [-0.1, -1e-12, math.nan, math.inf, "2 kg", True])
+def test_payload_rejected(bad):
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot("seed6r", payload_kg=bad)
+    assert info.value.field == "payload_kg"
+    assert "payload_kg" in str(info.value)
+
+
+def test_payload_zero_allowed_and_changes_nothing(seed6r):
+    robot = dlcc.load_robot("seed6r", payload_kg=0.0)
+    q = np.array([0.3, -0.5, 0.8, 0.1, -0.7, 0.2])
+    np.testing.assert_array_equal(robot.mass_matrix(q), seed6r.mass_matrix(q))
+    np.testing.assert_array_equal(robot.gravity(q), seed6r.gravity(q))
+
+
+def test_with_payload_returns_new_robot_and_leaves_original_unchanged():
+    robot = dlcc.load_robot("seed6r")
+    q = np.array([0.3, -0.5, 0.8, 0.1, -0.7, 0.2])
+    mass_before = robot.mass_matrix(q)
+    gravity_before = robot.gravity(q)
+    loaded = robot.with_payload(2.5)
+    assert isinstance(loaded, Robot) and loaded is not robot
+    assert loaded.description.payload.mass == 2.5
+    assert robot.description.payload.mass == 0.0
+    assert not np.allclose(loaded.mass_matrix(q), mass_before)
+    np.testing.assert_array_equal(robot.mass_matrix(q), mass_before)
+    np.testing.assert_array_equal(robot.gravity(q), gravity_before)
+    # the description-level function does not mutate either
+    desc = robot.description
+    new_desc = with_payload(desc, make_payload(1.0))
+    assert new_desc is not desc and desc.payload.mass == 0.0 and new_desc.payload.mass == 1.0
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+TOOL_TRANSLATION = [0.05, -0.02, 0.12]
+TOOL_RPY = [0.3, -0.2, 0.5]
+
+
+def _elementary(axis: int, angle: float) -> np.ndarray:
+    """Rotation by `angle` about base axis 0 (x), 1 (y) or 2 (z)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return [
+        np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]]),
+        np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]]),
+        np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]),
+    ][axis]
+
+
+@pytest.fixture(scope="module")
+def tooled() -> Robot:
+    """seed6r with a non-trivial tool frame (offset and rotated from DH frame 6)."""
+    data = seed_data()
+    data["tool"] = {"translation": TOOL_TRANSLATION, "rpy": TOOL_RPY}
+    return Robot(parse_description(data, "tooled.toml"))
+
+
+def test_tool_frame_is_last_link_frame_times_tool(seed6r, tooled):
+    """FK with [tool] = FK of frame 6 times T_tool, T_tool = Rz(yaw) Ry(pitch) Rx(roll), t."""
+    roll, pitch, yaw = TOOL_RPY
+    tool = np.eye(4)
+    tool[:3, :3] = _elementary(2, yaw) @ _elementary(1, pitch) @ _elementary(0, roll)
+    tool[:3, 3] = TOOL_TRANSLATION
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-math.pi, math.pi, (5, 6)):
+        np.testing.assert_allclose(tooled.fk(q), seed6r.fk(q) @ tool, rtol=0, atol=1e-14)
+
+
+def _robot_by_name(name, seed6r, puma560, tooled):
+    return {"seed6r": seed6r, "puma560": puma560, "tooled": tooled}[name]
+
+
+ROBOT_NAMES = ["seed6r", "puma560", "tooled"]
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+@settings(deadline=None, max_examples=25)
+@given(
+    q=st.lists(st.floats(-math.pi, math.pi), min_size=6, max_size=6),
+    mass=st.floats(0.1, 10.0),
+)
+def test_point_payload_adds_jacobian_transpose_weight(seed6r, puma560, tooled, name, q, mass):
+    """A point mass m at the tool adds exactly J_v(q)^T (-m g) to G(q) and m J_v^T J_v to M(q)
+    (J_v from the unloaded robot): the payload sits at the tool frame."""
+    robot = _robot_by_name(name, seed6r, puma560, tooled)
+    q = np.array(q)
+    loaded = robot.with_payload(mass)
+    jv = robot.jacobian(q)[:3]
+    g = robot.description.gravity
+    np.testing.assert_allclose(loaded.gravity(q) - robot.gravity(q), jv.T @ (-mass * g),
+                               rtol=0, atol=1e-11 * (1 + mass))
+    np.testing.assert_allclose(loaded.mass_matrix(q) - robot.mass_matrix(q),
+                               mass * jv.T @ jv, rtol=0, atol=1e-12 * (1 + mass))
+
+
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+@settings(deadline=None, max_examples=25)
+@given(
+    q=st.lists(st.floats(-math.pi, math.pi), min_size=6, max_size=6),
+    mass=st.floats(0.1, 10.0),
+    com=st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3),
+    moments=st.lists(st.floats(0.0, 0.05), min_size=3, max_size=3),
+)
+def test_offset_payload_com_is_in_tool_frame(seed6r, puma560, tooled, name, q, mass, com,
+                                             moments):
+    """A payload with com c (tool frame) and inertia I_c: its com is at p + R c, so
+    dG = J_c^T (-m g) with J_c = J_v - [R c]x J_w, and dM = m J_c^T J_c + J_w^T R I_c R^T J_w."""
+    robot = _robot_by_name(name, seed6r, puma560, tooled)
+    q, com = np.array(q), np.array(com)
+    inertia = np.diag(moments)
+    loaded = robot.with_payload(mass, com, inertia)
+    jac = robot.jacobian(q)
+    rotation = robot.fk(q)[:3, :3]
+    jc = jac[:3] - _skew(rotation @ com) @ jac[3:]
+    g = robot.description.gravity
+    np.testing.assert_allclose(loaded.gravity(q) - robot.gravity(q), jc.T @ (-mass * g),
+                               rtol=0, atol=1e-11 * (1 + mass))
+    expected_dm = mass * jc.T @ jc + jac[3:].T @ rotation @ inertia @ rotation.T @ jac[3:]
+    np.testing.assert_allclose(loaded.mass_matrix(q) - robot.mass_matrix(q), expected_dm,
+                               rtol=0, atol=1e-12 * (1 + mass))
+
+
+def test_payload_com_and_inertia_validated():
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot("seed6r", payload_kg=1.0, payload_com=[0.0, 0.1])
+    assert info.value.field == "payload_com"
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot("seed6r", payload_kg=1.0, payload_inertia=-np.eye(3))
+    assert info.value.field == "payload_inertia"
+
+
+# -- URDF -------------------------------------------------------------------------------------
+# tests/data/twolink.urdf: planar arm in the x-y plane, gravity -9.81 along y (motors file).
+M1, M2, L1, L2, LC1, LC2, I1, I2, G0 = 3.0, 2.0, 0.5, 0.4, 0.2, 0.15, 0.07, 0.03, 9.81
+
+
+@pytest.fixture(scope="module")
+def twolink() -> Robot:
+    return dlcc.load_robot(DATA / "twolink.urdf")
+
+
+def test_urdf_metadata(twolink):
+    desc = twolink.description
+    assert desc.dof == 2
+    assert desc.description == "Planar two-link test arm"
+    np.testing.assert_array_equal(desc.q_min, [-2.5, -2.0])
+    np.testing.assert_array_equal(desc.q_max, [2.5, 2.0])
+    np.testing.assert_array_equal(desc.qd_max, [3.0, 4.0])
+    np.testing.assert_array_equal(desc.motors.stall_torque, [50.0, 20.0])
+    np.testing.assert_array_equal(desc.motors.no_load_speed, [3.0, 4.0])
+    np.testing.assert_array_equal(desc.gravity, [0.0, -9.81, 0.0])
+
+
+@settings(deadline=None, max_examples=30)
+@given(q=st.lists(st.floats(-2.0, 2.0), min_size=2, max_size=2),
+       qd=st.lists(st.floats(-3.0, 3.0), min_size=2, max_size=2))
+def test_urdf_two_link_matches_closed_form(twolink, two_link_closed_form, q, qd):
+    q, qd = np.array(q), np.array(qd)
+    mass, coriolis, gravity = two_link_closed_form(q, qd, M1, M2, L1, LC1, LC2, I1, I2, G0)
+    np.testing.assert_allclose(twolink.mass_matrix(q), mass, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(twolink.gravity(q), gravity, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(twolink.coriolis(q, qd), coriolis @ qd, rtol=0, atol=1e-12)
+    tip = [L1 * np.cos(q[0]) + L2 * np.cos(q[0] + q[1]),
+           L1 * np.sin(q[0]) + L2 * np.sin(q[0] + q[1]), 0.0]
+    np.testing.assert_allclose(twolink.tool_position(q), tip, rtol=0, atol=1e-14)
+
+
+def test_urdf_motor_table_validated(tmp_path):
+    shutil.copy(DATA / "twolink.urdf", tmp_path / "arm.urdf")
+    motor_path = tmp_path / "arm.motors.toml"
+    motor_path.write_text("[motors]\nstall_torque = [50.0, 20.0, 5.0]\n"
+                          "no_load_speed = [3.0, 4.0]\n")
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(tmp_path / "arm.urdf")
+    assert info.value.field == "motors.stall_torque"
+    assert str(motor_path) in str(info.value)
+
+    motors = "[motors]\nstall_torque = [50.0, 20.0]\nno_load_speed = [3.0, 4.0]\n"
+    motor_path.write_text("tool_frame = \"no_such_link\"\n" + motors)
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(tmp_path / "arm.urdf")
+    assert info.value.field == "tool_frame"
+
+    motor_path.write_text("gravty = [0.0, -9.81, 0.0]\n" + motors)
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(tmp_path / "arm.urdf")
+    assert info.value.field == "gravty"
+
+
+def test_urdf_without_motor_file_is_rejected(tmp_path):
+    shutil.copy(DATA / "twolink.urdf", tmp_path / "arm.urdf")
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(tmp_path / "arm.urdf")
+    assert "arm.motors.toml" in str(info.value)
