@@ -145,9 +145,10 @@ def _plant(prepared: Prepared, plant_model: Robot):
     if spec.kind == "mujoco":
         from dlcc.mujoco_plant import MujocoPlant  # only MuJoCo runs pay for importing it
 
+        armature = plant_model.model.armature + (0.0 if spec.armature is None else spec.armature)
         return MujocoPlant(plant_model, prepared.limits, timestep=prepared.scenario.step,
-                           viscous_friction=spec.viscous_friction,
-                           coulomb_friction=spec.coulomb_friction, armature=spec.armature)
+                           viscous=spec.viscous_friction, coulomb=spec.coulomb_friction,
+                           armature=armature)
     return RigidBodyPlant(plant_model, prepared.limits)
 
 

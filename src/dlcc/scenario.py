@@ -71,7 +71,7 @@ class PlantSpec:
     kind: str = "dlcc"
     viscous_friction: np.ndarray | None = None  # N m s/rad per joint (MuJoCo plant)
     coulomb_friction: np.ndarray | None = None  # N m per joint (MuJoCo plant)
-    armature: np.ndarray | None = None  # extra rotor inertia, kg m^2 (MuJoCo plant)
+    armature: np.ndarray | None = None  # rotor inertia beyond the robot file's, kg m^2 (MuJoCo)
 
 
 @dataclass(frozen=True)

@@ -137,7 +137,7 @@ def run_fixed_step(
     q_log, qd_log = np.empty((steps + 1, dof)), np.empty((steps + 1, dof))
     cmd_log, applied_log = np.empty((steps + 1, dof)), np.empty((steps + 1, dof))
     plant.reset(q0, qd0)
-    q, qd = plant.q, plant.qd
+    q, qd = np.array(q0, dtype=float), np.array(qd0, dtype=float)
     rng = np.random.default_rng(sensors.seed if sensors else 0)
     measuring = sensors is not None and not sensors.ideal
     pending: deque[np.ndarray] = deque()

@@ -1,0 +1,273 @@
+"""Export a robot (with its payload) as a MuJoCo MJCF model, and compile it with exact inertias.
+
+The MJCF is a chain (tree) of bodies, one per Pinocchio joint, each placed in its parent by the
+joint placement of the built Pinocchio model (so DH and URDF robots are handled alike, and the
+payload, already merged into the last body, comes along). Each body carries one hinge (or
+slide) joint along the joint's motion axis at the body origin, with the robot's rotor
+armature (kg m^2) and optional damping and frictionloss, and an `<inertial>` with the
+Pinocchio body inertia (mass in kg, centre of mass in m, inertia about the centre of mass in
+kg m^2, joint-frame axes). The tool frame is a site named "tool". One motor actuator (gear 1,
+unlimited control, so ctrl is the joint torque in N m) drives each joint. Contacts are disabled
+and there are no geoms; inertias are never computed from geoms.
+
+MuJoCo's compiler refuses bodies with zero mass or with principal moments that break the
+triangle inequality (I1 + I2 >= I3). Such bodies are written with the smallest adjustments that
+compile, listed in `MjcfExport.notes` and in a comment at the top of the file;
+`compile_exact` then overwrites the compiled model's inertial fields with the exact values, so
+a MuJoCo plant built from it has the published dynamics.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from dlcc.dynamics import RigidBodyModel
+from dlcc.errors import InputError
+
+TOOL_SITE = "tool"
+INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
+MIN_MASS = 1e-6  # kg, written for a body whose mass MuJoCo would refuse (< mjMINVAL)
+MIN_MOMENT = 1e-9  # kg m^2, floor for a principal moment MuJoCo would refuse (< mjMINVAL)
+TRIANGLE_MARGIN = 1e-9  # relative slack so the compiler's own eigen-solve still passes
+_MJ_MINVAL = 1e-15  # mjMINVAL: MuJoCo's lower bound on moving bodies' mass and moments
+
+
+@dataclass(frozen=True)
+class JointFriction:
+    """Per-joint drive losses: viscous (N m s/rad), Coulomb (N m), armature (kg m^2).
+
+    `armature` None means the robot's own rotor inertia (`robot.model.armature`, which dlcc's
+    M(q) includes); an array replaces it.
+    """
+
+    viscous: np.ndarray
+    coulomb: np.ndarray
+    armature: np.ndarray | None = None
+
+    @classmethod
+    def of(cls, dof: int, viscous: np.ndarray | None = None, coulomb: np.ndarray | None = None,
+           armature: np.ndarray | None = None) -> JointFriction:
+        """Validated arrays, one value >= 0 per joint; None means zero (armature: the robot's)."""
+        return cls(
+            viscous=_per_joint("viscous", viscous, dof),
+            coulomb=_per_joint("coulomb", coulomb, dof),
+            armature=None if armature is None else _per_joint("armature", armature, dof),
+        )
+
+
+def _per_joint(name: str, values: np.ndarray | None, dof: int) -> np.ndarray:
+    if values is None:
+        return np.zeros(dof)
+    array = np.array(values, dtype=float).reshape(-1)
+    if array.shape != (dof,):
+        raise InputError("friction", name, values, f"needs one value per joint ({dof})")
+    if not np.all(np.isfinite(array)) or np.any(array < 0.0):
+        raise InputError("friction", name, values, "every value must be finite and >= 0")
+    return array
+
+
+@dataclass(frozen=True)
+class MjcfExport:
+    """An MJCF document (`xml`) and the changes made for MuJoCo's compiler (`notes`)."""
+
+    xml: str
+    notes: tuple[str, ...]
+    body_names: tuple[str, ...]  # MJCF body of each Pinocchio joint 1..njoints-1
+    joint_names: tuple[str, ...]
+
+
+def _fmt(values: np.ndarray | float) -> str:
+    """Space-separated shortest round-trip decimal representation of floats."""
+    return " ".join(repr(float(v)) for v in np.atleast_1d(np.asarray(values, dtype=float)))
+
+
+def _quat_wxyz(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of a rotation matrix."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rotation, dtype=float).reshape(9))
+    return quat
+
+
+def _joint_axis(model: pin.Model, index: int) -> tuple[str, np.ndarray]:
+    """MJCF joint type ("hinge"/"slide") and unit axis of a 1-DoF Pinocchio joint."""
+    joint = model.joints[index]
+    if joint.nq != 1 or joint.nv != 1:
+        raise InputError(model.name, "joints", joint.shortname(),
+                         "only 1-DoF revolute or prismatic joints can be exported")
+    joint_data = joint.createData()
+    joint.calc(joint_data, pin.neutral(model))
+    subspace = np.asarray(joint_data.S).reshape(6)
+    linear, angular = subspace[:3], subspace[3:]
+    if np.linalg.norm(angular) > 0.0 and np.linalg.norm(linear) == 0.0:
+        return "hinge", angular / np.linalg.norm(angular)
+    if np.linalg.norm(linear) > 0.0 and np.linalg.norm(angular) == 0.0:
+        return "slide", linear / np.linalg.norm(linear)
+    raise InputError(model.name, "joints", joint.shortname(),
+                     "only revolute or prismatic joints can be exported")
+
+
+def _principal(inertia: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Principal moments (kg m^2, clipped at 0) and a proper rotation whose columns are axes."""
+    symmetric = 0.5 * (inertia + inertia.T)
+    moments, axes = np.linalg.eigh(symmetric)
+    if np.linalg.det(axes) < 0.0:
+        axes[:, 0] = -axes[:, 0]
+    return np.maximum(moments, 0.0), axes
+
+
+def _compilable(name: str, mass: float, inertia: np.ndarray) -> tuple[float, np.ndarray, list]:
+    """Mass and inertia MuJoCo accepts, closest to the given ones, and notes on what changed."""
+    notes = []
+    if mass < _MJ_MINVAL:
+        notes.append(f"body {name}: mass {mass!r} kg -> {MIN_MASS!r} kg "
+                     "(MuJoCo needs mass > 0 for a moving body)")
+        mass = MIN_MASS
+    moments, axes = _principal(inertia)
+    fixed = np.maximum(moments, MIN_MOMENT)
+    order = np.argsort(fixed)
+    small, middle, large = fixed[order]
+    deficit = large * (1.0 + TRIANGLE_MARGIN) - small - middle
+    if deficit > 0.0:
+        fixed[order[0]] += 0.5 * deficit
+        fixed[order[1]] += 0.5 * deficit
+    if np.any(fixed != moments):
+        notes.append(
+            f"body {name}: principal moments ({_fmt(moments).replace(' ', ', ')}) kg m^2 -> "
+            f"({_fmt(fixed).replace(' ', ', ')}) kg m^2 about the same axes "
+            f"(MuJoCo needs each moment > 0 and I1 + I2 >= I3: moments raised to at least "
+            f"{MIN_MOMENT!r}, then the two smaller ones raised equally to restore the triangle "
+            "inequality)"
+        )
+        inertia = axes @ np.diag(fixed) @ axes.T
+    return mass, inertia, notes
+
+
+def _comment(text: str) -> str:
+    return text.replace("--", "- -")
+
+
+def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
+                timestep: float = 1e-3, integrator: str = "RK4",
+                joint_limits: bool = True) -> MjcfExport:
+    """MJCF model of `robot` with its payload; timestep in s, friction per joint (SI)."""
+    model = robot.model
+    dof = model.nv
+    if not (np.isfinite(timestep) and timestep > 0.0):
+        raise InputError("export_mjcf", "timestep", timestep, "must be a positive number of s")
+    if integrator not in INTEGRATORS:
+        raise InputError("export_mjcf", "integrator", integrator, f"one of {INTEGRATORS}")
+    friction = JointFriction.of(dof) if friction is None else friction
+    viscous = _per_joint("viscous", friction.viscous, dof)
+    coulomb = _per_joint("coulomb", friction.coulomb, dof)
+    armature = (np.asarray(model.armature, dtype=float) if friction.armature is None
+                else _per_joint("armature", friction.armature, dof))
+    description = robot.description
+
+    root = ET.Element("mujoco", model=description.name)
+    ET.SubElement(root, "compiler", angle="radian", inertiafromgeom="false",
+                  autolimits="false", balanceinertia="false")
+    option = ET.SubElement(root, "option", timestep=_fmt(timestep), integrator=integrator,
+                           gravity=_fmt(model.gravity.linear))
+    ET.SubElement(option, "flag", contact="disable")
+    world = ET.SubElement(root, "worldbody")
+
+    elements = {0: world}
+    notes: list[str] = []
+    body_names, joint_names = [], []
+    q_min, q_max = np.asarray(description.q_min), np.asarray(description.q_max)
+    for index in range(1, model.njoints):
+        body_name, joint_name = f"link{index}", str(model.names[index])
+        placement = model.jointPlacements[index]
+        body = ET.SubElement(elements[model.parents[index]], "body", name=body_name,
+                             pos=_fmt(placement.translation),
+                             quat=_fmt(_quat_wxyz(placement.rotation)))
+        inertia = model.inertias[index]
+        mass, tensor, changed = _compilable(body_name, float(inertia.mass),
+                                            np.asarray(inertia.inertia))
+        notes.extend(changed)
+        ET.SubElement(body, "inertial", pos=_fmt(inertia.lever), mass=_fmt(mass),
+                      fullinertia=_fmt([tensor[0, 0], tensor[1, 1], tensor[2, 2],
+                                        tensor[0, 1], tensor[0, 2], tensor[1, 2]]))
+        kind, axis = _joint_axis(model, index)
+        q_index, v_index = model.joints[index].idx_q, model.joints[index].idx_v
+        attributes = {"name": joint_name, "type": kind, "pos": "0 0 0", "axis": _fmt(axis),
+                      "damping": _fmt(viscous[v_index]),
+                      "frictionloss": _fmt(coulomb[v_index]),
+                      "armature": _fmt(armature[v_index])}
+        lo, hi = float(q_min[q_index]), float(q_max[q_index])
+        if joint_limits and np.isfinite(lo) and np.isfinite(hi) and lo < hi:
+            attributes.update(limited="true", range=_fmt([lo, hi]))
+        else:
+            attributes["limited"] = "false"
+        ET.SubElement(body, "joint", attributes)
+        elements[index] = body
+        body_names.append(body_name)
+        joint_names.append(joint_name)
+
+    tool = model.frames[robot.tool_id]
+    ET.SubElement(elements[tool.parentJoint], "site", name=TOOL_SITE,
+                  pos=_fmt(tool.placement.translation),
+                  quat=_fmt(_quat_wxyz(tool.placement.rotation)), size="0.01")
+    actuator = ET.SubElement(root, "actuator")
+    for joint_name in joint_names:
+        ET.SubElement(actuator, "motor", name=f"motor_{joint_name}", joint=joint_name,
+                      gear="1", ctrllimited="false")
+
+    ET.indent(root, space="  ")
+    header = [f"dlcc export of robot '{description.name}' (payload {description.payload.mass!r} "
+              "kg merged into the last body). SI units, angles in rad."]
+    if notes:
+        header.append("Changed so that MuJoCo's compiler accepts the model (dlcc.mjcf."
+                      "compile_exact restores the exact values on the compiled model):")
+        header.extend(f"  * {note}" for note in notes)
+    else:
+        header.append("No values changed for MuJoCo's compiler.")
+    comment = "<!--\n" + "\n".join(_comment(line) for line in header) + "\n-->\n"
+    xml = comment + ET.tostring(root, encoding="unicode") + "\n"
+    return MjcfExport(xml=xml, notes=tuple(notes), body_names=tuple(body_names),
+                      joint_names=tuple(joint_names))
+
+
+def write_mjcf(export: MjcfExport, path: str | Path) -> Path:
+    """Write the MJCF document to `path` atomically (temp file in the same folder, then rename)."""
+    target = Path(path)
+    handle, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                    dir=target.parent)
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(export.xml)
+        os.replace(temp, target)
+    except BaseException:
+        Path(temp).unlink(missing_ok=True)
+        raise
+    return target
+
+
+def compile_exact(robot: RigidBodyModel, friction: JointFriction | None = None, *,
+                  timestep: float = 1e-3, integrator: str = "RK4",
+                  joint_limits: bool = True) -> mujoco.MjModel:
+    """Compiled MuJoCo model of `robot` carrying the exact (uncompilable) inertial values."""
+    export = export_mjcf(robot, friction, timestep=timestep, integrator=integrator,
+                         joint_limits=joint_limits)
+    compiled = mujoco.MjModel.from_xml_string(export.xml)
+    for index, body_name in enumerate(export.body_names, start=1):
+        body = compiled.body(body_name).id
+        inertia = robot.model.inertias[index]
+        moments, axes = _principal(np.asarray(inertia.inertia))
+        compiled.body_mass[body] = float(inertia.mass)
+        compiled.body_ipos[body] = np.asarray(inertia.lever)
+        compiled.body_iquat[body] = _quat_wxyz(axes)
+        compiled.body_inertia[body] = moments
+        compiled.body_sameframe[body] = 0  # the inertial frame is no longer the body frame
+        compiled.body_simple[body] = 0  # no shortcuts that assume the compiled inertia
+    compiled.dof_simplenum[:] = 0
+    mujoco.mj_setConst(compiled, mujoco.MjData(compiled))
+    return compiled
