@@ -79,9 +79,159 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+class _Progress:
+    """A terminal progress bar of evaluations done and left (shown after 1 s, on a TTY)."""
+
+    def __init__(self, label: str):
+        self.bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(desc=label, unit="sim", delay=1.0, leave=False, file=sys.stderr)
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is not None:
+            self.bar.total = total
+            self.bar.n = done
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _check_workers(args: argparse.Namespace) -> None:
+    if args.workers < 1:
+        raise InputError("command line", "--workers", args.workers, "must be >= 1")
+    if args.scheduler and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        raise InputError("command line", "--scheduler", args.scheduler,
+                         "must be a Dask scheduler address such as tcp://host:8786")
+
+
+def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | None) -> int:
+    """DLCC search with outputs; returns the exit status."""
+    from dlcc.capacity import capacity
+    from dlcc.output import write_capacity
+
+    progress = _Progress(f"DLCC {scenario}")
+    try:
+        result = capacity(scenario, workers=workers, scheduler=scheduler, progress=progress)
+    finally:
+        progress.close()
+    folder = Path(out or f"dlcc-out/{result.scenario}")
+    write_capacity(result, folder)
+    print(f"{result.scenario}: dynamic load carrying capacity (error bound "
+          f"{1e3 * result.error_bound_m:g} mm, resolution {1e3 * result.resolution_kg:g} g)")
+    if result.status == "interrupted":
+        print(f"  interrupted after {len(result.evaluations)} simulations; kept in {folder}/")
+        return EXIT_INTERRUPTED
+    for part in (result.error, result.torque):
+        where = ""
+        if part.first_failure_kg is not None:
+            where = (f"; fails at {part.first_failure_kg:g} kg on joint {part.joint} at "
+                     f"t = {part.time_s:.3f} s")
+        bound = ">=" if part.status == "above-ceiling" else "="
+        print(f"  capacity under the {part.constraint} bound {bound} {part.capacity_kg:.3f} kg "
+              f"({part.status}{where})")
+    if result.limited_by is None:
+        print(f"  DLCC >= {result.dlcc_kg:.3f} kg: both bounds hold up to the search ceiling")
+    else:
+        print(f"  DLCC = {result.dlcc_kg:.3f} kg, limited by the {result.limited_by} bound")
+    for note in result.non_monotonic_notes:
+        print(f"  warning: {note}")
+    print(f"  {len(result.evaluations)} simulations; outputs in {folder}/")
+    return 0
+
+
+def _cmd_capacity(args: argparse.Namespace) -> int:
+    _check_workers(args)
+    return run_capacity(args.scenario, args.out, args.workers, args.scheduler)
+
+
+def _cmd_tradeoff(args: argparse.Namespace) -> int:
+    from dlcc.output import write_tradeoff
+    from dlcc.tradeoff import tradeoff
+
+    _check_workers(args)
+    progress = _Progress(f"trade-off {args.scenario}")
+    try:
+        result = tradeoff(args.scenario, workers=args.workers, scheduler=args.scheduler,
+                          progress=progress)
+    finally:
+        progress.close()
+    folder = Path(args.out or f"dlcc-out/{result.scenario}")
+    write_tradeoff(result, folder)
+    print(f"{result.scenario}: {len(result.points)} gain points at payload "
+          f"{result.payload_kg:g} kg")
+    for p in result.pareto_front:
+        print(f"  Pareto: wn {p.natural_frequency:g} rad/s, zeta {p.damping_ratio:g}: max error "
+              f"{1e3 * p.max_error_m:.2f} mm, max torque ratio {p.max_torque_ratio:.3f}")
+    if result.best_capacity is not None:
+        b = result.best_capacity
+        print(f"  largest DLCC {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
+              f"{b.damping_ratio:g} ({b.limited_by or 'ceiling'})")
+    print(f"  outputs in {folder}/")
+    return EXIT_INTERRUPTED if result.interrupted else 0
+
+
+def _cmd_export_mjcf(args: argparse.Namespace) -> int:
+    from dlcc.mjcf import export_mjcf, write_mjcf
+    from dlcc.robot import load_robot
+
+    export = export_mjcf(load_robot(args.robot, payload_kg=args.payload_kg))
+    path = write_mjcf(export, args.out)
+    print(f"wrote {path}")
+    for note in export.notes:
+        print(f"  changed for MuJoCo's compiler: {note}")
+    return 0
+
+
+def _print_comparison(summary: dict) -> None:
+    joint = summary["joint_difference_rad"]
+    cartesian = summary["cartesian_difference_m"]
+    print(f"  joint difference max {np.array2string(np.array(joint['max']), precision=4)} rad")
+    print(f"  end-effector difference max {1e3 * cartesian['max']:.3f} mm at "
+          f"{cartesian['max_time_s']:.3f} s, RMS {1e3 * cartesian['rms']:.3f} mm, final "
+          f"{1e3 * cartesian['final']:.3f} mm")
+    if "final_distance_to_target_m" in summary:
+        final = summary["final_distance_to_target_m"]
+        print(f"  final distance to the target: simulated {1e3 * final['simulated']:.3f} mm, "
+              f"measured {1e3 * final['measured']:.3f} mm")
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from dlcc.compare import compare_run
+    from dlcc.output import write_comparison
+
+    comparison = compare_run(args.run_dir, args.measured)
+    out = Path(args.out or Path(args.run_dir) / "compare")
+    write_comparison(comparison, out)
+    print(f"{args.measured} against the simulation in {args.run_dir}:")
+    _print_comparison(comparison.summary)
+    print(f"  outputs in {out}/")
+    return 0
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from dlcc.experiment import run_experiment
+
+    result = run_experiment(args.scenario, args.out or f"dlcc-out/{args.scenario}")
+    print(f"{result.experiment.scenario}: ideal simulation vs realistic plant "
+          f"({result.experiment.t[-1]:.2f} s)")
+    print(f"  experiment status {result.experiment.status}; final distance to goal "
+          f"{1e3 * result.experiment.summary()['final_distance_to_goal_m']:.3f} mm")
+    _print_comparison(result.comparison.summary)
+    print(f"  outputs in {result.out}/ (simulation/, experiment/, measured.csv, compare/)")
+    if result.experiment.status != "ok":
+        print(f"dlcc: {result.experiment.message}", file=sys.stderr)
+        return EXIT_DIVERGED
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     print_ik_table()
-    return 0
+    print()
+    return run_capacity("paper-ptp", args.out, 1, None)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -96,8 +246,32 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("scenario")
     sim.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
     sim.set_defaults(run=_cmd_simulate)
-    commands.add_parser("demo", help="the main job on the bundled default").set_defaults(
-        run=_cmd_demo)
+    for name, run, text in (("capacity", _cmd_capacity, "DLCC search of a scenario"),
+                            ("tradeoff", _cmd_tradeoff, "gain sweep: accuracy vs torque")):
+        sub = commands.add_parser(name, help=text)
+        sub.add_argument("scenario")
+        sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+        sub.add_argument("--workers", type=int, default=1, help="local worker processes")
+        sub.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        sub.set_defaults(run=run)
+    mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
+    mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
+    mjcf.add_argument("out", help="output .xml file")
+    mjcf.add_argument("--payload-kg", type=float, default=0.0, help="payload at the tool (kg)")
+    mjcf.set_defaults(run=_cmd_export_mjcf)
+    compare = commands.add_parser("compare", help="compare a simulate run with measured angles")
+    compare.add_argument("run_dir", help="output folder of dlcc simulate")
+    compare.add_argument("measured", help="CSV with t_s, q1_rad ... q6_rad columns")
+    compare.add_argument("--out", help="output folder (default RUN_DIR/compare)")
+    compare.set_defaults(run=_cmd_compare)
+    experiment = commands.add_parser("experiment", help="simulation vs realistic-plant workflow")
+    experiment.add_argument("scenario")
+    experiment.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+    experiment.set_defaults(run=_cmd_experiment)
+    demo = commands.add_parser("demo", help="the main job on the bundled default: the paper's "
+                               "IK table and the DLCC of paper-ptp")
+    demo.add_argument("--out", help="output folder (default dlcc-out/paper-ptp)")
+    demo.set_defaults(run=_cmd_demo)
     return parser
 
 

@@ -8,7 +8,7 @@ speed (rad/s). The torque reaching the arm is the command clipped to [U_min(w), 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,6 +21,10 @@ class MotorLimits:
 
     stall_torque: np.ndarray  # Us, N m
     slope: np.ndarray  # Us / ws, N m s/rad
+    negative_stall_torque: np.ndarray = field(init=False, repr=False)  # -Us, cached
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "negative_stall_torque", -np.asarray(self.stall_torque))
 
     @classmethod
     def from_motors(cls, motors: Motors) -> MotorLimits:
@@ -34,18 +38,26 @@ class MotorLimits:
 
     def saturate(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The command tau (N m) clipped to the speed-dependent bounds at qd (rad/s)."""
+        # clip(tau + drop, -Us, Us) - drop, in place: this runs at every RK4 stage.
         drop = self.slope * qd
-        return np.minimum(np.maximum(tau, -self.stall_torque - drop), self.stall_torque - drop)
+        shifted = tau + drop
+        np.maximum(shifted, self.negative_stall_torque, out=shifted)
+        np.minimum(shifted, self.stall_torque, out=shifted)
+        shifted -= drop
+        return shifted
 
     def usage(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """How much of the available torque a command uses: > 1 means beyond the bound.
 
         tau / U_max(w) for tau >= 0 and tau / U_min(w) for tau < 0; where the bound on that side
         is zero or of the wrong sign (speed above ws) any command in that direction is infinite
-        use, and a zero command is zero use.
+        use, and a zero command is zero use. Above ws the whole band lies on one side of zero, so
+        a command outside it whose ratio would not exceed 1 (zero, or a weaker torque than the
+        band allows) is infinite use too: > 1 exactly when the motor cannot deliver the command.
         """
         lo, hi = self.bounds(qd)
         bound = np.where(tau >= 0.0, hi, lo)
         with np.errstate(divide="ignore", invalid="ignore"):
             ratio = np.where(bound * np.sign(tau) > 0.0, tau / bound, np.inf)
-        return np.where(tau == 0.0, 0.0, ratio)
+        ratio = np.where(tau == 0.0, 0.0, ratio)
+        return np.where(((tau > hi) | (tau < lo)) & (ratio <= 1.0), np.inf, ratio)

@@ -93,7 +93,63 @@ def write_simulation(result, out: Path) -> list[Path]:
                        ("joint_torques.png", plots.joint_torques),
                        ("path_3d.png", plots.path_3d),
                        ("tracking_error.png", plots.tracking_error)):
-        figure = make(result)
-        written.append(save_figure(out / name, figure))
-        plots.close(figure)
+        written.append(_figure(out / name, make, result))
     return written
+
+
+def _figure(path: Path, make, result) -> Path:
+    from dlcc import plots
+
+    figure = make(result)
+    try:
+        return save_figure(path, figure)
+    finally:
+        plots.close(figure)
+
+
+def write_capacity(result, out: Path) -> list[Path]:
+    """capacity.json and capacity.png of a DLCC search into folder out."""
+    from dlcc import plots
+
+    out = Path(out)
+    written = [write_json(out / "capacity.json", result.as_dict())]
+    if result.evaluations:
+        written.append(_figure(out / "capacity.png", plots.capacity_curve, result))
+    return written
+
+
+TRADEOFF_COLUMNS = ("natural_frequency", "damping_ratio", "kp", "kd", "max_error_m",
+                    "max_torque_ratio", "saturated", "dlcc_kg", "pareto")
+
+
+def write_tradeoff(result, out: Path) -> list[Path]:
+    """tradeoff.json, tradeoff.csv and tradeoff.png (Pareto figure) into folder out."""
+    from dlcc import plots
+
+    out = Path(out)
+    rows = np.array([[np.nan if getattr(p, c) is None else float(getattr(p, c))
+                      for c in TRADEOFF_COLUMNS] for p in result.points]).reshape(
+                          -1, len(TRADEOFF_COLUMNS))
+    header = ["natural_frequency_rad_s", "damping_ratio", "kp_1_s2", "kd_1_s", "max_error_m",
+              "max_torque_ratio", "saturated", "dlcc_kg", "pareto"]
+    written = [write_json(out / "tradeoff.json", result.as_dict()),
+               write_csv(out / "tradeoff.csv", header, rows)]
+    if result.points:
+        written.append(_figure(out / "tradeoff.png", plots.pareto, result))
+    return written
+
+
+def write_comparison(comparison, out: Path) -> list[Path]:
+    """compare.json and the two comparison figures into folder out."""
+    from dlcc import plots
+
+    out = Path(out)
+    return [write_json(out / "compare.json", comparison.summary),
+            _figure(out / "compare_joint_angles.png", plots.compare_joint_angles, comparison),
+            _figure(out / "compare_path_3d.png", plots.compare_path, comparison)]
+
+
+def write_joint_log(path: Path, t: np.ndarray, q: np.ndarray) -> Path:
+    """A joint-angle CSV in the measured-data format (t_s, q1_rad ... q6_rad)."""
+    header = ["t_s"] + [f"q{j + 1}_rad" for j in range(q.shape[1])]
+    return write_csv(path, header, np.column_stack([t, q]))

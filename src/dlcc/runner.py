@@ -38,6 +38,7 @@ class Prepared:
     reference: Reference
     tool_desired: np.ndarray  # (N, 3) m
     limits: MotorLimits
+    goal_position: np.ndarray  # (3,) m: the motion's final target (FK of the goal joints)
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,10 @@ class SimulationResult:
     """One closed-loop run: arrays on the time grid t (s) in SI units, and its metrics."""
 
     scenario: str
+    robot: str  # bundled name or path
     payload_kg: float
     error_bound_m: float
+    goal_position: np.ndarray  # (3,) m
     status: str
     message: str
     t: np.ndarray
@@ -74,9 +77,13 @@ class SimulationResult:
         """The run's headline numbers (JSON-ready)."""
         return {
             "scenario": self.scenario,
+            "robot": self.robot,
             "status": self.status,
             "message": self.message,
             "payload_kg": self.payload_kg,
+            "goal_position_m": self.goal_position.tolist(),
+            "final_distance_to_goal_m": float(
+                np.linalg.norm(self.tool_position[-1] - self.goal_position)),
             "error_bound_m": self.error_bound_m,
             "within_error_bound": self.within_error_bound,
             "within_torque_bound": self.within_torque_bound,
@@ -126,9 +133,12 @@ def prepare(scenario: Scenario | str) -> Prepared:
         reference = Reference.from_trajectory(trajectory, t)
     except UnreachableError as exc:
         raise InputError(scenario.file, "trajectory", "circle", str(exc)) from None
+    tool_desired = robot.tool_positions(reference.q)
+    goal = (robot.tool_position(trajectory.q_goal) if isinstance(trajectory, PointToPoint)
+            else tool_desired[-1])
     return Prepared(scenario=scenario, robot=robot, trajectory=trajectory,
-                    reference=reference, tool_desired=robot.tool_positions(reference.q),
-                    limits=MotorLimits.from_motors(robot.description.motors))
+                    reference=reference, tool_desired=tool_desired,
+                    limits=MotorLimits.from_motors(robot.description.motors), goal_position=goal)
 
 
 def _controller_model(prepared: Prepared, payload_kg: float) -> Robot:
@@ -201,7 +211,8 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
     metrics = compute_metrics(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command,
                               tool, tool_desired, prepared.limits)
     return SimulationResult(
-        scenario=scenario.name, payload_kg=payload, error_bound_m=scenario.error_bound_m,
+        scenario=scenario.name, robot=scenario.robot, payload_kg=payload,
+        error_bound_m=scenario.error_bound_m, goal_position=prepared.goal_position,
         status=trace.status, message=trace.message, t=trace.t, q=trace.q, qd=trace.qd,
         q_d=reference.q[:n], qd_d=reference.qd[:n], tau_command=trace.tau_command,
         tau_applied=trace.tau_applied, tau_min=tau_min, tau_max=tau_max, tool_position=tool,

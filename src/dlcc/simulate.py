@@ -162,7 +162,8 @@ def run_fixed_step(
             applied_log[i] = plant.limits.saturate(command, qd)
             break
         q, qd, applied_log[i] = plant.step(command, dt)
-        if not np.all(np.abs(qd) <= speed_limit) or not np.all(np.isfinite(q)):
+        # NaN fails the comparison too; a non-finite q always drags qd along within a step.
+        if not (np.abs(qd) <= speed_limit).all():
             status = STATUS_DIVERGED
             message = (f"diverged at t = {t[i + 1]:.4f} s: joint speeds {np.round(qd, 3).tolist()}"
                        f" rad/s (limit {np.round(speed_limit, 3).tolist()})")

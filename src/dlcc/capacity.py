@@ -1,0 +1,306 @@
+"""Dynamic load carrying capacity (DLCC): the heaviest payload meeting both constraints.
+
+Constraints over the whole motion: (a) the Cartesian error of Eq. 24 stays within the bound;
+(b) every joint's commanded torque stays within its speed-dependent motor bounds (Eqs. 22-23).
+
+Search (as the paper, then refined): payloads live on a grid of `resolution_kg`. Starting at
+`start_kg`, the payload is raised by `step_kg` until a constraint fails, then by doubling steps
+until the other fails too (or the ceiling is reached); each constraint's first failing
+interval is then bisected on the grid
+until it is one resolution wide. So the capacity c passed when simulated and c + resolution
+failed. Below the first scan point, payload 0 is tried. Monotonicity is not assumed: every
+evaluation is recorded and the result is flagged when a larger payload passed a constraint
+that a smaller one failed.
+
+Evaluations run through an executor (serial, local processes, Dask). With more workers the scan
+and the bisection evaluate ahead speculatively, but only the points the serial search visits
+are used and recorded, so every executor gives the identical result.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
+
+from dlcc.controller import Gains
+from dlcc.evaluation import Evaluation, evaluate
+from dlcc.executors import make_executor
+from dlcc.scenario import CapacitySpec, Scenario, load_scenario
+
+CONSTRAINTS = ("error", "torque")
+FOUND, ZERO, ABOVE_CEILING, INTERRUPTED = "found", "zero", "above-ceiling", "interrupted"
+
+
+@dataclass(frozen=True)
+class ConstraintCapacity:
+    """Capacity under one constraint (kg) and where it binds."""
+
+    constraint: str
+    capacity_kg: float | None  # None when interrupted before it was known
+    status: str  # found | zero | above-ceiling | interrupted
+    first_failure_kg: float | None
+    joint: int | None  # 1-based joint where it binds at first_failure_kg
+    time_s: float | None  # when it binds at first_failure_kg
+
+
+@dataclass(frozen=True)
+class CapacityResult:
+    scenario: str
+    dlcc_kg: float | None
+    limited_by: str | None  # "error", "torque", "error and torque"; None above the ceiling
+    status: str  # found | zero | above-ceiling | interrupted
+    error: ConstraintCapacity
+    torque: ConstraintCapacity
+    error_bound_m: float
+    resolution_kg: float
+    ceiling_kg: float
+    non_monotonic: bool
+    non_monotonic_notes: list[str]
+    evaluations: list[Evaluation] = field(default_factory=list)
+
+    @property
+    def binding(self) -> ConstraintCapacity | None:
+        if self.limited_by is None:
+            return None
+        return self.error if self.limited_by.startswith("error") else self.torque
+
+    def as_dict(self) -> dict:
+        binding = self.binding
+        return {
+            "scenario": self.scenario,
+            "dlcc_kg": self.dlcc_kg,
+            "limited_by": self.limited_by,
+            "status": self.status,
+            "capacity_error_kg": self.error.capacity_kg,
+            "capacity_torque_kg": self.torque.capacity_kg,
+            "capacity_error_status": self.error.status,
+            "capacity_torque_status": self.torque.status,
+            "binding_joint": binding.joint if binding else None,
+            "binding_time_s": binding.time_s if binding else None,
+            "binding_payload_kg": binding.first_failure_kg if binding else None,
+            "error_bound_m": self.error_bound_m,
+            "resolution_kg": self.resolution_kg,
+            "ceiling_kg": self.ceiling_kg,
+            "non_monotonic": self.non_monotonic,
+            "non_monotonic_notes": self.non_monotonic_notes,
+            "evaluations": [e.as_dict() for e in self.evaluations],
+        }
+
+
+def _passes(evaluation: Evaluation, constraint: str) -> bool:
+    return evaluation.passes_error if constraint == "error" else evaluation.passes_torque
+
+
+class _Search:
+    """Bookkeeping of one search on the integer payload grid k * resolution."""
+
+    def __init__(self, evaluate_many: Callable[[list[float]], list[Evaluation]],
+                 spec: CapacitySpec, workers: int, progress: Callable | None):
+        self.evaluate_many = evaluate_many
+        self.resolution = spec.resolution_kg
+        self.workers = max(1, workers)
+        self.progress = progress
+        self.k_ceiling = int(math.floor(spec.ceiling_kg / self.resolution + 1e-9))
+        self.k_start = min(int(round(spec.start_kg / self.resolution)), self.k_ceiling)
+        self.k_step = max(1, int(round(spec.step_kg / self.resolution)))
+        self.cache: dict[int, Evaluation] = {}
+        self.visited: list[int] = []
+        span = max(self.k_ceiling - self.k_start, 0)
+        self.estimate = span // self.k_step + 2 + 2 * math.ceil(math.log2(self.k_step + 1))
+
+    def payload(self, k: int) -> float:
+        return round(k * self.resolution, 12)
+
+    def compute(self, ks: list[int]) -> None:
+        todo = list(dict.fromkeys(k for k in ks if k not in self.cache))
+        if todo:
+            for k, result in zip(todo, self.evaluate_many([self.payload(k) for k in todo]),
+                                 strict=True):
+                self.cache[k] = result
+
+    def visit(self, k: int) -> Evaluation:
+        self.compute([k])
+        if k not in self.visited:
+            self.visited.append(k)
+            if self.progress is not None:
+                self.progress(len(self.visited), max(self.estimate, len(self.visited)))
+        return self.cache[k]
+
+    def scan(self) -> dict[str, tuple[int | None, int | None]]:
+        """Raise the payload by steps; per constraint (last pass, first failure) grid indices.
+
+        Once one constraint has failed, the step doubles at every point until the other one
+        fails too (or the ceiling is reached), so a far-away second capacity costs a few
+        simulations instead of a long scan.
+        """
+        bracket: dict[str, tuple[int | None, int | None]] = {}
+        last_pass: dict[str, int | None] = {c: None for c in CONSTRAINTS}
+        k, step = self.k_start, self.k_step
+        while True:
+            if k not in self.cache:
+                self.compute(self._ahead(k, step, doubling=bool(bracket)))
+            result = self.visit(k)
+            for c in CONSTRAINTS:
+                if c in bracket:
+                    continue
+                if _passes(result, c):
+                    last_pass[c] = k
+                else:
+                    bracket[c] = (last_pass[c], k)
+            if len(bracket) == len(CONSTRAINTS) or k >= self.k_ceiling:
+                break
+            if bracket:
+                step *= 2
+            k = min(k + step, self.k_ceiling)
+        for c in CONSTRAINTS:
+            bracket.setdefault(c, (last_pass[c], None))
+        return bracket
+
+    def _ahead(self, k: int, step: int, doubling: bool) -> list[int]:
+        """The next scan points (one per worker) if no constraint changes state meanwhile."""
+        points = [k]
+        while len(points) < self.workers and points[-1] < self.k_ceiling:
+            step = step * 2 if doubling else step
+            points.append(min(points[-1] + step, self.k_ceiling))
+        return points
+
+    def bisect(self, intervals: dict[str, tuple[int, int]]) -> dict[str, tuple[int, int]]:
+        """Narrow each (pass, fail) interval to adjacent grid points, speculating ahead."""
+        intervals = dict(intervals)
+        while any(hi - lo > 1 for lo, hi in intervals.values()):
+            active = [c for c, (lo, hi) in intervals.items() if hi - lo > 1]
+            depth = max(1, int(math.log2(self.workers // len(active) + 1)))
+            ahead = []
+            for c in active:
+                ahead += _midpoints(*intervals[c], depth)
+            self.compute(ahead)
+            for c in active:
+                lo, hi = intervals[c]
+                for _ in range(depth):
+                    if hi - lo <= 1:
+                        break
+                    mid = (lo + hi) // 2
+                    if _passes(self.visit(mid), c):
+                        lo = mid
+                    else:
+                        hi = mid
+                intervals[c] = (lo, hi)
+        return intervals
+
+
+def _midpoints(lo: int, hi: int, depth: int) -> list[int]:
+    """All bisection points of [lo, hi] down to `depth` levels (the serial path is among them)."""
+    if depth == 0 or hi - lo <= 1:
+        return []
+    mid = (lo + hi) // 2
+    return [mid] + _midpoints(lo, mid, depth - 1) + _midpoints(mid, hi, depth - 1)
+
+
+def search_capacity(
+    evaluate_many: Callable[[list[float]], list[Evaluation]],
+    spec: CapacitySpec,
+    error_bound_m: float,
+    scenario_name: str = "",
+    workers: int = 1,
+    progress: Callable | None = None,
+) -> CapacityResult:
+    """Run the DLCC search with a batch evaluator (payloads in kg -> Evaluations)."""
+    search = _Search(evaluate_many, spec, workers, progress)
+    try:
+        bracket = search.scan()
+        intervals, outcome = {}, {}
+        for c, (last_pass, first_fail) in bracket.items():
+            if first_fail is None:
+                outcome[c] = (ABOVE_CEILING, search.k_ceiling, None)
+            elif last_pass is None:
+                if first_fail == 0 or not _passes(search.visit(0), c):
+                    outcome[c] = (ZERO, 0, 0 if first_fail == 0 else min(first_fail, 0) or 0)
+                else:
+                    intervals[c] = (0, first_fail)
+            else:
+                intervals[c] = (last_pass, first_fail)
+        for c, (lo, hi) in search.bisect(intervals).items():
+            outcome[c] = (FOUND, lo, hi)
+    except KeyboardInterrupt:
+        return _interrupted(search, spec, error_bound_m, scenario_name)
+    per = {c: _constraint(search, c, *outcome[c]) for c in CONSTRAINTS}
+    return _result(search, spec, error_bound_m, scenario_name, per)
+
+
+def _constraint(search: _Search, c: str, status: str, k_capacity: int,
+                k_fail: int | None) -> ConstraintCapacity:
+    joint = time_s = None
+    if k_fail is not None:
+        failing = search.cache[k_fail]
+        joint = failing.worst_error_joint if c == "error" else failing.max_torque_ratio_joint
+        time_s = failing.max_error_time_s if c == "error" else failing.max_torque_ratio_time_s
+    return ConstraintCapacity(
+        constraint=c, capacity_kg=search.payload(k_capacity), status=status,
+        first_failure_kg=None if k_fail is None else search.payload(k_fail),
+        joint=joint, time_s=time_s)
+
+
+def _non_monotonic(evaluations: list[Evaluation]) -> list[str]:
+    notes = []
+    ordered = sorted(evaluations, key=lambda e: e.payload_kg)
+    for c in CONSTRAINTS:
+        failed_at = None
+        for e in ordered:
+            if not _passes(e, c):
+                failed_at = failed_at if failed_at is not None else e.payload_kg
+            elif failed_at is not None:
+                notes.append(f"{c} bound: {e.payload_kg:g} kg passes although {failed_at:g} kg "
+                             "failed (capacity is not monotonic in the payload here)")
+                break
+    return notes
+
+
+def _result(search: _Search, spec: CapacitySpec, error_bound_m: float, name: str,
+            per: dict[str, ConstraintCapacity]) -> CapacityResult:
+    evaluations = [search.cache[k] for k in search.visited]
+    error, torque = per["error"], per["torque"]
+    if error.status == ABOVE_CEILING and torque.status == ABOVE_CEILING:
+        limited_by, status = None, ABOVE_CEILING
+    else:
+        candidates = [c for c in (error, torque) if c.status != ABOVE_CEILING]
+        smallest = min(c.capacity_kg for c in candidates)
+        limited_by = " and ".join(c.constraint for c in candidates if c.capacity_kg == smallest)
+        status = ZERO if smallest == 0.0 and any(c.status == ZERO for c in candidates) else FOUND
+    notes = _non_monotonic(evaluations)
+    return CapacityResult(
+        scenario=name, dlcc_kg=min(error.capacity_kg, torque.capacity_kg),
+        limited_by=limited_by, status=status, error=error, torque=torque,
+        error_bound_m=error_bound_m, resolution_kg=spec.resolution_kg,
+        ceiling_kg=search.payload(search.k_ceiling), non_monotonic=bool(notes),
+        non_monotonic_notes=notes, evaluations=evaluations)
+
+
+def _interrupted(search: _Search, spec: CapacitySpec, error_bound_m: float,
+                 name: str) -> CapacityResult:
+    unknown = {c: ConstraintCapacity(c, None, INTERRUPTED, None, None, None)
+               for c in CONSTRAINTS}
+    evaluations = [search.cache[k] for k in search.visited]
+    return CapacityResult(
+        scenario=name, dlcc_kg=None, limited_by=None, status=INTERRUPTED,
+        error=unknown["error"], torque=unknown["torque"], error_bound_m=error_bound_m,
+        resolution_kg=spec.resolution_kg, ceiling_kg=search.payload(search.k_ceiling),
+        non_monotonic=False, non_monotonic_notes=[], evaluations=evaluations)
+
+
+def scenario_capacity(scenario: Scenario, gains: Gains | None, executor,
+                      progress: Callable | None = None) -> CapacityResult:
+    """DLCC of a scenario (optionally with other gains) on a given executor."""
+    task = partial(evaluate, scenario, gains)
+    return search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,
+                           scenario.error_bound_m, scenario.name, executor.workers, progress)
+
+
+def capacity(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
+             progress: Callable | None = None) -> CapacityResult:
+    """DLCC of a scenario (name, path or Scenario): local processes, or Dask at `scheduler`."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    with make_executor(workers, scheduler) as executor:
+        return scenario_capacity(scenario, None, executor, progress)

@@ -1,0 +1,156 @@
+"""Simulation against measurement (the paper's Sec. 4, Figs. 11-12).
+
+A measured file is a CSV whose first line is a header naming at least the columns
+``t_s`` (time, s, strictly increasing) and ``q1_rad`` ... ``q6_rad`` (joint angles, rad); other
+columns are ignored, so a dlcc ``timeseries.csv`` is itself a valid measured file. The measured
+angles are resampled (linear interpolation) onto the simulated time base where both overlap, the
+measured end-effector path is computed by FK of the run's robot and payload, and the joint and
+Cartesian differences (max, RMS, final) are reported.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dlcc.errors import InputError
+from dlcc.robot import Robot, load_robot
+
+TIME_COLUMN = "t_s"
+JOINT_COLUMNS = tuple(f"q{j}_rad" for j in range(1, 7))
+
+
+@dataclass(frozen=True)
+class JointLog:
+    """Joint angles q (N, 6) rad at times t (N,) s."""
+
+    t: np.ndarray
+    q: np.ndarray
+
+
+def load_joint_log(path: str | Path) -> JointLog:
+    """Read a measured (or simulated) joint-angle CSV; errors name the line and column."""
+    path = Path(path)
+    try:
+        handle = open(path, newline="")
+    except OSError as exc:
+        raise InputError(path, "<file>", str(path), f"cannot be read ({exc.strerror})") from None
+    with handle:
+        rows = csv.reader(handle)
+        header = next(rows, None)
+        if header is None:
+            raise InputError(path, "line 1", "", "empty file: needs a header line naming "
+                             f"{TIME_COLUMN}, {', '.join(JOINT_COLUMNS)}")
+        header = [name.strip() for name in header]
+        missing = [c for c in (TIME_COLUMN, *JOINT_COLUMNS) if c not in header]
+        if missing:
+            raise InputError(path, "line 1 (header)", ",".join(header),
+                             f"missing column {missing[0]} (needs {TIME_COLUMN}, "
+                             f"{', '.join(JOINT_COLUMNS)})")
+        wanted = [header.index(c) for c in (TIME_COLUMN, *JOINT_COLUMNS)]
+        values = []
+        for line, row in enumerate(rows, start=2):
+            if not row or all(not cell.strip() for cell in row):
+                continue
+            if len(row) != len(header):
+                raise InputError(path, f"line {line}", ",".join(row),
+                                 f"has {len(row)} cells, the header has {len(header)}")
+            record = []
+            for index in wanted:
+                try:
+                    number = float(row[index])
+                except ValueError:
+                    number = math.nan
+                if not math.isfinite(number):
+                    raise InputError(path, f"line {line}, column {header[index]}", row[index],
+                                     "must be a finite number")
+                record.append(number)
+            if values and record[0] <= values[-1][0]:
+                raise InputError(path, f"line {line}, column {TIME_COLUMN}", record[0],
+                                 f"time must increase (previous row: {values[-1][0]})")
+            values.append(record)
+    if len(values) < 2:
+        raise InputError(path, "rows", len(values), "needs at least two data rows")
+    data = np.array(values)
+    return JointLog(t=data[:, 0], q=data[:, 1:])
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Differences measured - simulated on the common time base."""
+
+    t: np.ndarray
+    q_simulated: np.ndarray
+    q_measured: np.ndarray
+    tool_simulated: np.ndarray
+    tool_measured: np.ndarray
+    summary: dict
+
+
+def _stats(difference: np.ndarray) -> dict:
+    """max |d|, RMS and final value along time of a (N,) or (N, k) difference."""
+    magnitude = np.abs(difference)
+    return {"max": magnitude.max(axis=0).tolist(),
+            "rms": np.sqrt(np.mean(difference**2, axis=0)).tolist(),
+            "final": difference[-1].tolist()}
+
+
+def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
+                 target: np.ndarray | None = None) -> Comparison:
+    """Resample measured onto the simulated times they share and compare (rad, m)."""
+    start, end = max(simulated.t[0], measured.t[0]), min(simulated.t[-1], measured.t[-1])
+    keep = (simulated.t >= start - 1e-12) & (simulated.t <= end + 1e-12)
+    if keep.sum() < 2:
+        raise InputError("measured", "t_s", [measured.t[0], measured.t[-1]],
+                         f"does not overlap the simulated time span "
+                         f"[{simulated.t[0]:g}, {simulated.t[-1]:g}] s")
+    t = simulated.t[keep]
+    q_sim = simulated.q[keep]
+    q_meas = np.column_stack([np.interp(t, measured.t, measured.q[:, j]) for j in range(6)])
+    tool_sim, tool_meas = robot.tool_positions(q_sim), robot.tool_positions(q_meas)
+    joint = _stats(q_meas - q_sim)
+    cartesian = np.linalg.norm(tool_meas - tool_sim, axis=1)
+    summary = {
+        "overlap_s": [float(t[0]), float(t[-1])],
+        "samples": int(len(t)),
+        "joint_difference_rad": joint,
+        "cartesian_difference_m": {"max": float(cartesian.max()),
+                                   "max_time_s": float(t[np.argmax(cartesian)]),
+                                   "rms": float(np.sqrt(np.mean(cartesian**2))),
+                                   "final": float(cartesian[-1])},
+    }
+    if target is not None:
+        summary["final_distance_to_target_m"] = {
+            "simulated": float(np.linalg.norm(tool_sim[-1] - target)),
+            "measured": float(np.linalg.norm(tool_meas[-1] - target))}
+    return Comparison(t=t, q_simulated=q_sim, q_measured=q_meas, tool_simulated=tool_sim,
+                      tool_measured=tool_meas, summary=summary)
+
+
+def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
+    """Compare a `dlcc simulate` output folder with a measured joint-angle CSV."""
+    run_dir = Path(run_dir)
+    summary_path = run_dir / "summary.json"
+    try:
+        run_summary = json.loads(summary_path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InputError(summary_path, "<file>", str(summary_path),
+                         f"not a dlcc run folder (summary.json unreadable: {exc})") from None
+    for key in ("robot", "payload_kg"):
+        if key not in run_summary:
+            raise InputError(summary_path, key, None, "missing: not a dlcc simulate summary")
+    robot = load_robot(run_summary["robot"], payload_kg=run_summary["payload_kg"])
+    simulated = load_joint_log(run_dir / "timeseries.csv")
+    measured = load_joint_log(measured_path)
+    target = run_summary.get("goal_position_m")
+    comparison = compare_logs(robot, simulated, measured,
+                              None if target is None else np.asarray(target))
+    comparison.summary.update({"run_dir": str(run_dir), "measured": str(measured_path),
+                               "robot": run_summary["robot"],
+                               "payload_kg": run_summary["payload_kg"]})
+    return comparison

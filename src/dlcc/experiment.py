@@ -1,0 +1,51 @@
+"""The whole simulation-against-experiment workflow in one call (the paper's Sec. 4).
+
+1. "simulation": the scenario on dlcc's own ideal plant (no friction, ideal sensors, no delay);
+2. "experiment": the scenario as given, typically on MuJoCo with friction, armature, sensor
+   noise and control delay, standing in for the real arm; its encoder readings (the scenario's
+   sensor model applied to the true angles) are written as measured.csv;
+3. "compare": measured.csv against the simulation, as `dlcc compare` does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from dlcc.compare import Comparison, compare_run
+from dlcc.output import write_comparison, write_joint_log, write_simulation
+from dlcc.runner import SimulationResult, simulate
+from dlcc.scenario import PlantSpec, Scenario, SensorSpec, load_scenario
+from dlcc.simulate import Sensors
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    simulation: SimulationResult
+    experiment: SimulationResult
+    comparison: Comparison
+    out: Path
+
+
+def run_experiment(scenario: Scenario | str, out: str | Path) -> ExperimentResult:
+    """Simulate ideally, 'measure' on the realistic plant, and compare; outputs under out."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    out = Path(out)
+    ideal = replace(scenario, plant=PlantSpec(), sensors=SensorSpec(), control_delay_samples=0)
+    simulation = simulate(ideal)
+    write_simulation(simulation, out / "simulation")
+    experiment = simulate(scenario)
+    write_simulation(experiment, out / "experiment")
+    spec = scenario.sensors
+    encoder = Sensors(spec.encoder_resolution, spec.position_noise, 0.0, spec.seed + 1)
+    measured_q = np.array([encoder.measure(np.random.default_rng(spec.seed + 1 + i), q, q)[0]
+                           for i, q in enumerate(experiment.q)]) if not encoder.ideal \
+        else experiment.q
+    measured = write_joint_log(out / "measured.csv", experiment.t, measured_q)
+    comparison = compare_run(out / "simulation", measured)
+    write_comparison(comparison, out / "compare")
+    return ExperimentResult(simulation=simulation, experiment=experiment,
+                            comparison=comparison, out=out)

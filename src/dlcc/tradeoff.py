@@ -1,0 +1,118 @@
+"""Accuracy against actuator use as the gains grow (the paper's Sec. 3.2 and conclusion).
+
+For every (natural frequency wn, damping ratio zeta) of a grid, the same gains on all joints
+(Kp = wn^2, Kd = 2 zeta wn), the scenario is simulated at its payload (max error, max torque
+ratio, saturation) and, optionally, its DLCC is searched. The Pareto front holds the points no
+other point beats in both max error and max torque ratio; the best-capacity point is the one
+with the largest DLCC.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from functools import partial
+
+from dlcc.capacity import scenario_capacity
+from dlcc.controller import Gains
+from dlcc.evaluation import evaluate
+from dlcc.executors import SerialExecutor, make_executor
+from dlcc.scenario import Scenario, load_scenario
+
+
+@dataclass(frozen=True)
+class TradeoffPoint:
+    natural_frequency: float  # rad/s
+    damping_ratio: float
+    kp: float  # 1/s^2
+    kd: float  # 1/s
+    max_error_m: float
+    max_torque_ratio: float
+    saturated: bool
+    status: str
+    dlcc_kg: float | None
+    limited_by: str | None
+    pareto: bool = False
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class TradeoffResult:
+    scenario: str
+    payload_kg: float
+    error_bound_m: float
+    points: list[TradeoffPoint]
+    best_capacity: TradeoffPoint | None
+    interrupted: bool = False  # Ctrl-C: points holds the grid points finished before it
+
+    @property
+    def pareto_front(self) -> list[TradeoffPoint]:
+        return sorted((p for p in self.points if p.pareto), key=lambda p: p.max_torque_ratio)
+
+    def as_dict(self) -> dict:
+        return {
+            "scenario": self.scenario,
+            "payload_kg": self.payload_kg,
+            "error_bound_m": self.error_bound_m,
+            "interrupted": self.interrupted,
+            "best_capacity": self.best_capacity.as_dict() if self.best_capacity else None,
+            "pareto_front": [p.as_dict() for p in self.pareto_front],
+            "points": [p.as_dict() for p in self.points],
+        }
+
+
+def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
+                        gain_point: tuple[float, float]) -> TradeoffPoint:
+    """One grid point: a simulation at the scenario payload and, optionally, its DLCC."""
+    wn, zeta = gain_point
+    gains = Gains.from_frequency(wn, zeta, dof=6)
+    run = evaluate(scenario, gains, scenario.payload_kg)
+    found = scenario_capacity(scenario, gains, SerialExecutor()) if with_capacity else None
+    return TradeoffPoint(
+        natural_frequency=wn, damping_ratio=zeta, kp=float(gains.kp[0]), kd=float(gains.kd[0]),
+        max_error_m=run.max_error_m, max_torque_ratio=run.max_torque_ratio,
+        saturated=run.saturated, status=run.status,
+        dlcc_kg=found.dlcc_kg if found else None, limited_by=found.limited_by if found else None)
+
+
+def pareto_flags(errors: list[float], ratios: list[float]) -> list[bool]:
+    """True for points that no other point beats in both objectives (both minimised)."""
+    flags = []
+    for i, (e, r) in enumerate(zip(errors, ratios, strict=True)):
+        dominated = any(
+            (e2 <= e and r2 <= r) and (e2 < e or r2 < r)
+            for j, (e2, r2) in enumerate(zip(errors, ratios, strict=True)) if j != i)
+        flags.append(not dominated)
+    return flags
+
+
+def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
+             progress: Callable | None = None) -> TradeoffResult:
+    """Sweep the scenario's [tradeoff] gain grid; grid points run in parallel."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    spec = scenario.tradeoff
+    grid = [(wn, zeta) for zeta in spec.damping_ratio for wn in spec.natural_frequency]
+    task = partial(evaluate_gain_point, scenario, spec.capacity)
+    points, interrupted = [], False
+    with make_executor(workers, scheduler) as executor:
+        chunk = max(1, executor.workers)
+        try:
+            for start in range(0, len(grid), chunk):
+                points += executor.map(task, grid[start:start + chunk])
+                if progress is not None:
+                    progress(len(points), len(grid))
+        except KeyboardInterrupt:
+            interrupted = True
+    ok = [p for p in points if p.status == "ok"]
+    flags = dict(zip(map(id, ok), pareto_flags([p.max_error_m for p in ok],
+                                               [p.max_torque_ratio for p in ok]), strict=True))
+    points = [TradeoffPoint(**{**p.as_dict(), "pareto": flags.get(id(p), False)})
+              for p in points]
+    capable = [p for p in points if p.dlcc_kg is not None]
+    best = max(capable, key=lambda p: p.dlcc_kg) if capable else None
+    return TradeoffResult(scenario=scenario.name, payload_kg=scenario.payload_kg,
+                          error_bound_m=scenario.error_bound_m, points=points,
+                          best_capacity=best, interrupted=interrupted)
