@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -110,7 +111,7 @@ def _check_workers(args: argparse.Namespace) -> None:
 
 def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | None) -> int:
     """DLCC search with outputs; returns the exit status."""
-    from dlcc.capacity import capacity
+    from dlcc.capacity_search import capacity
     from dlcc.output import write_capacity
 
     progress = _Progress(f"DLCC {scenario}")
@@ -275,8 +276,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"dlcc: warning: {message}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    warnings.showwarning = _show_warning
     try:
         return args.run(args)
     except (InputError, UnreachableError) as exc:

@@ -7,8 +7,11 @@ managers. The function and items must be picklable for the process and Dask exec
 from __future__ import annotations
 
 import multiprocessing
+import signal
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
+
+from dlcc.errors import InputError
 
 
 class SerialExecutor:
@@ -26,6 +29,11 @@ class SerialExecutor:
         return None
 
 
+def _ignore_interrupts() -> None:
+    """Workers leave Ctrl-C to the parent, which stops the search and keeps what finished."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class ProcessExecutor:
     """A pool of local worker processes (fork start: workers inherit the loaded modules)."""
 
@@ -33,7 +41,8 @@ class ProcessExecutor:
         self.workers = workers
         context = multiprocessing.get_context(
             "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+        self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                                        initializer=_ignore_interrupts)
 
     def map(self, function: Callable, items: Iterable) -> list:
         return list(self.pool.map(function, items))
@@ -51,7 +60,11 @@ class DaskExecutor:
     def __init__(self, scheduler: str):
         from distributed import Client
 
-        self.client = Client(scheduler, timeout=30)
+        try:
+            self.client = Client(scheduler, timeout=30)
+        except OSError as exc:  # unreachable: a message (CLI exit 2), not a traceback
+            raise InputError("command line", "--scheduler", scheduler,
+                             f"cannot connect to the Dask scheduler ({exc})") from None
         self.workers = max(1, sum(self.client.nthreads().values()))
 
     def map(self, function: Callable, items: Iterable) -> list:

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from dlcc.closedloop import Sensors
 from dlcc.compare import Comparison, compare_run
 from dlcc.output import write_comparison, write_joint_log, write_simulation
 from dlcc.runner import SimulationResult, simulate
 from dlcc.scenario import PlantSpec, Scenario, SensorSpec, load_scenario
-from dlcc.simulate import Sensors
 
 
 @dataclass(frozen=True)

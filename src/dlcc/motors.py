@@ -38,13 +38,12 @@ class MotorLimits:
 
     def saturate(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """The command tau (N m) clipped to the speed-dependent bounds at qd (rad/s)."""
-        # clip(tau + drop, -Us, Us) - drop, in place: this runs at every RK4 stage.
+        # Clipped against the bounds themselves (not clip(tau + drop, -Us, Us) - drop, whose
+        # round trip changes a feasible command in its last bits); few temporaries: this runs
+        # at every RK4 stage.
         drop = self.slope * qd
-        shifted = tau + drop
-        np.maximum(shifted, self.negative_stall_torque, out=shifted)
-        np.minimum(shifted, self.stall_torque, out=shifted)
-        shifted -= drop
-        return shifted
+        clipped = np.maximum(tau, self.negative_stall_torque - drop)
+        return np.minimum(clipped, np.subtract(self.stall_torque, drop, out=drop), out=clipped)
 
     def usage(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """How much of the available torque a command uses: > 1 means beyond the bound.

@@ -12,19 +12,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlcc.controller import Gains
-from dlcc.errors import InputError, UnreachableError
-from dlcc.metrics import Metrics, compute_metrics
-from dlcc.motors import MotorLimits
-from dlcc.robot import Robot, load_robot
-from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
-from dlcc.simulate import (
+from dlcc.closedloop import (
     Reference,
     RigidBodyPlant,
     Sensors,
     run_adaptive,
     run_fixed_step,
 )
+from dlcc.controller import Gains
+from dlcc.errors import InputError, UnreachableError
+from dlcc.metrics import Metrics, compute_metrics
+from dlcc.motors import MotorLimits
+from dlcc.robot import Robot, load_robot
+from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
 from dlcc.trajectory import CartesianCircle, PointToPoint
 
 

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from functools import partial
 
-from dlcc.capacity import scenario_capacity
+from dlcc.capacity_search import scenario_capacity
 from dlcc.controller import Gains
 from dlcc.evaluation import evaluate
 from dlcc.executors import SerialExecutor, make_executor

@@ -176,17 +176,17 @@ class _Search:
             for c in active:
                 ahead += _midpoints(*intervals[c], depth)
             self.compute(ahead)
-            for c in active:
-                lo, hi = intervals[c]
-                for _ in range(depth):
+            for _ in range(depth):  # level by level, constraints in turn: the serial order
+                for c in active:
+                    lo, hi = intervals[c]
                     if hi - lo <= 1:
-                        break
+                        continue
                     mid = (lo + hi) // 2
                     if _passes(self.visit(mid), c):
                         lo = mid
                     else:
                         hi = mid
-                intervals[c] = (lo, hi)
+                    intervals[c] = (lo, hi)
         return intervals
 
 

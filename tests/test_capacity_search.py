@@ -1,0 +1,374 @@
+"""DLCC search (issue #4): the reported capacity against fresh simulations, and the search logic
+on fake evaluators (non-monotonic, zero, above the ceiling, divergence, interruption)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from importlib import resources
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dlcc.capacity_search import capacity, search_capacity
+from dlcc.evaluation import Evaluation, evaluate
+from dlcc.scenario import CapacitySpec, load_scenario
+
+WEAKEN = 0.6  # stall torques of the weakened seed6r, as a fraction of the paper's Table 1
+
+
+# ---------------------------------------------------------------- fake evaluators
+
+
+def fake_evaluation(payload: float, passes_error: bool, passes_torque: bool,
+                    status: str = "ok") -> Evaluation:
+    diverged = status != "ok"
+    return Evaluation(
+        payload_kg=float(payload),
+        max_error_m=math.inf if diverged else (0.001 if passes_error else 0.02),
+        max_error_time_s=0.5, max_torque_ratio=math.inf if diverged else
+        (0.5 if passes_torque else 1.5),
+        max_torque_ratio_joint=2, max_torque_ratio_time_s=0.1, worst_error_joint=3,
+        saturated=not passes_torque, status=status,
+        passes_error=passes_error and not diverged, passes_torque=passes_torque and not diverged)
+
+
+class Fake:
+    """payloads -> Evaluations from pass/fail rules; records every batch it is asked for."""
+
+    def __init__(self, error_ok, torque_ok, status=lambda p: "ok", interrupt_on_call=None):
+        self.error_ok, self.torque_ok, self.status = error_ok, torque_ok, status
+        self.interrupt_on_call = interrupt_on_call
+        self.calls: list[list[float]] = []
+
+    def __call__(self, payloads: list[float]) -> list[Evaluation]:
+        self.calls.append(list(payloads))
+        if self.interrupt_on_call is not None and len(self.calls) == self.interrupt_on_call:
+            raise KeyboardInterrupt
+        return [fake_evaluation(p, self.error_ok(p), self.torque_ok(p), self.status(p))
+                for p in payloads]
+
+    @property
+    def evaluated(self) -> list[float]:
+        return [p for batch in self.calls for p in batch]
+
+
+SPEC = CapacitySpec(start_kg=0.1, step_kg=0.1, ceiling_kg=5.0, resolution_kg=0.001)
+
+
+def payloads(result) -> list[float]:
+    return [e.payload_kg for e in result.evaluations]
+
+
+def on_grid(value: float, resolution: float) -> bool:
+    return abs(value / resolution - round(value / resolution)) < 1e-9
+
+
+# ---------------------------------------------------------------- search logic (fakes)
+
+
+def test_monotonic_fake_gives_the_exact_grid_capacity():
+    fake = Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345)
+    result = search_capacity(fake, SPEC, 0.01, "toy")
+    assert result.error.capacity_kg == 0.456 and result.error.first_failure_kg == 0.457
+    assert result.torque.capacity_kg == 1.234 and result.torque.first_failure_kg == 1.235
+    assert result.error.status == result.torque.status == "found"
+    assert result.dlcc_kg == 0.456 and result.limited_by == "error" and result.status == "found"
+    assert result.non_monotonic is False and result.non_monotonic_notes == []
+    # Where each bound binds comes from the first failing evaluation of that constraint.
+    assert result.error.joint == 3 and result.torque.joint == 2
+    d = result.as_dict()
+    assert d["binding_payload_kg"] == 0.457 and d["binding_joint"] == 3
+    assert d["capacity_error_kg"] == 0.456 and d["capacity_torque_kg"] == 1.234
+    # Every simulation is recorded once, on the grid, and nothing else was simulated.
+    assert len(set(payloads(result))) == len(payloads(result))
+    assert sorted(payloads(result)) == sorted(set(fake.evaluated))
+    assert all(on_grid(p, SPEC.resolution_kg) for p in payloads(result))
+    # The doubling second phase costs a few points, not a scan of 0.1 kg steps to 1.3 kg.
+    assert len(result.evaluations) < 30
+
+
+@pytest.mark.parametrize(("error_kg", "torque_kg", "limited_by", "dlcc"), [
+    (1.2345, 0.4567, "torque", 0.456),
+    (0.4567, 0.4567, "error and torque", 0.456),
+])
+def test_limited_by_names_the_smaller_capacity(error_kg, torque_kg, limited_by, dlcc):
+    result = search_capacity(Fake(lambda p: p <= error_kg, lambda p: p <= torque_kg), SPEC, 0.01)
+    assert result.dlcc_kg == dlcc and result.limited_by == limited_by
+    assert result.dlcc_kg == min(result.error.capacity_kg, result.torque.capacity_kg)
+    assert result.binding is (result.error if limited_by.startswith("error") else result.torque)
+
+
+@pytest.mark.parametrize("constraint", ["error", "torque"])
+def test_non_monotonic_pass_fail_is_flagged(constraint):
+    def bumpy(p):  # passes below 0.3, fails in [0.3, 0.5), passes in [0.5, 0.7), fails above
+        return p < 0.3 or 0.5 <= p < 0.7
+
+    def always(p):
+        return True
+
+    rules = (bumpy, always) if constraint == "error" else (always, bumpy)
+    result = search_capacity(Fake(*rules), SPEC, 0.01)
+    assert result.non_monotonic is True
+    assert len(result.non_monotonic_notes) == 1
+    assert result.non_monotonic_notes[0].startswith(f"{constraint} bound")
+    assert result.as_dict()["non_monotonic"] is True
+    # The capacity reported is the first crossing: 0.299 passes, 0.3 fails.
+    bound = getattr(result, constraint)
+    assert bound.capacity_kg == 0.299 and bound.first_failure_kg == 0.3
+    assert result.dlcc_kg == 0.299 and result.limited_by == constraint
+    # A larger payload that passes again is among the recorded evaluations.
+    passes = {"error": "passes_error", "torque": "passes_torque"}[constraint]
+    assert any(e.payload_kg > 0.3 and getattr(e, passes) for e in result.evaluations)
+
+
+def test_zero_capacity_when_even_the_unloaded_arm_fails():
+    fake = Fake(lambda p: False, lambda p: True)
+    result = search_capacity(fake, SPEC, 0.01)
+    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "error"
+    assert result.error.status == "zero" and result.error.capacity_kg == 0.0
+    assert result.error.first_failure_kg == 0.0
+    assert payloads(result)[0] == 0.1 and 0.0 in payloads(result)
+    assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
+
+
+def test_failing_first_scan_point_bisects_between_zero_and_start():
+    fake = Fake(lambda p: p <= 0.0423, lambda p: True)
+    result = search_capacity(fake, SPEC, 0.01)
+    # 0.1 kg fails the error bound, so payload 0 is tried (after the scan for the torque bound)
+    # and [0, 0.1] is bisected.
+    order = payloads(result)
+    assert order[0] == 0.1 and 0.0 in order
+    below = [p for p in order if 0.0 < p < 0.1]
+    assert order.index(0.0) < min(order.index(p) for p in below)
+    assert result.error.capacity_kg == 0.042 and result.error.first_failure_kg == 0.043
+    assert result.status == "found" and result.dlcc_kg == 0.042
+    assert 0.042 in below and 0.043 in below
+
+
+def test_start_at_zero():
+    spec = replace(SPEC, start_kg=0.0)
+    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345), spec, 0.01)
+    assert payloads(result)[0] == 0.0
+    assert result.error.capacity_kg == 0.456 and result.torque.capacity_kg == 1.234
+    zero = search_capacity(Fake(lambda p: True, lambda p: False), spec, 0.01)
+    assert zero.status == "zero" and zero.dlcc_kg == 0.0 and zero.limited_by == "torque"
+    assert payloads(zero).count(0.0) == 1
+
+
+def test_passing_unloaded_but_failing_one_step_up_is_found_not_zero():
+    result = search_capacity(Fake(lambda p: p < 0.0005, lambda p: True), SPEC, 0.01)
+    assert result.dlcc_kg == 0.0 and result.error.status == "found"
+    assert result.error.first_failure_kg == 0.001 and result.status == "found"
+
+
+@pytest.mark.parametrize("ceiling", [2.0, 1.95])
+def test_above_the_ceiling(ceiling):
+    spec = replace(SPEC, ceiling_kg=ceiling)
+    result = search_capacity(Fake(lambda p: True, lambda p: True), spec, 0.01)
+    assert result.status == "above-ceiling" and result.limited_by is None
+    assert result.dlcc_kg == ceiling == result.ceiling_kg
+    assert result.error.status == result.torque.status == "above-ceiling"
+    assert result.error.first_failure_kg is None and result.binding is None
+    assert max(payloads(result)) == ceiling
+    assert result.as_dict()["binding_joint"] is None
+
+
+def test_one_constraint_above_the_ceiling():
+    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: True), SPEC, 0.01)
+    assert result.status == "found" and result.limited_by == "error"
+    assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
+    assert result.dlcc_kg == 0.456
+    # After the error bound failed at 0.5 kg the steps double up to the ceiling.
+    assert [p for p in payloads(result) if p > 0.5] == [0.7, 1.1, 1.9, 3.5, 5.0]
+
+
+def test_divergence_fails_both_constraints():
+    fake = Fake(lambda p: True, lambda p: True, status=lambda p: "diverged" if p >= 0.8 else "ok")
+    result = search_capacity(fake, SPEC, 0.01)
+    assert result.error.capacity_kg == result.torque.capacity_kg == 0.799
+    assert result.limited_by == "error and torque" and result.dlcc_kg == 0.799
+    diverged = [e for e in result.as_dict()["evaluations"] if e["status"] == "diverged"]
+    assert diverged and all(e["payload_kg"] >= 0.8 for e in diverged)
+    assert all(not e["passes_error"] and not e["passes_torque"] for e in diverged)
+    unloaded = search_capacity(Fake(lambda p: True, lambda p: True, status=lambda p: "diverged"),
+                               SPEC, 0.01)
+    assert unloaded.status == "zero" and unloaded.dlcc_kg == 0.0
+    assert unloaded.limited_by == "error and torque"
+
+
+def test_interrupted_search_keeps_finished_evaluations():
+    fake = Fake(lambda p: p <= 0.4567, lambda p: True, interrupt_on_call=4)
+    result = search_capacity(fake, SPEC, 0.01, "toy")
+    assert result.status == "interrupted" and result.dlcc_kg is None
+    assert payloads(result) == [0.1, 0.2, 0.3]
+    assert result.error.status == result.torque.status == "interrupted"
+    assert result.error.capacity_kg is None and result.limited_by is None
+    assert [e["payload_kg"] for e in result.as_dict()["evaluations"]] == [0.1, 0.2, 0.3]
+
+
+def test_progress_counts_the_recorded_evaluations():
+    seen = []
+    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345), SPEC, 0.01,
+                             progress=lambda done, total: seen.append((done, total)))
+    assert [done for done, _ in seen] == list(range(1, len(result.evaluations) + 1))
+    assert all(total >= done for done, total in seen)
+
+
+@settings(max_examples=150, deadline=None)
+@given(k_error=st.integers(-1, 260), k_torque=st.integers(-1, 260),
+       start=st.sampled_from([0.0, 0.05, 0.1, 0.37]), step=st.sampled_from([0.01, 0.1, 0.3]),
+       workers=st.integers(1, 7))
+def test_speculative_workers_give_the_serial_result(k_error, k_torque, start, step, workers):
+    """Monotonic thresholds half-way between grid points: the exact grid capacity, and any
+    number of speculating workers records exactly the serial search's evaluations."""
+    spec = CapacitySpec(start_kg=start, step_kg=step, ceiling_kg=2.5, resolution_kg=0.01)
+
+    def rules():
+        return Fake(lambda p: p <= (k_error + 0.5) * 0.01, lambda p: p <= (k_torque + 0.5) * 0.01)
+
+    serial = search_capacity(rules(), spec, 0.01)
+    parallel_fake = rules()
+    parallel = search_capacity(parallel_fake, spec, 0.01, workers=workers)
+    assert parallel == serial
+    for bound, k in ((serial.error, k_error), (serial.torque, k_torque)):
+        if k >= 250:
+            assert bound.status == "above-ceiling" and bound.capacity_kg == 2.5
+        elif k < 0:
+            assert bound.status == "zero" and bound.capacity_kg == 0.0
+        else:
+            assert bound.status == "found" and bound.capacity_kg == round(k * 0.01, 12)
+    assert serial.dlcc_kg == min(serial.error.capacity_kg, serial.torque.capacity_kg)
+    assert not serial.non_monotonic
+
+
+# ---------------------------------------------------------------- real scenarios
+
+
+def with_capacity(scenario, **changes):
+    return replace(scenario, capacity=replace(scenario.capacity, **changes))
+
+
+@pytest.fixture(scope="module")
+def ptp():
+    scenario = with_capacity(load_scenario("paper-ptp"), resolution_kg=0.005)
+    return scenario, capacity(scenario)
+
+
+@pytest.fixture(scope="module")
+def weak_ptp(tmp_path_factory):
+    """paper-ptp on seed6r with every stall torque at 60 %: the torque bound binds."""
+    text = (resources.files("dlcc.robots") / "seed6r.toml").read_text()
+    table1 = "stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]"
+    assert table1 in text
+    weak = ", ".join(f"{WEAKEN * u:.6g}" for u in (114.0, 98.0, 382.2, 40.4, 40.4, 40.4))
+    path = tmp_path_factory.mktemp("robot") / "weak6r.toml"
+    path.write_text(text.replace(table1, f"stall_torque = [{weak}]"))
+    scenario = with_capacity(replace(load_scenario("paper-ptp"), robot=str(path)),
+                             resolution_kg=0.01)
+    return scenario, capacity(scenario)
+
+
+def recorded(result, payload):
+    (found,) = [e for e in result.evaluations if e.payload_kg == payload]
+    return found
+
+
+def assert_constraint_consistent(scenario, result, constraint):
+    bound = getattr(result, constraint)
+    res = result.resolution_kg
+    at = evaluate(scenario, None, bound.capacity_kg)
+    above = evaluate(scenario, None, round(bound.capacity_kg + res, 12))
+    assert getattr(at, f"passes_{constraint}")
+    assert not getattr(above, f"passes_{constraint}")
+    assert bound.first_failure_kg == pytest.approx(bound.capacity_kg + res, abs=1e-12)
+    # A fresh simulation reproduces the recorded one exactly.
+    assert recorded(result, bound.capacity_kg) == at
+    return at, above
+
+
+def test_paper_ptp_dlcc_holds_and_one_step_more_fails(ptp):
+    scenario, result = ptp
+    assert result.status == "found" and 0.0 < result.dlcc_kg < result.ceiling_kg
+    at = evaluate(scenario, None, result.dlcc_kg)
+    assert at.passes_error and at.passes_torque
+    above = evaluate(scenario, None, round(result.dlcc_kg + 0.005, 12))
+    assert not (above.passes_error and above.passes_torque)
+    assert result.limited_by == "error"
+    assert_constraint_consistent(scenario, result, "error")
+    # The torque bound holds up to the ceiling on the paper's motors.
+    assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
+    assert recorded(result, 5.0).passes_torque
+    assert result.dlcc_kg == min(result.error.capacity_kg, result.torque.capacity_kg)
+    assert not result.non_monotonic
+
+
+def test_every_evaluation_is_recorded(ptp):
+    scenario, result = ptp
+    rows = result.as_dict()["evaluations"]
+    assert len(rows) == len(result.evaluations) >= 5
+    assert len({r["payload_kg"] for r in rows}) == len(rows)
+    for row in rows:
+        assert {"payload_kg", "max_error_m", "max_torque_ratio", "saturated", "status"} <= set(row)
+        assert row["passes_error"] == (row["status"] == "ok"
+                                       and row["max_error_m"] <= scenario.error_bound_m)
+        assert row["passes_torque"] == (row["status"] == "ok" and not row["saturated"])
+        assert row["saturated"] == (row["max_torque_ratio"] > 1.0)
+    # The unknown payload is the disturbance: the max error grows with it.
+    ordered = sorted(rows, key=lambda r: r["payload_kg"])
+    assert np.all(np.diff([r["max_error_m"] for r in ordered]) > 0)
+
+
+def test_torque_bound_binds_on_weakened_motors(ptp, weak_ptp):
+    scenario, result = weak_ptp
+    assert result.status == "found" and result.limited_by == "torque"
+    assert result.torque.capacity_kg < result.error.capacity_kg
+    assert result.dlcc_kg == result.torque.capacity_kg
+    at = evaluate(scenario, None, result.dlcc_kg)
+    assert at.passes_error and at.passes_torque and not at.saturated
+    above = evaluate(scenario, None, round(result.dlcc_kg + 0.01, 12))
+    assert above.saturated and not above.passes_torque
+    assert_constraint_consistent(scenario, result, "torque")
+    assert_constraint_consistent(scenario, result, "error")
+    d = result.as_dict()
+    assert d["binding_payload_kg"] == pytest.approx(result.dlcc_kg + 0.01, abs=1e-12)
+    assert d["binding_joint"] == above.max_torque_ratio_joint
+    # Unsaturated, the motion is the same as on the paper's motors and each bound is 60 % of
+    # its Table 1 value (Eqs. 22-23 scale with Us), so the torque use is 1 / 0.6 times larger.
+    paper = recorded(ptp[1], 0.1)
+    weak = recorded(result, 0.1)
+    assert not paper.saturated and not weak.saturated
+    assert weak.max_error_m == pytest.approx(paper.max_error_m, rel=1e-9)
+    assert weak.max_torque_ratio == pytest.approx(paper.max_torque_ratio / WEAKEN, rel=1e-9)
+
+
+def test_zero_capacity_under_a_tiny_error_bound():
+    scenario = load_scenario("paper-ptp")
+    scenario = replace(scenario, duration=0.5, error_bound_m=1e-9,
+                       initial_joint_offset=np.full(6, 0.01),
+                       capacity=replace(scenario.capacity, ceiling_kg=1.0, resolution_kg=0.01))
+    result = capacity(scenario)
+    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "error"
+    assert result.error.status == "zero"
+    unloaded = recorded(result, 0.0)
+    assert not unloaded.passes_error and unloaded.max_error_m > 1e-9
+    assert unloaded.passes_torque
+
+
+def test_zero_capacity_when_the_motors_saturate_unloaded():
+    """paper-circle-accuracy: the reference speed jumps at t = 0 and the stiff gains ask joint 2
+    for more than its motor gives, whatever the payload."""
+    scenario = load_scenario("paper-circle-accuracy")
+    scenario = replace(scenario, duration=0.25,
+                       capacity=replace(scenario.capacity, resolution_kg=0.01))
+    result = capacity(scenario)
+    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "torque"
+    assert result.torque.status == "zero" and result.torque.first_failure_kg == 0.0
+    assert result.as_dict()["binding_joint"] == 2
+    unloaded = recorded(result, 0.0)
+    assert unloaded.saturated and unloaded.max_torque_ratio > 1.0
+    # The error bound alone would allow a payload: it is searched all the same.
+    assert result.error.status == "found" and result.error.capacity_kg > 0.3
+    assert_constraint_consistent(scenario, result, "error")

@@ -1,0 +1,170 @@
+"""The capacity and tradeoff commands (issue #4): output files, input errors, interruption."""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+from importlib import resources
+
+import matplotlib.image as mpimg
+import pytest
+
+import dlcc.capacity_search as capacity_module
+from dlcc.cli import main
+from dlcc.evaluation import Evaluation
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+EVALUATION_KEYS = {"payload_kg", "max_error_m", "max_torque_ratio", "saturated", "status"}
+
+
+def bundled_text(name: str) -> str:
+    return (resources.files("dlcc.scenarios") / f"{name}.toml").read_text()
+
+
+def edited(text: str, *changes: tuple[str, str]) -> str:
+    for old, new in changes:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    return text
+
+
+@pytest.fixture(scope="module")
+def ptp_coarse(tmp_path_factory):
+    """paper-ptp with a 20 g resolution and a 1 kg ceiling."""
+    path = tmp_path_factory.mktemp("scenario") / "ptp-coarse.toml"
+    path.write_text(edited(bundled_text("paper-ptp"),
+                           ("resolution_kg = 0.001", "resolution_kg = 0.02"),
+                           ("ceiling_kg = 5.0", "ceiling_kg = 1.0")))
+    return path
+
+
+@pytest.fixture(scope="module")
+def circle_grid(tmp_path_factory):
+    """paper-circle-torque for 0.5 s with a 2 x 1 gain grid (no DLCC searches)."""
+    path = tmp_path_factory.mktemp("scenario") / "circle-grid.toml"
+    path.write_text(edited(bundled_text("paper-circle-torque"),
+                           ("duration = 6.283185307179586   # 2 pi s", "duration = 0.5"))
+                    + "\n[tradeoff]\nnatural_frequency = [8.0, 16.0]\ndamping_ratio = [1.0]\n"
+                    "capacity = false\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def capacity_run(ptp_coarse, tmp_path_factory):
+    out = tmp_path_factory.mktemp("capacity-out")
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        status = main(["capacity", str(ptp_coarse), "--out", str(out)])
+    return status, out, printed.getvalue()
+
+
+def assert_png(path):
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE
+    image = mpimg.imread(path)
+    assert image.shape[0] > 100 and image.shape[1] > 100
+
+
+def test_capacity_command_writes_json_and_figure(capacity_run):
+    status, out, _ = capacity_run
+    assert status == 0
+    data = json.loads((out / "capacity.json").read_text())
+    for key in ("dlcc_kg", "limited_by", "capacity_error_kg", "capacity_torque_kg",
+                "error_bound_m", "resolution_kg", "evaluations"):
+        assert key in data
+    assert data["resolution_kg"] == 0.02 and data["error_bound_m"] == 0.010
+    assert data["status"] == "found" and data["limited_by"] == "error"
+    assert data["dlcc_kg"] == min(data["capacity_error_kg"], data["capacity_torque_kg"])
+    assert data["capacity_torque_status"] == "above-ceiling"
+    assert data["evaluations"]
+    for row in data["evaluations"]:
+        assert EVALUATION_KEYS <= set(row)
+    by_payload = {row["payload_kg"]: row for row in data["evaluations"]}
+    at = by_payload[data["dlcc_kg"]]
+    above = by_payload[round(data["dlcc_kg"] + 0.02, 12)]
+    assert at["max_error_m"] <= data["error_bound_m"] < above["max_error_m"]
+    assert_png(out / "capacity.png")
+
+
+def test_capacity_command_prints_the_result(capacity_run):
+    status, out, printed = capacity_run
+    data = json.loads((out / "capacity.json").read_text())
+    assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the error bound" in printed
+    assert f"{len(data['evaluations'])} simulations" in printed
+
+
+def test_tradeoff_command_writes_json_csv_and_figure(circle_grid, tmp_path, capsys):
+    assert main(["tradeoff", str(circle_grid), "--out", str(tmp_path)]) == 0
+    assert "2 gain points" in capsys.readouterr().out
+    data = json.loads((tmp_path / "tradeoff.json").read_text())
+    assert data["interrupted"] is False and len(data["points"]) == 2
+    assert [p["natural_frequency"] for p in data["points"]] == [8.0, 16.0]
+    assert data["pareto_front"] and data["best_capacity"] is None
+    with open(tmp_path / "tradeoff.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 2
+    assert {"natural_frequency_rad_s", "max_error_m", "max_torque_ratio", "pareto"} <= set(rows[0])
+    for row, point in zip(rows, data["points"], strict=True):
+        assert float(row["natural_frequency_rad_s"]) == point["natural_frequency"]
+        assert float(row["max_error_m"]) == pytest.approx(point["max_error_m"], rel=1e-9)
+        assert float(row["max_torque_ratio"]) == pytest.approx(point["max_torque_ratio"],
+                                                               rel=1e-9)
+        assert bool(float(row["pareto"])) == point["pareto"]
+    assert_png(tmp_path / "tradeoff.png")
+
+
+@pytest.mark.parametrize("command", ["capacity", "tradeoff"])
+@pytest.mark.parametrize(("option", "value", "words"), [
+    ("--workers", "0", "must be >= 1"),
+    ("--workers", "-3", "must be >= 1"),
+    ("--scheduler", "localhost:8786", "Dask scheduler address"),
+])
+def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, capsys):
+    status = main([command, "paper-ptp", option, value, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert option in err and words in err and "Traceback" not in err
+    assert not (tmp_path / "capacity.json").exists()
+
+
+def test_unreachable_scheduler_exits_2(monkeypatch, tmp_path, capsys):
+    distributed = pytest.importorskip("distributed")
+
+    def refuse(address, timeout):
+        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
+
+    monkeypatch.setattr(distributed, "Client", refuse)
+    status = main(["capacity", "paper-ptp", "--scheduler", "tcp://127.0.0.1:1",
+                   "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2 and "--scheduler" in err and "cannot connect" in err
+    assert "Traceback" not in err
+
+
+def test_unknown_scenario_exits_2(tmp_path, capsys):
+    assert main(["capacity", "no-such-scenario", "--out", str(tmp_path)]) == 2
+    assert "not a bundled scenario" in capsys.readouterr().err
+
+
+def test_interrupted_capacity_keeps_finished_simulations(monkeypatch, ptp_coarse, tmp_path,
+                                                         capsys):
+    calls = []
+
+    def fake_evaluate(scenario, gains, payload_kg):
+        calls.append(payload_kg)
+        if len(calls) == 4:
+            raise KeyboardInterrupt
+        return Evaluation(payload_kg=payload_kg, max_error_m=0.001, max_error_time_s=1.0,
+                          max_torque_ratio=0.5, max_torque_ratio_joint=2,
+                          max_torque_ratio_time_s=0.5, worst_error_joint=2, saturated=False,
+                          status="ok", passes_error=True, passes_torque=True)
+
+    monkeypatch.setattr(capacity_module, "evaluate", fake_evaluate)
+    assert main(["capacity", str(ptp_coarse), "--out", str(tmp_path)]) == 130
+    assert "interrupted after 3 simulations" in capsys.readouterr().out
+    data = json.loads((tmp_path / "capacity.json").read_text())
+    assert data["status"] == "interrupted" and data["dlcc_kg"] is None
+    assert [row["payload_kg"] for row in data["evaluations"]] == [0.1, 0.2, 0.3]
+    assert_png(tmp_path / "capacity.png")

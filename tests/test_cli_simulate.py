@@ -1,0 +1,141 @@
+"""The `dlcc simulate` command and its output files; `dlcc robots`; atomic file writes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlcc.cli import main
+from dlcc.output import atomic_write
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+P_F = np.array([0.5253, -0.3212, 0.3092])
+UNITS = ("_s", "_rad", "_rad_s", "_nm", "_m")
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper-ptp")
+    status = main(["simulate", "paper-ptp", "--out", str(out)])
+    return status, out
+
+
+def read_timeseries(out: Path) -> tuple[list[str], np.ndarray]:
+    with open(out / "timeseries.csv") as handle:
+        header = handle.readline().strip().split(",")
+    return header, np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
+
+
+def test_simulate_succeeds_and_writes_summary(simulated):
+    status, out = simulated
+    assert status == 0
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("max_error_m", "max_error_time_s", "final_error_m", "rms_error_m",
+                "max_torque_ratio", "saturated", "payload_kg", "status"):
+        assert key in summary, key
+    assert summary["status"] == "ok" and summary["payload_kg"] == 0.0
+    assert summary["saturated"] is False
+    assert 0.0 <= summary["final_error_m"] <= summary["max_error_m"] < 1e-3
+    assert summary["rms_error_m"] <= summary["max_error_m"]
+    assert 0.0 <= summary["max_error_time_s"] <= 4.5
+    assert 0.0 < summary["max_torque_ratio"] <= 1.0
+
+
+def test_timeseries_is_consistent(simulated):
+    _, out = simulated
+    header, table = read_timeseries(out)
+    assert table.shape == (4501, len(header))  # one row per 1 ms sample over 4.5 s
+    assert header[0] == "t_s" and header[-1] == "error_m"
+    assert all(name.endswith(UNITS) for name in header), header
+    assert len(set(header)) == len(header)
+    col = {name: i for i, name in enumerate(header)}
+    np.testing.assert_allclose(table[:, col["t_s"]], np.linspace(0.0, 4.5, 4501), atol=1e-12)
+    xyz = table[:, [col["x_m"], col["y_m"], col["z_m"]]]
+    desired = table[:, [col["x_d_m"], col["y_d_m"], col["z_d_m"]]]
+    # Eq. 24 from the columns themselves (10 significant digits in the file).
+    np.testing.assert_allclose(table[:, col["error_m"]], np.linalg.norm(xyz - desired, axis=1),
+                               rtol=0, atol=5e-10)
+    np.testing.assert_allclose(desired[-1], P_F, atol=1e-6)
+    summary = json.loads((out / "summary.json").read_text())
+    assert table[:, col["error_m"]].max() == pytest.approx(summary["max_error_m"], rel=1e-8)
+    # Applied torques lie in the recorded motor band.
+    for j in range(1, 7):
+        applied = table[:, col[f"tau_applied{j}_nm"]]
+        assert np.all(applied <= table[:, col[f"tau_max{j}_nm"]] + 1e-8)
+        assert np.all(applied >= table[:, col[f"tau_min{j}_nm"]] - 1e-8)
+
+
+def test_figures_are_png(simulated):
+    _, out = simulated
+    figures = sorted(out.glob("*.png"))
+    assert {p.name for p in figures} >= {"joint_angles.png", "joint_torques.png",
+                                         "path_3d.png", "tracking_error.png"}
+    for path in figures:
+        data = path.read_bytes()
+        assert len(data) > 1000 and data.startswith(PNG_SIGNATURE), path.name
+    assert not list(out.glob(".*")), "temporary files left behind"
+
+
+def test_bad_scenario_exits_2_naming_file_and_field(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text('name = "bad"\nduration = 1.0\npayload_kg = -2.0\n'
+                    '[controller]\nnatural_frequency = 10.0\n'
+                    '[trajectory]\ntype = "point-to-point"\nduration = 1.0\n'
+                    'start = { q = [0, 0, 0, 0, 0, 0] }\ngoal = { q = [0, 0, 0, 0, 0, 0] }\n')
+    status = main(["simulate", str(path), "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    assert status == 2
+    assert str(path) in captured.err and "payload_kg" in captured.err
+    assert "Traceback" not in captured.err + captured.out
+    assert not (tmp_path / "out").exists()
+
+
+def test_unparsable_scenario_exits_2(tmp_path, capsys):
+    path = tmp_path / "junk.toml"
+    path.write_text("this is [not toml\n")
+    assert main(["simulate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "TOML" in err and "Traceback" not in err
+
+
+def test_robots_lists_bundled(capsys):
+    assert main(["robots"]) == 0
+    names = [line.split()[0] for line in capsys.readouterr().out.splitlines() if line.strip()]
+    assert "seed6r" in names and "puma560" in names
+
+
+def test_atomic_write_failure_leaves_previous_file(tmp_path):
+    target = tmp_path / "result.json"
+    target.write_text("previous")
+
+    def failing(temp: Path) -> None:
+        temp.write_text("half-writ")
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError, match="disk full"):
+        atomic_write(target, failing)
+    assert target.read_text() == "previous"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["result.json"]
+
+
+def test_atomic_write_failure_creates_nothing(tmp_path):
+    target = tmp_path / "sub" / "new.csv"
+
+    def failing(temp: Path) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        atomic_write(target, failing)
+    assert not target.exists()
+    assert list(target.parent.iterdir()) == []
+
+
+def test_atomic_write_success_replaces(tmp_path):
+    target = tmp_path / "a.txt"
+    target.write_text("old")
+    assert atomic_write(target, lambda temp: temp.write_text("new")) == target
+    assert target.read_text() == "new"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]

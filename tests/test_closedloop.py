@@ -1,0 +1,232 @@
+"""Closed-loop simulation: integrators, determinism, payload mismatch, divergence, sensors,
+delay, and the paper's scenarios (Sec. 3.1 point-to-point, Sec. 3.2 circle)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlcc.closedloop import Reference, RigidBodyPlant, run_fixed_step
+from dlcc.controller import Gains
+from dlcc.motors import MotorLimits
+from dlcc.robot import load_robot
+from dlcc.runner import prepare, run, simulate
+from dlcc.scenario import SensorSpec, load_scenario
+from dlcc.trajectory import PointToPoint
+
+P_I = np.array([0.3501, 0.5119, 0.6501])  # paper Sec. 3.1, m
+P_F = np.array([0.5253, -0.3212, 0.3092])
+US = np.array([114.0, 98.0, 382.2, 40.4, 40.4, 40.4])  # Table 1 stall torques, N m
+SEED6R_TOML = Path(__file__).resolve().parents[1] / "src" / "dlcc" / "robots" / "seed6r.toml"
+
+
+def final_distance(result) -> float:
+    return float(np.linalg.norm(result.tool_position[-1] - P_F))
+
+
+@pytest.fixture(scope="module")
+def ptp_scenario():
+    return load_scenario("paper-ptp")
+
+
+@pytest.fixture(scope="module")
+def ptp(ptp_scenario):
+    return simulate(ptp_scenario)
+
+
+@pytest.fixture(scope="module")
+def circle_accuracy():
+    return simulate("paper-circle-accuracy")
+
+
+@pytest.fixture(scope="module")
+def circle_torque():
+    return simulate("paper-circle-torque")
+
+
+# -- the paper's scenarios --------------------------------------------------------------------
+
+def test_paper_ptp_reaches_goal(ptp):
+    assert ptp.status == "ok" and ptp.message == ""
+    assert len(ptp.t) == 4501 and ptp.t[-1] == pytest.approx(4.5)
+    np.testing.assert_allclose(ptp.tool_position[0], P_I, atol=1e-6)  # starts at P_i
+    assert final_distance(ptp) < 1e-3  # measured 1.2e-6 m
+    assert ptp.metrics.final_error_m < 1e-3
+    np.testing.assert_allclose(ptp.qd[-1], 0.0, atol=1e-3)  # and comes to rest there
+
+
+def test_paper_ptp_torque_is_smooth(ptp):
+    """No chattering: the command changes little from one 1 ms sample to the next.
+
+    A chattering (switching) command flips by a sizeable fraction of the torque itself at the
+    sample rate; a smooth FL command along a quintic changes by about dtau/dt x 1 ms. Bound:
+    0.1 % of each joint's stall torque per step; measured at most 0.0047 N m (4.1e-5 Us, joint
+    1), far below.
+    """
+    dt = np.diff(ptp.t)
+    np.testing.assert_allclose(dt, 1e-3, rtol=1e-9)
+    steps = np.abs(np.diff(ptp.tau_command, axis=0)).max(axis=0)
+    assert np.all(steps < 1e-3 * US), steps / US
+    np.testing.assert_allclose(ptp.metrics.max_command_step_nm, steps, rtol=1e-12)
+    # Nor does the acceleration of the arm reverse sign sample-to-sample (second difference).
+    second = np.abs(np.diff(ptp.tau_command, 2, axis=0)).max(axis=0)
+    assert np.all(second < 1e-5 * US), second / US
+    assert not ptp.metrics.saturated
+
+
+def test_paper_circle_accuracy_within_bound(circle_accuracy):
+    assert circle_accuracy.status == "ok"
+    assert circle_accuracy.metrics.max_error_m < 0.010  # measured 3.2 mm
+    assert circle_accuracy.within_error_bound
+
+
+def test_paper_circle_torque_does_not_saturate(circle_torque):
+    assert circle_torque.status == "ok"
+    assert not circle_torque.metrics.saturated  # measured max torque ratio 0.777
+    assert circle_torque.metrics.max_torque_ratio <= 1.0
+    assert circle_torque.within_torque_bound
+
+
+def test_paper_circle_tradeoff(circle_accuracy, circle_torque):
+    """Higher gains: smaller error, more torque (measured 3.2 vs 25.6 mm; 1.04 vs 0.78)."""
+    acc, tor = circle_accuracy.metrics, circle_torque.metrics
+    assert acc.max_error_m < tor.max_error_m
+    assert acc.max_torque_ratio > tor.max_torque_ratio
+    assert tor.max_error_m > 0.010  # the torque case pays for it in accuracy
+
+
+# -- integrators --------------------------------------------------------------------------------
+
+def test_rk4_converges_to_adaptive_at_first_order(ptp_scenario):
+    """Fixed-step RK4 with a zero-order-held controller against the continuous closed loop.
+
+    paper-ptp for its first 1.5 s; measured max |q_rk4 - q_adaptive| = 4.15e-6 rad at 1 ms and
+    2.08e-6 rad at 0.5 ms (tool 1.2e-6 m and 5.9e-7 m): first order, the hold's O(dt).
+    """
+    short = dataclasses.replace(ptp_scenario, duration=1.5)
+    reference = simulate(dataclasses.replace(short, integrator="adaptive"))
+    assert reference.status == "ok"
+    differences = []
+    for step in (1e-3, 5e-4):
+        result = simulate(dataclasses.replace(short, step=step))
+        every = int(round(1e-3 / step))
+        np.testing.assert_allclose(result.t[::every], reference.t, atol=1e-12)
+        differences.append(np.abs(result.q[::every] - reference.q).max())
+        tool = np.abs(result.tool_position[::every] - reference.tool_position).max()
+        assert tool < 5e-6
+    assert differences[0] < 1e-5
+    assert 1.8 < differences[0] / differences[1] < 2.2, differences
+
+
+def test_runs_are_deterministic(ptp_scenario, ptp):
+    again = simulate(ptp_scenario)
+    np.testing.assert_array_equal(again.q, ptp.q)
+    np.testing.assert_array_equal(again.tau_command, ptp.tau_command)
+    assert again.metrics == ptp.metrics
+
+
+# -- payload --------------------------------------------------------------------------------
+
+def test_unknown_payload_costs_accuracy(ptp_scenario):
+    """1 kg the controller does not model vs one it knows (measured 15.4 mm vs 0.004 mm)."""
+    loaded = ptp_scenario.with_payload(1.0)
+    unknown = simulate(loaded)
+    known = simulate(dataclasses.replace(
+        loaded, controller=dataclasses.replace(loaded.controller, model_payload="true")))
+    assert unknown.payload_kg == known.payload_kg == 1.0
+    assert unknown.metrics.max_error_m > 10 * known.metrics.max_error_m
+    assert known.metrics.max_error_m < 1e-4
+    # The unknown load sags the arm: the final position misses P_f.
+    assert final_distance(unknown) > 1e-3 > final_distance(known)
+
+
+# -- divergence -----------------------------------------------------------------------------
+
+def test_unstable_sampled_loop_diverges_without_raising(tmp_path, ptp_scenario):
+    """Motors strong enough never to saturate and a 0.2 s control period (wn T = 3): the
+    sampled loop is unstable, the joint speeds run away, the run stops with a message."""
+    text = SEED6R_TOML.read_text()
+    text = text.replace("stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]",
+                        "stall_torque = [1e7, 1e7, 1e7, 1e7, 1e7, 1e7]")
+    text = text.replace("no_load_speed = [1.32, 1.04, 0.73, 9.01, 9.01, 9.01]",
+                        "no_load_speed = [1e5, 1e5, 1e5, 1e5, 1e5, 1e5]")
+    assert "1e7" in text and "1e5" in text
+    robot_file = tmp_path / "strong.toml"
+    robot_file.write_text(text)
+    scenario = dataclasses.replace(ptp_scenario, robot=str(robot_file), control_every=200)
+    result = simulate(scenario)
+    assert result.status == "diverged"
+    assert "diverged at t =" in result.message
+    assert len(result.t) < 4501  # stopped early
+    assert len(result.q) == len(result.tau_command) == len(result.tool_position) == len(result.t)
+    limit = scenario.speed_limit_factor * load_robot(str(robot_file)).description.qd_max
+    assert np.all(np.abs(result.qd[:-1]) <= limit)
+    assert not result.within_error_bound and not result.within_torque_bound
+
+
+def test_direct_fixed_step_divergence_is_reported(seed6r):
+    """A wildly wrong controller model (plant carries 50 kg it does not know about, unlimited
+    motors, 50 ms hold) with a low speed limit: status diverged, partial trace returned."""
+    unlimited = MotorLimits(stall_torque=np.full(6, 1e9), slope=np.zeros(6))
+    q0 = np.array([0.9534, -0.3611, 0.0314, -0.0157, -1.4994, 0.0233])
+    t = np.linspace(0.0, 2.0, 2001)
+    reference = Reference.from_trajectory(PointToPoint(q0, q0, 2.0), t)
+    trace = run_fixed_step(RigidBodyPlant(seed6r.with_payload(50.0), unlimited), seed6r,
+                           Gains.from_frequency(40.0, 1.0), reference, q0, np.zeros(6),
+                           control_every=50, speed_limit=3.0)
+    assert trace.status == "diverged"
+    assert trace.samples == len(trace.t) == len(trace.q) < len(t)
+    assert "diverged at t =" in trace.message
+
+
+# -- sensors and delay ------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def noisy_scenario(ptp_scenario):
+    return dataclasses.replace(ptp_scenario, sensors=SensorSpec(
+        encoder_resolution=2 * np.pi / 2**16, position_noise=1e-5, velocity_noise=1e-3,
+        seed=7))
+
+
+def test_sensors_change_result_but_arm_reaches_goal(noisy_scenario, ptp):
+    noisy = simulate(noisy_scenario)
+    assert noisy.status == "ok"
+    assert np.abs(noisy.q - ptp.q).max() > 1e-6  # measured max error 1.8e-5 m vs 1.6e-6
+    assert noisy.metrics.max_error_m > ptp.metrics.max_error_m
+    assert final_distance(noisy) < 1e-3
+    again = simulate(noisy_scenario)  # seeded noise: reproducible
+    np.testing.assert_array_equal(again.q, noisy.q)
+    other_seed = simulate(dataclasses.replace(
+        noisy_scenario, sensors=dataclasses.replace(noisy_scenario.sensors, seed=8)))
+    assert np.abs(other_seed.q - noisy.q).max() > 0
+
+
+def test_encoder_quantisation_alone_changes_result(ptp_scenario, ptp):
+    coarse = simulate(dataclasses.replace(
+        ptp_scenario, duration=1.0, sensors=SensorSpec(encoder_resolution=1e-3)))
+    ideal = ptp.q[:len(coarse.q)]
+    assert np.abs(coarse.q - ideal).max() > 1e-5
+    assert np.abs(coarse.q - ideal).max() < 1e-2  # bounded by ~ a few counts
+
+
+def test_control_delay_changes_result_but_arm_reaches_goal(ptp_scenario, ptp):
+    delayed = simulate(dataclasses.replace(ptp_scenario, control_delay_samples=5))
+    assert delayed.status == "ok"
+    assert delayed.metrics.max_error_m > ptp.metrics.max_error_m  # measured 1.8e-5 m
+    assert final_distance(delayed) < 1e-3
+    # The first command is the one computed at t = 0, held until the pipeline is full.
+    np.testing.assert_array_equal(delayed.tau_command[:6], np.tile(ptp.tau_command[0], (6, 1)))
+
+
+def test_large_control_period_degrades_tracking(ptp_scenario, ptp):
+    slow = run(prepare(dataclasses.replace(ptp_scenario, duration=2.0, control_every=50)))
+    assert slow.status == "ok"
+    n = len(slow.t)
+    err_fast = np.linalg.norm(ptp.tool_position[:n] - ptp.tool_position_desired[:n], axis=1)
+    assert slow.metrics.max_error_m > 10 * err_fast.max()
+    # Zero-order hold: the command is constant over each 50-step control period.
+    blocks = slow.tau_command[:2000].reshape(40, 50, 6)
+    np.testing.assert_array_equal(blocks, np.repeat(blocks[:, :1], 50, axis=1))

@@ -1,0 +1,109 @@
+"""Measured-data comparison: file validation, resampling, and the differences reported."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from dlcc.cli import main
+from dlcc.compare import compare_logs, load_joint_log
+from dlcc.errors import InputError
+
+HEADER = "t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad"
+
+
+def write(path, lines):
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_reads_documented_header_in_any_column_order_with_extra_columns(tmp_path):
+    path = write(tmp_path / "m.csv", [
+        "q6_rad,extra,t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad",
+        "6,99,0.0,1,2,3,4,5",
+        "16,99,0.5,11,12,13,14,15",
+    ])
+    log = load_joint_log(path)
+    np.testing.assert_array_equal(log.t, [0.0, 0.5])
+    np.testing.assert_array_equal(log.q, [[1, 2, 3, 4, 5, 6], [11, 12, 13, 14, 15, 16]])
+
+
+@pytest.mark.parametrize(
+    ("lines", "where"),
+    [
+        (["t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad", "0,0,0,0,0,0"], "q6_rad"),
+        ([HEADER, "0,0,0,0,0,0,0", "0.1,0,abc,0,0,0,0"], "line 3, column q2_rad"),
+        ([HEADER, "0,0,0,0,0,0,0", "0.1,0,nan,0,0,0,0"], "line 3, column q2_rad"),
+        ([HEADER, "0,0,0,0,0,0,0", "0.2,0,0,0,0,0,0", "0.1,0,0,0,0,0,0"], "line 4, column t_s"),
+        ([HEADER, "0,0,0,0,0,0,0", "0,0,0,0,0,0,0"], "line 3, column t_s"),
+        ([HEADER, "0,0,0,0,0,0,0", "0.1,0,0,0"], "line 3"),
+        ([HEADER, "0,0,0,0,0,0,0"], "rows"),
+        ([""], "line 1"),
+    ],
+    ids=["missing-column", "non-numeric", "nan", "time-decreasing", "time-repeated",
+         "short-row", "one-row", "empty"],
+)
+def test_malformed_measured_file_is_rejected_with_line_and_column(tmp_path, lines, where):
+    path = write(tmp_path / "bad.csv", lines)
+    with pytest.raises(InputError) as caught:
+        load_joint_log(path)
+    assert where in str(caught.value)
+    assert str(path) in str(caught.value)
+
+
+def test_identical_logs_compare_to_zero_and_offsets_show_up(seed6r):
+    t = np.linspace(0.0, 1.0, 101)
+    q = np.column_stack([0.3 * np.sin(t + j) for j in range(6)])
+    simulated = load_like(t, q)
+    same = compare_logs(seed6r, simulated, load_like(t, q))
+    assert same.summary["cartesian_difference_m"]["max"] == 0.0
+    offset = np.zeros(6)
+    offset[1] = 1e-3
+    shifted = compare_logs(seed6r, simulated, load_like(t, q + offset))
+    joint = shifted.summary["joint_difference_rad"]
+    np.testing.assert_allclose(joint["max"], offset, atol=1e-15)
+    np.testing.assert_allclose(joint["rms"], offset, atol=1e-15)
+    # A 1 mrad shoulder offset moves the tool by about lever arm x 1 mrad (0.5-1.3 m here).
+    assert 0.3e-3 < shifted.summary["cartesian_difference_m"]["max"] < 1.5e-3
+
+
+def test_measured_samples_are_linearly_resampled_onto_the_simulated_times(seed6r):
+    t_sim = np.linspace(0.0, 1.0, 11)
+    q_sim = np.outer(t_sim, np.arange(1, 7) * 0.1)
+    t_meas = np.linspace(0.0, 1.0, 4)  # coarser, same linear motion: interpolation is exact
+    q_meas = np.outer(t_meas, np.arange(1, 7) * 0.1)
+    result = compare_logs(seed6r, load_like(t_sim, q_sim), load_like(t_meas, q_meas))
+    np.testing.assert_allclose(result.q_measured, q_sim, atol=1e-15)
+
+
+def test_no_overlap_in_time_is_an_input_error(seed6r):
+    q = np.zeros((3, 6))
+    with pytest.raises(InputError, match="overlap"):
+        compare_logs(seed6r, load_like(np.array([0.0, 1.0, 2.0]), q),
+                     load_like(np.array([5.0, 6.0, 7.0]), q))
+
+
+def load_like(t, q):
+    from dlcc.compare import JointLog
+
+    return JointLog(t=np.asarray(t, float), q=np.asarray(q, float))
+
+
+def test_cli_compare_writes_json_and_figures_and_rejects_bad_file(tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    assert main(["simulate", "paper-ptp", "--out", str(run_dir)]) == 0
+    # The run's own time series is a valid measured file: it must compare to zero difference.
+    assert main(["compare", str(run_dir), str(run_dir / "timeseries.csv"),
+                 "--out", str(tmp_path / "cmp")]) == 0
+    summary = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert summary["cartesian_difference_m"]["max"] < 1e-9
+    assert summary["samples"] == 4501
+    for name in ("compare_joint_angles.png", "compare_path_3d.png"):
+        assert (tmp_path / "cmp" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = write(tmp_path / "bad.csv", [HEADER, "0,0,0,0,0,0,0", "0.1,0,x,0,0,0,0"])
+    capsys.readouterr()
+    assert main(["compare", str(run_dir), str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "line 3" in err and "q2_rad" in err and "Traceback" not in err

@@ -1,0 +1,130 @@
+"""Executors (issue #4): serial, local processes and Dask give identical DLCC and trade-off
+results, evaluation for evaluation."""
+
+from __future__ import annotations
+
+import math
+import operator
+import time
+from dataclasses import replace
+from importlib import resources
+
+import pytest
+
+from dlcc.capacity_search import capacity
+from dlcc.executors import DaskExecutor, ProcessExecutor, SerialExecutor, make_executor
+from dlcc.scenario import CapacitySpec, TradeoffSpec, load_scenario
+from dlcc.tradeoff import tradeoff
+
+TIMES: dict[str, float] = {}
+
+
+@pytest.fixture(scope="module")
+def weak_ptp(tmp_path_factory):
+    """paper-ptp on seed6r with 60 % stall torques: both bounds are found and bisected."""
+    text = (resources.files("dlcc.robots") / "seed6r.toml").read_text()
+    table1 = "stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]"
+    assert table1 in text
+    weak = ", ".join(f"{0.6 * u:.6g}" for u in (114.0, 98.0, 382.2, 40.4, 40.4, 40.4))
+    path = tmp_path_factory.mktemp("robot") / "weak6r.toml"
+    path.write_text(text.replace(table1, f"stall_torque = [{weak}]"))
+    scenario = load_scenario("paper-ptp")
+    return replace(scenario, robot=str(path),
+                   capacity=replace(scenario.capacity, resolution_kg=0.01))
+
+
+@pytest.fixture(scope="module")
+def circle():
+    """paper-circle-torque shortened to 0.5 s, a 2 x 1 gain grid with a coarse DLCC search."""
+    scenario = load_scenario("paper-circle-torque")
+    return replace(scenario, duration=0.5,
+                   capacity=CapacitySpec(start_kg=0.1, step_kg=0.2, ceiling_kg=3.0,
+                                         resolution_kg=0.02),
+                   tradeoff=TradeoffSpec(natural_frequency=(11.0, 17.0), damping_ratio=(1.0,),
+                                         capacity=True))
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as local:
+        yield local
+
+
+def timed(label, function, *args, **kwargs):
+    start = time.perf_counter()
+    result = function(*args, **kwargs)
+    TIMES[label] = time.perf_counter() - start
+    return result
+
+
+@pytest.fixture(scope="module")
+def serial(weak_ptp):
+    return timed("capacity serial", capacity, weak_ptp)
+
+
+@pytest.fixture(scope="module")
+def serial_tradeoff(circle):
+    return timed("tradeoff serial", tradeoff, circle)
+
+
+def assert_identical(result, reference):
+    assert result.dlcc_kg == reference.dlcc_kg
+    assert result.error.capacity_kg == reference.error.capacity_kg
+    assert result.torque.capacity_kg == reference.torque.capacity_kg
+    assert result.limited_by == reference.limited_by
+    assert [e.payload_kg for e in result.evaluations] == \
+        [e.payload_kg for e in reference.evaluations]
+    assert result.evaluations == reference.evaluations  # every metric, exactly
+    assert result == reference
+
+
+def test_serial_reference_binds_both_bounds(serial):
+    # Both constraints are bisected, so the speculative bisection of two intervals is exercised.
+    assert serial.status == "found" and serial.limited_by == "torque"
+    assert serial.error.status == serial.torque.status == "found"
+    assert serial.torque.capacity_kg < serial.error.capacity_kg
+
+
+def test_local_processes_match_serial(weak_ptp, serial):
+    assert_identical(timed("capacity 2 processes", capacity, weak_ptp, workers=2), serial)
+
+
+def test_dask_matches_serial(weak_ptp, serial, cluster):
+    result = timed("capacity dask", capacity, weak_ptp, scheduler=cluster.scheduler_address)
+    assert_identical(result, serial)
+
+
+def test_tradeoff_identical_on_every_executor(circle, serial_tradeoff, cluster):
+    assert len(serial_tradeoff.points) == 2
+    assert all(p.dlcc_kg is not None for p in serial_tradeoff.points)
+    local = timed("tradeoff 2 processes", tradeoff, circle, workers=2)
+    dask = timed("tradeoff dask", tradeoff, circle, scheduler=cluster.scheduler_address)
+    for other in (local, dask):
+        assert other.points == serial_tradeoff.points
+        assert other.best_capacity == serial_tradeoff.best_capacity
+        assert other.as_dict() == serial_tradeoff.as_dict()
+        assert not other.interrupted
+
+
+def test_make_executor_picks_the_backend(cluster):
+    with make_executor(1) as serial:
+        assert isinstance(serial, SerialExecutor) and serial.workers == 1
+    with make_executor(0) as serial:
+        assert isinstance(serial, SerialExecutor)
+    with make_executor(2) as local:
+        assert isinstance(local, ProcessExecutor) and local.workers == 2
+        assert local.map(operator.neg, [1.0, 2.0, 3.0, 4.0, 5.0]) == [-1.0, -2.0, -3.0, -4.0, -5.0]
+    with make_executor(4, cluster.scheduler_address) as dask:
+        assert isinstance(dask, DaskExecutor) and dask.workers == 2
+        assert dask.map(operator.neg, list(range(7))) == [-i for i in range(7)]
+
+
+@pytest.mark.parametrize("kind", ["serial", "processes", "dask"])
+def test_errors_in_tasks_reach_the_caller(kind, cluster):
+    executor = {"serial": SerialExecutor, "processes": lambda: ProcessExecutor(2),
+                "dask": lambda: DaskExecutor(cluster.scheduler_address)}[kind]()
+    with executor, pytest.raises(ValueError, match="math domain error"):
+        executor.map(math.sqrt, [1.0, 4.0, -1.0, 9.0])
+

@@ -1,0 +1,98 @@
+"""Performance measures on hand-built runs: Eq. 24 error, its statistics, torque use."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from dlcc.metrics import cartesian_error, compute_metrics
+from dlcc.motors import MotorLimits
+
+US = np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
+WS = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
+LIMITS = MotorLimits(stall_torque=US, slope=US / WS)
+
+positions = arrays(np.float64, (7, 3), elements=st.floats(-2.0, 2.0, allow_nan=False))
+
+
+def test_cartesian_error_is_eq24():
+    actual = np.array([[0.0, 0.0, 0.0], [1.0, 2.0, 2.0], [0.5, -0.5, 0.0], [3.0, 4.0, 0.0]])
+    desired = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.0, 0.0, 12.0]])
+    np.testing.assert_allclose(cartesian_error(actual, desired), [0.0, 3.0, 1.0, 13.0],
+                               rtol=1e-15)
+
+
+@settings(deadline=None, max_examples=25)
+@given(p=positions, p_d=positions)
+def test_cartesian_error_is_a_distance(p, p_d):
+    e = cartesian_error(p, p_d)
+    np.testing.assert_allclose(e, np.sqrt(((p_d - p) ** 2).sum(axis=1)), rtol=1e-12,
+                               atol=1e-15)
+    np.testing.assert_array_equal(e, cartesian_error(p_d, p))  # symmetric
+    assert np.all(e >= 0)
+
+
+def constructed_run(tau: np.ndarray | None = None, qd: np.ndarray | None = None):
+    """Ten samples 0.1 s apart; the tool misses its target by 0, 1, ..., along -x, then 2."""
+    t = np.arange(10) * 0.1
+    e = np.array([0.0, 1.0, 2.0, 3.0, 7.0, 3.0, 2.0, 1.0, 0.5, 2.0]) * 1e-3
+    desired = np.tile([0.5, 0.2, 0.3], (10, 1))
+    tool = desired - np.outer(e, [1.0, 0.0, 0.0])
+    q_d = np.zeros((10, 6))
+    q = q_d.copy()
+    q[:, 2] = np.linspace(0.0, -0.9, 10)  # joint-error history of joint 3
+    q[9, 2] = 0.05
+    qd = np.zeros((10, 6)) if qd is None else qd
+    tau = np.zeros((10, 6)) if tau is None else tau
+    return e, compute_metrics(t, q, q_d, qd, tau, tool, desired, LIMITS)
+
+
+def test_error_statistics():
+    e, m = constructed_run()
+    assert m.max_error_m == pytest.approx(7e-3, rel=1e-12)
+    assert m.max_error_time_s == pytest.approx(0.4, rel=1e-12)
+    assert m.final_error_m == pytest.approx(2e-3, rel=1e-12)
+    assert m.rms_error_m == pytest.approx(np.sqrt(np.mean(e**2)), rel=1e-12)
+    assert m.rms_error_m == pytest.approx(np.sqrt(81.25e-6 / 10), rel=1e-12)  # sum e^2 = 81.25
+    assert m.max_joint_error_rad == pytest.approx([0, 0, 0.8, 0, 0, 0])
+    assert m.final_joint_error_rad == pytest.approx([0, 0, 0.05, 0, 0, 0])
+
+
+def test_no_torque_no_saturation():
+    _, m = constructed_run()
+    assert not m.saturated and m.saturated_time_s == 0.0 and m.saturated_joints == []
+    assert m.max_torque_ratio == 0.0
+    assert m.max_command_step_nm == [0.0] * 6
+
+
+def test_torque_use_and_saturated_time():
+    tau = np.zeros((10, 6))
+    qd = np.zeros((10, 6))
+    tau[:, 0] = 5.0  # half of Us1 at rest
+    tau[2, 1] = 25.0  # beyond Us2 = 20 at rest: ratio 1.25
+    tau[3, 1] = -21.0  # beyond -Us2
+    qd[5, 3] = 2.0  # joint 4 at half its no-load speed: U_max = 40 - 10 * 2 = 20
+    tau[5, 3] = 30.0  # beyond: ratio 1.5
+    tau[5, 4] = 55.0  # joint 5 beyond in the same sample: counts once in the time
+    tau[7, 5] = 60.0  # exactly at the bound: not beyond
+    _, m = constructed_run(tau, qd)
+    assert m.saturated
+    assert m.saturated_time_s == pytest.approx(3 * 0.1)  # samples 2, 3 and 5, times dt
+    assert m.saturated_joints == [2, 4, 5]
+    assert m.max_torque_ratio == pytest.approx(1.5)
+    assert m.max_torque_ratio_joint == 4
+    assert m.max_torque_ratio_time_s == pytest.approx(0.5)
+    assert m.max_torque_ratio_per_joint == pytest.approx([0.5, 1.25, 0.0, 1.5, 1.1, 1.0])
+    # Largest sample-to-sample change of the command, per joint.
+    assert m.max_command_step_nm == pytest.approx([0.0, 46.0, 0.0, 30.0, 55.0, 60.0])
+
+
+def test_as_dict_round_trip():
+    _, m = constructed_run()
+    d = m.as_dict()
+    assert d["max_error_m"] == m.max_error_m and d["saturated"] is False
+    assert set(d) >= {"max_error_m", "max_error_time_s", "final_error_m", "rms_error_m",
+                      "max_torque_ratio", "saturated", "saturated_time_s"}

@@ -1,0 +1,190 @@
+"""Scenario files: bad input is refused with an InputError naming the field; bundled ones load."""
+
+from __future__ import annotations
+
+import copy
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from dlcc.errors import InputError
+from dlcc.runner import prepare
+from dlcc.scenario import bundled_scenarios, load_scenario, parse_scenario
+from dlcc.schema import read_toml
+
+BASE = {
+    "name": "test",
+    "robot": "seed6r",
+    "payload_kg": 0.5,
+    "duration": 1.0,
+    "step": 0.001,
+    "controller": {"natural_frequency": 10.0, "damping_ratio": 1.0},
+    "trajectory": {
+        "type": "point-to-point",
+        "duration": 1.0,
+        "start": {"q": [0.0, -0.3, 0.3, 0.0, -1.0, 0.0]},
+        "goal": {"position": [0.5253, -0.3212, 0.3092],
+                 "seed": [-0.6623, 0.0942, 0.5652, -0.5338, -1.0965, 0.3954]},
+    },
+}
+
+CIRCLE = {
+    "type": "circle",
+    "centre": [0.655116, 0.0106, 0.532655],
+    "radius": 0.15,
+    "normal": [1.0, 0.0, 0.0],
+    "period": 6.283185307179586,
+    "orientation_q": [0.0, -0.2, 0.3, 0.0, -1.3, 0.0],
+}
+
+
+def edited(path: tuple[str, ...], value=None, delete: bool = False) -> dict:
+    """BASE with the entry at path set to value (or removed)."""
+    data = copy.deepcopy(BASE)
+    table = data
+    for key in path[:-1]:
+        table = table[key]
+    if delete:
+        del table[path[-1]]
+    else:
+        table[path[-1]] = value
+    return data
+
+
+def rejected(data: dict) -> InputError:
+    with pytest.raises(InputError) as caught:
+        parse_scenario(data, "case.toml")
+    return caught.value
+
+
+def test_base_case_is_valid():
+    scenario = parse_scenario(copy.deepcopy(BASE), "case.toml")
+    np.testing.assert_allclose(scenario.controller.kp, 100.0)  # Kp = wn^2
+    np.testing.assert_allclose(scenario.controller.kd, 20.0)  # Kd = 2 zeta wn
+    assert scenario.control_every == 1 and scenario.payload_kg == 0.5
+    assert scenario.step * round(scenario.duration / scenario.step) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(("path", "value", "field"), [
+    (("durration",), 1.0, "durration"),
+    (("controller", "dampingratio"), 1.0, "controller.dampingratio"),
+    (("trajectory", "profle"), "cubic", "trajectory.profle"),
+    (("trajectory", "goal", "sead"), [0.0] * 6, "trajectory.goal.sead"),
+], ids=["root", "controller", "trajectory", "endpoint"])
+def test_unknown_keys_are_refused(path, value, field):
+    error = rejected(edited(path, value))
+    assert error.field == field
+    assert f"'{field}'" in str(error) and "unknown key" in str(error)
+
+
+@pytest.mark.parametrize(("path", "value", "field", "rule"), [
+    (("payload_kg",), -0.1, "payload_kg", ">= 0"),
+    (("duration",), 0.0, "duration", "> 0"),
+    (("control_period",), 0.0015, "control_period", "whole multiple of step"),
+    (("control_period",), 0.0005, "control_period", "whole multiple of step"),
+    (("controller",), {"kp": -1.0, "kd": 10.0}, "controller.kp", "left half plane"),
+    (("controller",), {"kp": 100.0, "kd": 0.0}, "controller.kd", "left half plane"),
+    (("controller",), {"kp": [100.0] * 5 + [-1.0], "kd": 10.0}, "controller.kp", "joint 6"),
+    (("controller",), {"natural_frequency": 0.0}, "controller.natural_frequency",
+     "left half plane"),
+    (("controller",), {"natural_frequency": -5.0}, "controller.natural_frequency",
+     "left half plane"),
+    (("controller",), {"natural_frequency": 10.0, "kp": 100.0, "kd": 20.0},
+     "controller.natural_frequency", "either natural_frequency"),
+    (("controller",), {}, "controller.natural_frequency", "either natural_frequency"),
+    (("controller", "model_payload"), "maybe", "controller.model_payload", "one of"),
+    (("trajectory", "type"), "spline", "trajectory.type", "one of point-to-point, circle"),
+    (("trajectory", "profile"), "sine", "trajectory.profile", "one of"),
+    (("trajectory",), {**CIRCLE, "normal": [0.0, 0.0, 0.0]}, "trajectory.normal", "non-zero"),
+    (("trajectory",), {**CIRCLE, "radius": -0.1}, "trajectory.radius", "> 0"),
+    (("initial_joint_offset",), [0.1] * 5, "initial_joint_offset", "6 numbers"),
+    (("trajectory", "start", "q"), [0.0] * 7, "trajectory.start.q", "6 numbers"),
+    (("trajectory", "goal", "position"), [0.5, 0.0], "trajectory.goal.position", "3 numbers"),
+    (("trajectory",), {**CIRCLE, "centre": [0.6, 0.0]}, "trajectory.centre", "3 numbers"),
+    (("controller",), {"kp": [100.0] * 5, "kd": 20.0}, "controller.kp", "6 numbers"),
+    (("payload_kg",), "heavy", "payload_kg", "number"),
+], ids=lambda v: v if isinstance(v, str) else None)
+def test_invalid_values_name_the_field(path, value, field, rule):
+    error = rejected(edited(path, value))
+    assert error.field == field
+    assert f"'{field}'" in str(error) and rule in str(error)
+    assert "case.toml" in str(error)
+
+
+@pytest.mark.parametrize("key", ["duration", "name", "controller", "trajectory"])
+def test_required_keys(key):
+    error = rejected(edited((key,), delete=True))
+    assert error.field == key and "required" in str(error)
+
+
+def test_missing_trajectory_duration():
+    error = rejected(edited(("trajectory", "duration"), delete=True))
+    assert error.field == "trajectory.duration"
+
+
+@pytest.mark.parametrize("end", ["start", "goal"])
+def test_unreachable_endpoint_names_it(end):
+    scenario = parse_scenario(edited(("trajectory", end), {"position": [5.0, 0.0, 0.0]}),
+                              "case.toml")  # 5 m away: beyond any seed6r reach (~1.2 m)
+    with pytest.raises(InputError) as caught:
+        prepare(scenario)
+    assert caught.value.field == f"trajectory.{end}.position"
+    assert "no solution" in str(caught.value)
+
+
+def test_circle_leaving_workspace_is_input_error():
+    data = edited(("trajectory",), {**CIRCLE, "radius": 5.0})
+    data["duration"] = 0.01
+    with pytest.raises(InputError) as caught:
+        prepare(parse_scenario(data, "case.toml"))
+    assert caught.value.field == "trajectory" and "t = " in str(caught.value)
+
+
+def test_not_toml_file(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("name = 'x'\nduration = = 3\n[controller\n")
+    with pytest.raises(InputError) as caught:
+        load_scenario(path)
+    assert "not valid TOML" in str(caught.value) and str(path) in str(caught.value)
+
+
+def test_missing_file_and_unknown_name(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        load_scenario(tmp_path / "absent.toml")
+    with pytest.raises(InputError, match="not a bundled scenario"):
+        load_scenario("no-such-scenario")
+
+
+def test_control_period_multiple_gives_control_every():
+    data = edited(("control_period",), 0.005)
+    assert parse_scenario(data, "case.toml").control_every == 5
+
+
+def test_step_divides_duration():
+    """The step actually used is the largest <= the requested one dividing the duration."""
+    data = edited(("duration",), 1.0005)
+    scenario = parse_scenario(data, "case.toml")
+    steps = scenario.duration / scenario.step
+    assert abs(steps - round(steps)) < 1e-9 and scenario.step <= 0.001
+
+
+def test_bundled_scenarios_all_load():
+    names = bundled_scenarios()
+    assert {"paper-ptp", "paper-circle-accuracy", "paper-circle-torque"} <= set(names)
+    for name, description in names.items():
+        scenario = load_scenario(name)
+        assert scenario.name == name and description
+        assert np.all(scenario.controller.kp > 0) and np.all(scenario.controller.kd > 0)
+        # Loading by path gives the same scenario.
+        with resources.as_file(resources.files("dlcc.scenarios") / f"{name}.toml") as path:
+            assert load_scenario(path).duration == scenario.duration
+            assert read_toml(path)["name"] == name
+
+
+def test_paper_ptp_values():
+    scenario = load_scenario("paper-ptp")
+    np.testing.assert_allclose(scenario.controller.kp, 225.0)
+    np.testing.assert_allclose(scenario.controller.kd, 30.0)
+    assert scenario.duration == 4.5 and scenario.trajectory.duration == 4.5
+    np.testing.assert_allclose(scenario.trajectory.goal.position, [0.5253, -0.3212, 0.3092])

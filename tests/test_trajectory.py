@@ -1,0 +1,192 @@
+"""Desired trajectories: point-to-point profiles (Sec. 3.1) and the Cartesian circle (Sec. 3.2)."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dlcc.errors import UnreachableError
+from dlcc.runner import build_trajectory
+from dlcc.scenario import load_scenario
+from dlcc.trajectory import CartesianCircle, PointToPoint, profile
+
+joint_vectors = st.lists(st.floats(-2.5, 2.5, allow_nan=False), min_size=6,
+                         max_size=6).map(np.array)
+durations = st.floats(0.5, 6.0)
+
+
+def central_difference(f, t: np.ndarray, h: float) -> np.ndarray:
+    return (f(t + h) - f(t - h)) / (2.0 * h)
+
+
+@settings(deadline=None, max_examples=20)
+@given(q0=joint_vectors, q1=joint_vectors, duration=durations,
+       kind=st.sampled_from(["quintic", "cubic", "trapezoidal"]))
+def test_point_to_point_boundary_conditions(q0, q1, duration, kind):
+    motion = PointToPoint(q0, q1, duration, kind=kind)
+    q, qd, qdd = motion.sample(np.array([0.0, duration]))
+    np.testing.assert_allclose(q[0], q0, atol=1e-12)
+    np.testing.assert_allclose(q[1], q1, atol=1e-12)
+    np.testing.assert_allclose(qd, 0.0, atol=1e-12)  # every profile starts and stops at rest
+    if kind == "quintic":  # and the quintic also with zero acceleration
+        np.testing.assert_allclose(qdd, 0.0, atol=1e-12)
+    # Before the start and after the end the reference holds still.
+    q, qd, qdd = motion.sample(np.array([-1.0, duration + 1.0]))
+    np.testing.assert_allclose(q, [q0, q1], atol=1e-12)
+    np.testing.assert_array_equal(qd, 0.0)
+    np.testing.assert_array_equal(qdd, 0.0)
+
+
+@pytest.mark.parametrize("kind", ["quintic", "cubic", "trapezoidal"])
+def test_profile_derivatives_match_finite_differences(kind):
+    q0 = np.array([0.1, -0.4, 0.9, 1.5, -2.0, 0.0])
+    q1 = np.array([-1.2, 0.3, 0.2, -0.5, 1.0, 2.2])
+    motion = PointToPoint(q0, q1, 2.5, kind=kind)
+    t = np.linspace(0.01, 2.49, 249)
+    if kind == "trapezoidal":  # qdd jumps at the blend ends: keep away from them
+        u = t / 2.5
+        t = t[(np.abs(u - 0.25) > 1e-3) & (np.abs(u - 0.75) > 1e-3)]
+    h = 1e-5
+    q, qd, qdd = motion.sample(t)
+    # Truncation ~h^2 q''' / 6 ~ 1e-10, rounding ~1e-16 / h ~ 1e-11.
+    np.testing.assert_allclose(central_difference(lambda s: motion.sample(s)[0], t, h), qd,
+                               atol=1e-8)
+    np.testing.assert_allclose(central_difference(lambda s: motion.sample(s)[1], t, h), qdd,
+                               atol=1e-7)
+
+
+@settings(deadline=None, max_examples=20)
+@given(q0=joint_vectors, q1=joint_vectors, duration=durations, blend=st.floats(0.05, 0.5))
+def test_trapezoidal_is_continuous_and_cruise_bounded(q0, q1, duration, blend):
+    motion = PointToPoint(q0, q1, duration, kind="trapezoidal", blend=blend)
+    t = np.linspace(0.0, duration, 2001)
+    q, qd, _ = motion.sample(t)
+    cruise = np.abs(q1 - q0) / (duration * (1.0 - blend))  # area under the speed = |q1 - q0|
+    assert np.all(np.abs(qd) <= cruise * (1 + 1e-12) + 1e-15)
+    np.testing.assert_allclose(np.abs(qd).max(axis=0), cruise, rtol=1e-2)  # reached
+    # Continuous q (and qd): sample-to-sample change bounded by speed x spacing.
+    dt = t[1] - t[0]
+    assert np.all(np.abs(np.diff(q, axis=0)) <= cruise * dt * (1 + 1e-9) + 1e-12)
+    accel = cruise / (blend * duration)
+    assert np.all(np.abs(np.diff(qd, axis=0)) <= accel * dt * (1 + 1e-9) + 1e-12)
+    # Monotonic motion towards the goal.
+    assert np.all(np.diff(q, axis=0) * np.sign(q1 - q0) >= -1e-12)
+
+
+def test_profile_rejects_unknown_kind():
+    with pytest.raises(ValueError, match="unknown profile 'sine'"):
+        profile("sine", np.array([0.5]))
+
+
+# -- the circle -------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def circle_case(seed6r):
+    """The paper-circle path on 201 samples over one turn (IK at each sample)."""
+    scenario = load_scenario("paper-circle-accuracy")
+    circle = build_trajectory(seed6r, scenario)
+    t = np.linspace(0.0, scenario.duration, 201)
+    return circle, t, circle.sample(t)
+
+
+def test_circle_joint_references_trace_the_circle(seed6r, circle_case):
+    circle, t, (q, _, _) = circle_case
+    points = seed6r.tool_positions(q)
+    normal = circle.normal / np.linalg.norm(circle.normal)
+    radial = points - circle.centre
+    # Measured deviations ~1e-11 m (IK converges to 1e-10).
+    np.testing.assert_allclose(np.linalg.norm(radial, axis=1), circle.radius, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(radial @ normal, 0.0, atol=1e-6)  # in the plane
+    # The whole turn is covered: the desired points are the ones of the path.
+    np.testing.assert_allclose(points, circle.cartesian(t)[0], atol=1e-6)
+    np.testing.assert_allclose(points[0], points[-1], atol=1e-6)  # one full period
+    for qk in q:  # the held tool orientation
+        rotation = seed6r.fk(qk)[:3, :3]
+        assert np.linalg.norm(pin.log3(circle.orientation.T @ rotation)) < 1e-8
+
+
+def test_circle_velocities_are_consistent(seed6r, circle_case):
+    circle, t, (q, qd, qdd) = circle_case
+    _, velocity, _ = circle.cartesian(t)
+    for k in range(len(t)):
+        twist = seed6r.jacobian(q[k]) @ qd[k]
+        np.testing.assert_allclose(twist[:3], velocity[k], atol=1e-10)  # J qd_d = V_d
+        np.testing.assert_allclose(twist[3:], 0.0, atol=1e-10)  # orientation held
+    speed = circle.radius * 2 * np.pi / circle.period
+    np.testing.assert_allclose(np.linalg.norm(velocity, axis=1), speed, rtol=1e-12)
+    # qd_d and qdd_d are the time derivatives of q_d and qd_d (central differences, h = 1e-4:
+    # measured 5e-10 rad/s and 3e-9 rad/s^2).
+    inner, h = t[1:-1:10], 1e-4
+    np.testing.assert_allclose(central_difference(lambda s: circle.sample(s)[0], inner, h),
+                               qd[1:-1:10], atol=1e-7)
+    np.testing.assert_allclose(central_difference(lambda s: circle.sample(s)[1], inner, h),
+                               qdd[1:-1:10], atol=1e-6)
+
+
+def test_circle_with_ramp_starts_and_ends_at_rest(seed6r, circle_case):
+    circle, _, _ = circle_case
+    ramped = dataclasses.replace(circle, ramp_time=1.0)
+    t = np.array([0.0, 0.5, 1.0, 3.0, ramped.duration - 0.5, ramped.duration])
+    _, velocity, _ = ramped.cartesian(t)
+    q, qd, _ = ramped.sample(t)
+    cruise = circle.radius * 2 * np.pi / circle.period
+    np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(velocity[[0, -1]], 0.0, atol=1e-15)
+    speeds = np.linalg.norm(velocity, axis=1)
+    np.testing.assert_allclose(speeds[[2, 3]], cruise, rtol=1e-12)  # full speed in between
+    np.testing.assert_allclose(speeds[[1, 4]], 0.5 * cruise, rtol=1e-12)  # quintic midpoint
+    # The ramp still keeps the tool on the circle.
+    radial = seed6r.tool_positions(q) - circle.centre
+    np.testing.assert_allclose(np.linalg.norm(radial, axis=1), circle.radius, atol=1e-6)
+    # Angle derivatives consistent with the angle (central differences).
+    ts, h = np.linspace(0.05, ramped.duration - 0.05, 97), 1e-5
+    phi, dphi, ddphi = ramped.angle(ts)
+    np.testing.assert_allclose(central_difference(lambda s: ramped.angle(s)[0], ts, h), dphi,
+                               atol=1e-8)
+    np.testing.assert_allclose(central_difference(lambda s: ramped.angle(s)[1], ts, h), ddphi,
+                               atol=1e-6)
+
+
+def test_circle_leaving_workspace_names_the_time(circle_case):
+    circle, _, _ = circle_case
+    too_big = dataclasses.replace(circle, radius=0.6)  # the bottom of this circle is too low
+    t = np.linspace(0.0, circle.duration, 201)
+    with pytest.raises(UnreachableError, match=r"leaves the workspace .* at t = ") as caught:
+        too_big.sample(t)
+    t_fail = float(re.search(r"t = ([0-9.]+) s", str(caught.value)).group(1))
+    assert 0.0 < t_fail < circle.duration  # measured 4.147 s
+    too_big.sample(t[t < t_fail - 1e-3])  # everything before it is reachable
+    with pytest.raises(UnreachableError, match=r"at t = 0\.0000 s"):
+        dataclasses.replace(circle, radius=5.0).sample(t[:3])
+
+
+def test_circle_near_singularity_warns(circle_case):
+    circle, t, _ = circle_case
+    touchy = dataclasses.replace(circle, singularity_condition=1.5)  # cond(J) reaches ~14
+    with pytest.warns(UserWarning, match="near a singularity .* condition number"):
+        touchy.sample(t[:5])
+
+
+def test_circle_default_threshold_is_quiet(circle_case, recwarn):
+    circle, t, _ = circle_case
+    circle.sample(t[:5])
+    assert not [w for w in recwarn if "singularity" in str(w.message)]
+
+
+def test_circle_plane_basis_is_orthonormal(seed6r):
+    for normal in ([1.0, 0, 0], [0, 0, 2.0], [0.3, -0.8, 0.5]):
+        circle = CartesianCircle(robot=seed6r, centre=np.zeros(3), radius=1.0,
+                                 normal=np.array(normal), period=1.0, duration=1.0,
+                                 orientation=np.eye(3), q_seed=np.zeros(6))
+        p, v, a = circle.cartesian(np.linspace(0, 1, 13))
+        n = np.array(normal) / np.linalg.norm(normal)
+        np.testing.assert_allclose(p @ n, 0.0, atol=1e-14)
+        np.testing.assert_allclose(np.linalg.norm(p, axis=1), 1.0, rtol=1e-14)
+        np.testing.assert_allclose(np.einsum("ij,ij->i", p, v), 0.0, atol=1e-12)
+        np.testing.assert_allclose(a, -(2 * np.pi) ** 2 * p, atol=1e-12)  # centripetal
