@@ -216,7 +216,7 @@ def search_capacity(
                 outcome[c] = (ABOVE_CEILING, search.k_ceiling, None)
             elif last_pass is None:
                 if first_fail == 0 or not _passes(search.visit(0), c):
-                    outcome[c] = (ZERO, 0, 0 if first_fail == 0 else min(first_fail, 0) or 0)
+                    outcome[c] = (ZERO, 0, 0)  # fails unloaded
                 else:
                     intervals[c] = (0, first_fail)
             else:

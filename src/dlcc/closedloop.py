@@ -13,7 +13,7 @@ non-finite state or a joint speed beyond `speed_limit` stops early with status "
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -113,7 +113,6 @@ class Trace:
     status: str = STATUS_OK
     message: str = ""
     samples: int = 0  # rows filled (all of them unless the run diverged)
-    extra: dict = field(default_factory=dict)
 
 
 def run_fixed_step(

@@ -41,9 +41,8 @@ def run_experiment(scenario: Scenario | str, out: str | Path) -> ExperimentResul
     write_simulation(experiment, out / "experiment")
     spec = scenario.sensors
     encoder = Sensors(spec.encoder_resolution, spec.position_noise, 0.0, spec.seed + 1)
-    measured_q = np.array([encoder.measure(np.random.default_rng(spec.seed + 1 + i), q, q)[0]
-                           for i, q in enumerate(experiment.q)]) if not encoder.ideal \
-        else experiment.q
+    measured_q, _ = encoder.measure(np.random.default_rng(encoder.seed), experiment.q,
+                                    experiment.qd)
     measured = write_joint_log(out / "measured.csv", experiment.t, measured_q)
     comparison = compare_run(out / "simulation", measured)
     write_comparison(comparison, out / "compare")
