@@ -13,8 +13,9 @@ evaluation is recorded and the result is flagged when a larger payload passed a 
 that a smaller one failed.
 
 Evaluations run through an executor (serial, local processes, Dask). With more workers the scan
-and the bisection evaluate ahead speculatively, but only the points the serial search visits
-are used and recorded, so every executor gives the identical result.
+and the bisection evaluate ahead speculatively (the bisection along the path a linear
+interpolation of the metric predicts), but only the points the serial search visits are used
+and recorded, in the serial order, so every executor gives the identical result.
 """
 
 from __future__ import annotations
@@ -97,8 +98,10 @@ class _Search:
     """Bookkeeping of one search on the integer payload grid k * resolution."""
 
     def __init__(self, evaluate_many: Callable[[list[float]], list[Evaluation]],
-                 spec: CapacitySpec, workers: int, progress: Callable | None):
+                 spec: CapacitySpec, workers: int, progress: Callable | None,
+                 error_bound_m: float):
         self.evaluate_many = evaluate_many
+        self.error_bound_m = error_bound_m
         self.resolution = spec.resolution_kg
         self.workers = max(1, workers)
         self.progress = progress
@@ -167,35 +170,46 @@ class _Search:
         return points
 
     def bisect(self, intervals: dict[str, tuple[int, int]]) -> dict[str, tuple[int, int]]:
-        """Narrow each (pass, fail) interval to adjacent grid points, speculating ahead."""
+        """Narrow each (pass, fail) interval to adjacent grid points.
+
+        The serial order is kept: one bisection level per constraint in turn. Spare workers
+        evaluate ahead along each constraint's predicted path (where the bound would be crossed
+        if the metric were linear in the payload between the interval's ends); a wrong guess only
+        costs a simulation that is then not used.
+        """
         intervals = dict(intervals)
-        while any(hi - lo > 1 for lo, hi in intervals.values()):
-            active = [c for c, (lo, hi) in intervals.items() if hi - lo > 1]
-            depth = max(1, int(math.log2(self.workers // len(active) + 1)))
-            ahead = []
-            for c in active:
-                ahead += _midpoints(*intervals[c], depth)
-            self.compute(ahead)
-            for _ in range(depth):  # level by level, constraints in turn: the serial order
-                for c in active:
-                    lo, hi = intervals[c]
-                    if hi - lo <= 1:
-                        continue
-                    mid = (lo + hi) // 2
-                    if _passes(self.visit(mid), c):
-                        lo = mid
-                    else:
-                        hi = mid
-                    intervals[c] = (lo, hi)
+        pending = [c for c, (lo, hi) in intervals.items() if hi - lo > 1]
+        turn = 0
+        while pending:
+            c = pending[turn % len(pending)]
+            lo, hi = intervals[c]
+            mid = (lo + hi) // 2
+            if mid not in self.cache:
+                share = max(1, self.workers // len(pending))
+                self.compute([k for other in pending
+                              for k in self._predicted_path(other, *intervals[other], share)])
+            lo, hi = (mid, hi) if _passes(self.visit(mid), c) else (lo, mid)
+            intervals[c] = (lo, hi)
+            if hi - lo <= 1:
+                pending.remove(c)  # the next constraint in turn slides into this place
+            else:
+                turn += 1
         return intervals
 
-
-def _midpoints(lo: int, hi: int, depth: int) -> list[int]:
-    """All bisection points of [lo, hi] down to `depth` levels (the serial path is among them)."""
-    if depth == 0 or hi - lo <= 1:
-        return []
-    mid = (lo + hi) // 2
-    return [mid] + _midpoints(lo, mid, depth - 1) + _midpoints(mid, hi, depth - 1)
+    def _predicted_path(self, c: str, lo: int, hi: int, count: int) -> list[int]:
+        """The next `count` bisection points of [lo, hi] if the linear prediction holds."""
+        metric = (lambda e: e.max_error_m) if c == "error" else (lambda e: e.max_torque_ratio)
+        bound = self.error_bound_m if c == "error" else 1.0
+        low, high = metric(self.cache[lo]), metric(self.cache[hi])
+        crossing = 0.5 * (lo + hi)
+        if math.isfinite(low) and math.isfinite(high) and high > low:
+            crossing = lo + (hi - lo) * (bound - low) / (high - low)
+        path = []
+        while len(path) < count and hi - lo > 1:
+            mid = (lo + hi) // 2
+            path.append(mid)
+            lo, hi = (mid, hi) if mid <= crossing else (lo, mid)
+        return path
 
 
 def search_capacity(
@@ -207,7 +221,7 @@ def search_capacity(
     progress: Callable | None = None,
 ) -> CapacityResult:
     """Run the DLCC search with a batch evaluator (payloads in kg -> Evaluations)."""
-    search = _Search(evaluate_many, spec, workers, progress)
+    search = _Search(evaluate_many, spec, workers, progress, error_bound_m)
     try:
         bracket = search.scan()
         intervals, outcome = {}, {}
