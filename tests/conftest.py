@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import warnings
+from importlib import resources
+from pathlib import Path
 
 import pytest
 
@@ -55,3 +57,23 @@ def planar_two_link(q, qd, m1, m2, l1, lc1, lc2, i1, i2, g):
 @pytest.fixture(scope="session")
 def two_link_closed_form():
     return planar_two_link
+
+
+TABLE1_STALL_TORQUE = (114.0, 98.0, 382.2, 40.4, 40.4, 40.4)  # seed paper, Table 1, N m
+
+
+def write_weakened_seed6r(folder: Path, factor: float) -> Path:
+    """A copy of seed6r.toml whose stall torques are `factor` times the paper's Table 1."""
+    text = (resources.files("dlcc.robots") / "seed6r.toml").read_text()
+    table1 = "stall_torque = [" + ", ".join(map(str, TABLE1_STALL_TORQUE)) + "]"
+    assert table1 in text
+    weak = ", ".join(f"{factor * u:.6g}" for u in TABLE1_STALL_TORQUE)
+    path = folder / "weak6r.toml"
+    path.write_text(text.replace(table1, f"stall_torque = [{weak}]"))
+    return path
+
+
+@pytest.fixture(scope="session")
+def weakened_seed6r():
+    """write_weakened_seed6r(folder, factor) -> path of a seed6r copy with weaker motors."""
+    return write_weakened_seed6r

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from importlib import resources
 
 import numpy as np
 import pytest
@@ -258,14 +257,9 @@ def ptp():
 
 
 @pytest.fixture(scope="module")
-def weak_ptp(tmp_path_factory):
+def weak_ptp(tmp_path_factory, weakened_seed6r):
     """paper-ptp on seed6r with every stall torque at 60 %: the torque bound binds."""
-    text = (resources.files("dlcc.robots") / "seed6r.toml").read_text()
-    table1 = "stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]"
-    assert table1 in text
-    weak = ", ".join(f"{WEAKEN * u:.6g}" for u in (114.0, 98.0, 382.2, 40.4, 40.4, 40.4))
-    path = tmp_path_factory.mktemp("robot") / "weak6r.toml"
-    path.write_text(text.replace(table1, f"stall_torque = [{weak}]"))
+    path = weakened_seed6r(tmp_path_factory.mktemp("robot"), WEAKEN)
     scenario = with_capacity(replace(load_scenario("paper-ptp"), robot=str(path)),
                              resolution_kg=0.01)
     return scenario, capacity(scenario)

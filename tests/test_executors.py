@@ -7,7 +7,6 @@ import math
 import operator
 import time
 from dataclasses import replace
-from importlib import resources
 
 import pytest
 
@@ -20,14 +19,9 @@ TIMES: dict[str, float] = {}
 
 
 @pytest.fixture(scope="module")
-def weak_ptp(tmp_path_factory):
+def weak_ptp(tmp_path_factory, weakened_seed6r):
     """paper-ptp on seed6r with 60 % stall torques: both bounds are found and bisected."""
-    text = (resources.files("dlcc.robots") / "seed6r.toml").read_text()
-    table1 = "stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]"
-    assert table1 in text
-    weak = ", ".join(f"{0.6 * u:.6g}" for u in (114.0, 98.0, 382.2, 40.4, 40.4, 40.4))
-    path = tmp_path_factory.mktemp("robot") / "weak6r.toml"
-    path.write_text(text.replace(table1, f"stall_torque = [{weak}]"))
+    path = weakened_seed6r(tmp_path_factory.mktemp("robot"), 0.6)
     scenario = load_scenario("paper-ptp")
     return replace(scenario, robot=str(path),
                    capacity=replace(scenario.capacity, resolution_kg=0.01))

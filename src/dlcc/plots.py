@@ -21,18 +21,24 @@ def _grid(title: str) -> tuple[Figure, np.ndarray]:
     return figure, axes.ravel()
 
 
-def joint_angles(result) -> Figure:
-    """Desired vs actual joint angles (rad) against time."""
-    figure, axes = _grid(f"{result.scenario}: joint angles (payload {result.payload_kg:g} kg)")
+def _angle_grid(title: str, t: np.ndarray, series: list[tuple[np.ndarray, str, str]]) -> Figure:
+    """Six joint-angle panels (rad) against time (s), one line per (values, style, label)."""
+    figure, axes = _grid(title)
     for j, ax in enumerate(axes[:JOINTS]):
-        ax.plot(result.t, result.q_d[:, j], "--", label="desired")
-        ax.plot(result.t, result.q[:, j], label="actual")
+        for values, style, label in series:
+            ax.plot(t, values[:, j], style, label=label)
         ax.set_ylabel(f"q{j + 1} (rad)")
         ax.grid(alpha=0.3)
     axes[0].legend()
     for ax in axes[-2:]:
         ax.set_xlabel("time (s)")
     return figure
+
+
+def joint_angles(result) -> Figure:
+    """Desired vs actual joint angles (rad) against time."""
+    return _angle_grid(f"{result.scenario}: joint angles (payload {result.payload_kg:g} kg)",
+                       result.t, [(result.q_d, "--", "desired"), (result.q, "-", "actual")])
 
 
 def joint_torques(result) -> Figure:
@@ -146,16 +152,9 @@ def pareto(result) -> Figure:
 
 def compare_joint_angles(comparison) -> Figure:
     """Joint angles simulated vs measured (paper Fig. 11), rad."""
-    figure, axes = _grid("joint angles: simulation vs measurement")
-    for j, ax in enumerate(axes[:JOINTS]):
-        ax.plot(comparison.t, comparison.q_simulated[:, j], label="simulated")
-        ax.plot(comparison.t, comparison.q_measured[:, j], "--", label="measured")
-        ax.set_ylabel(f"q{j + 1} (rad)")
-        ax.grid(alpha=0.3)
-    axes[0].legend()
-    for ax in axes[-2:]:
-        ax.set_xlabel("time (s)")
-    return figure
+    return _angle_grid("joint angles: simulation vs measurement", comparison.t,
+                       [(comparison.q_simulated, "-", "simulated"),
+                        (comparison.q_measured, "--", "measured")])
 
 
 def compare_path(comparison) -> Figure:
