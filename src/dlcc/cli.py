@@ -59,11 +59,36 @@ def print_ik_table() -> None:
               f"max |diff| = {np.max(np.abs(solved - angles)):.2e} rad")
 
 
+class _Progress:
+    """A terminal progress bar of evaluations done and left (shown after 1 s, on a TTY)."""
+
+    def __init__(self, label: str, unit: str = "sim"):
+        self.bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(desc=label, unit=unit, delay=1.0, leave=False, file=sys.stderr)
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.bar is not None:
+            self.bar.total = total
+            self.bar.n = done
+            self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from dlcc.output import write_simulation
     from dlcc.runner import simulate
 
-    result = simulate(args.scenario, progress=sys.stderr.isatty())
+    progress = _Progress(f"simulate {args.scenario}", unit="step")
+    try:
+        result = simulate(args.scenario, progress=progress)
+    finally:
+        progress.close()
     out = Path(args.out or f"dlcc-out/{result.scenario}")
     write_simulation(result, out)
     m = result.metrics
@@ -78,27 +103,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         print(f"dlcc: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
-
-
-class _Progress:
-    """A terminal progress bar of evaluations done and left (shown after 1 s, on a TTY)."""
-
-    def __init__(self, label: str):
-        self.bar = None
-        if sys.stderr.isatty():
-            from tqdm import tqdm
-
-            self.bar = tqdm(desc=label, unit="sim", delay=1.0, leave=False, file=sys.stderr)
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.bar is not None:
-            self.bar.total = total
-            self.bar.n = done
-            self.bar.refresh()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def _check_workers(args: argparse.Namespace) -> None:

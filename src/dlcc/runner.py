@@ -7,7 +7,7 @@ one payload and gain set; `simulate` is both in one call.
 
 from __future__ import annotations
 
-import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -162,23 +162,12 @@ def _plant(prepared: Prepared, plant_model: Robot):
     return RigidBodyPlant(plant_model, prepared.limits)
 
 
-def _progress_bar(enabled: bool, label: str):
-    if not enabled:
-        return None, None
-    from tqdm import tqdm
-
-    bar = tqdm(total=100, desc=label, unit="%", delay=1.0, leave=False, file=sys.stderr)
-
-    def update(done: int, total: int) -> None:
-        bar.n = int(100 * done / max(total, 1))
-        bar.refresh()
-
-    return bar, update
-
-
 def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None = None,
-        progress: bool = False) -> SimulationResult:
-    """Simulate a prepared scenario with a payload (kg; default the scenario's) and gains."""
+        progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+    """Simulate a prepared scenario with a payload (kg; default the scenario's) and gains.
+
+    `progress(steps_done, steps_total)` is called now and then during fixed-step runs.
+    """
     scenario = prepared.scenario
     payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
     gains = gains or Gains(kp=scenario.controller.kp, kd=scenario.controller.kd)
@@ -193,7 +182,6 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
         trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
                              prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
     else:
-        bar, update = _progress_bar(progress, scenario.name)
         sensors = scenario.sensors
         trace = run_fixed_step(
             _plant(prepared, plant_model), controller_model, gains, reference, q0, qd0,
@@ -201,9 +189,7 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
             sensors=Sensors(sensors.encoder_resolution, sensors.position_noise,
                             sensors.velocity_noise, sensors.seed),
             delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
-            progress=update)
-        if bar is not None:
-            bar.close()
+            progress=progress)
     n = trace.samples
     tool = plant_model.tool_positions(trace.q)
     tool_desired = prepared.tool_desired[:n]
@@ -219,6 +205,7 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
         tool_position_desired=tool_desired, metrics=metrics)
 
 
-def simulate(scenario: Scenario | str, progress: bool = False) -> SimulationResult:
+def simulate(scenario: Scenario | str,
+             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Load (if given a name or path), prepare and simulate a scenario."""
     return run(prepare(scenario), progress=progress)
