@@ -14,7 +14,8 @@ from dlcc.controller import Gains
 from dlcc.motors import MotorLimits
 from dlcc.robot import load_robot
 from dlcc.runner import prepare, run, simulate
-from dlcc.scenario import SensorSpec, load_scenario
+from dlcc.scenario import load_scenario
+from dlcc.sensors import Sensors
 from dlcc.trajectory import PointToPoint
 
 P_I = np.array([0.3501, 0.5119, 0.6501])  # paper Sec. 3.1, m
@@ -186,7 +187,7 @@ def test_direct_fixed_step_divergence_is_reported(seed6r):
 
 @pytest.fixture(scope="module")
 def noisy_scenario(ptp_scenario):
-    return dataclasses.replace(ptp_scenario, sensors=SensorSpec(
+    return dataclasses.replace(ptp_scenario, sensors=Sensors(
         encoder_resolution=2 * np.pi / 2**16, position_noise=1e-5, velocity_noise=1e-3,
         seed=7))
 
@@ -206,7 +207,7 @@ def test_sensors_change_result_but_arm_reaches_goal(noisy_scenario, ptp):
 
 def test_encoder_quantisation_alone_changes_result(ptp_scenario, ptp):
     coarse = simulate(dataclasses.replace(
-        ptp_scenario, duration=1.0, sensors=SensorSpec(encoder_resolution=1e-3)))
+        ptp_scenario, duration=1.0, sensors=Sensors(encoder_resolution=1e-3)))
     ideal = ptp.q[:len(coarse.q)]
     assert np.abs(coarse.q - ideal).max() > 1e-5
     assert np.abs(coarse.q - ideal).max() < 1e-2  # bounded by ~ a few counts

@@ -21,6 +21,7 @@ from scipy.integrate import solve_ivp
 from dlcc.controller import Gains, fl_torque
 from dlcc.dynamics import RigidBodyModel
 from dlcc.motors import MotorLimits
+from dlcc.sensors import Sensors
 
 STATUS_OK = "ok"
 STATUS_DIVERGED = "diverged"
@@ -39,32 +40,6 @@ class Reference:
     def from_trajectory(cls, trajectory, t: np.ndarray) -> Reference:
         q, qd, qdd = trajectory.sample(t)
         return cls(t=t, q=q, qd=qd, qdd=qdd)
-
-
-@dataclass(frozen=True)
-class Sensors:
-    """Measurement model of q and qd: encoder quantisation (rad) and Gaussian noise (std)."""
-
-    encoder_resolution: float = 0.0  # rad per count; 0 = ideal
-    position_noise: float = 0.0  # rad (standard deviation)
-    velocity_noise: float = 0.0  # rad/s (standard deviation)
-    seed: int = 0
-
-    @property
-    def ideal(self) -> bool:
-        return self.encoder_resolution == 0 and self.position_noise == 0 and \
-            self.velocity_noise == 0
-
-    def measure(self, rng: np.random.Generator, q: np.ndarray, qd: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
-        """Measured (q, qd) from the true state."""
-        if self.encoder_resolution > 0:
-            q = np.round(q / self.encoder_resolution) * self.encoder_resolution
-        if self.position_noise > 0:
-            q = q + rng.normal(scale=self.position_noise, size=q.shape)
-        if self.velocity_noise > 0:
-            qd = qd + rng.normal(scale=self.velocity_noise, size=qd.shape)
-        return q, qd
 
 
 class RigidBodyPlant:
@@ -101,7 +76,7 @@ class RigidBodyPlant:
         return self.q, self.qd, tau1
 
 
-@dataclass
+@dataclass(frozen=True)
 class Trace:
     """Recorded closed-loop run on the time grid t (s); arrays (N, dof) unless noted."""
 

@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dlcc.closedloop import Sensors
 from dlcc.compare import Comparison, compare_run
 from dlcc.output import write_comparison, write_joint_log, write_simulation
 from dlcc.runner import SimulationResult, simulate
-from dlcc.scenario import PlantSpec, Scenario, SensorSpec, load_scenario
+from dlcc.scenario import PlantSpec, Scenario, load_scenario
+from dlcc.sensors import Sensors
 
 
 @dataclass(frozen=True)
@@ -34,13 +34,12 @@ def run_experiment(scenario: Scenario | str, out: str | Path) -> ExperimentResul
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     out = Path(out)
-    ideal = replace(scenario, plant=PlantSpec(), sensors=SensorSpec(), control_delay_samples=0)
+    ideal = replace(scenario, plant=PlantSpec(), sensors=Sensors(), control_delay_samples=0)
     simulation = simulate(ideal)
     write_simulation(simulation, out / "simulation")
     experiment = simulate(scenario)
     write_simulation(experiment, out / "experiment")
-    spec = scenario.sensors
-    encoder = Sensors(spec.encoder_resolution, spec.position_noise, 0.0, spec.seed + 1)
+    encoder = replace(scenario.sensors, velocity_noise=0.0, seed=scenario.sensors.seed + 1)
     measured_q, _ = encoder.measure(np.random.default_rng(encoder.seed), experiment.q,
                                     experiment.qd)
     measured = write_joint_log(out / "measured.csv", experiment.t, measured_q)

@@ -40,11 +40,6 @@ def cartesian_error(tool_position: np.ndarray, tool_position_desired: np.ndarray
     return np.linalg.norm(tool_position_desired - tool_position, axis=1)
 
 
-def torque_ratio(limits: MotorLimits, tau_command: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Per-sample, per-joint use of the available motor torque, (N, dof)."""
-    return limits.usage(tau_command, qd)
-
-
 def compute_metrics(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, qd: np.ndarray,
                     tau_command: np.ndarray, tool: np.ndarray, tool_desired: np.ndarray,
                     limits: MotorLimits) -> Metrics:
@@ -52,7 +47,7 @@ def compute_metrics(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, qd: np.ndarra
     error = cartesian_error(tool, tool_desired)
     worst = int(np.argmax(error))
     joint_error = np.abs(q - q_d)
-    ratio = torque_ratio(limits, tau_command, qd)
+    ratio = limits.usage(tau_command, qd)  # (N, dof)
     per_joint = ratio.max(axis=0)
     flat = int(np.argmax(ratio))
     sample, joint = divmod(flat, ratio.shape[1])

@@ -15,7 +15,6 @@ import numpy as np
 from dlcc.closedloop import (
     Reference,
     RigidBodyPlant,
-    Sensors,
     run_adaptive,
     run_fixed_step,
 )
@@ -182,12 +181,10 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
         trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
                              prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
     else:
-        sensors = scenario.sensors
         trace = run_fixed_step(
             _plant(prepared, plant_model), controller_model, gains, reference, q0, qd0,
             control_every=scenario.control_every,
-            sensors=Sensors(sensors.encoder_resolution, sensors.position_noise,
-                            sensors.velocity_noise, sensors.seed),
+            sensors=scenario.sensors,
             delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
             progress=progress)
     n = trace.samples

@@ -17,6 +17,7 @@ import numpy as np
 
 from dlcc.errors import InputError
 from dlcc.schema import Table, read_toml
+from dlcc.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "nominal")
 INTEGRATORS = ("rk4", "adaptive")
@@ -75,14 +76,6 @@ class PlantSpec:
 
 
 @dataclass(frozen=True)
-class SensorSpec:
-    encoder_resolution: float = 0.0  # rad per count
-    position_noise: float = 0.0  # rad std
-    velocity_noise: float = 0.0  # rad/s std
-    seed: int = 0
-
-
-@dataclass(frozen=True)
 class CapacitySpec:
     """DLCC search: start payload, step, ceiling and bisection resolution (kg)."""
 
@@ -115,7 +108,7 @@ class Scenario:
     controller: ControllerSpec
     trajectory: PointToPointSpec | CircleSpec
     plant: PlantSpec = field(default_factory=PlantSpec)
-    sensors: SensorSpec = field(default_factory=SensorSpec)
+    sensors: Sensors = field(default_factory=Sensors)
     control_delay_samples: int = 0
     initial_joint_offset: np.ndarray | None = None
     speed_limit_factor: float = 3.0  # divergence: |qd| above this times the joint speed limit
@@ -293,10 +286,10 @@ def _plant(table: Table | None) -> PlantSpec:
     return PlantSpec(kind=kind, **optional)
 
 
-def _sensors(table: Table | None) -> SensorSpec:
+def _sensors(table: Table | None) -> Sensors:
     if table is None:
-        return SensorSpec()
-    spec = SensorSpec(
+        return Sensors()
+    spec = Sensors(
         encoder_resolution=table.number("encoder_resolution", 0.0, minimum=0.0),
         position_noise=table.number("position_noise", 0.0, minimum=0.0),
         velocity_noise=table.number("velocity_noise", 0.0, minimum=0.0),

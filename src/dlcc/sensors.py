@@ -1,0 +1,33 @@
+"""Measurement model of joint sensors: encoder quantisation and Gaussian noise (seeded)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sensors:
+    """Measurement model of q and qd: encoder quantisation (rad) and Gaussian noise (std)."""
+
+    encoder_resolution: float = 0.0  # rad per count; 0 = ideal
+    position_noise: float = 0.0  # rad (standard deviation)
+    velocity_noise: float = 0.0  # rad/s (standard deviation)
+    seed: int = 0
+
+    @property
+    def ideal(self) -> bool:
+        return self.encoder_resolution == 0 and self.position_noise == 0 and \
+            self.velocity_noise == 0
+
+    def measure(self, rng: np.random.Generator, q: np.ndarray, qd: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Measured (q, qd) from the true state."""
+        if self.encoder_resolution > 0:
+            q = np.round(q / self.encoder_resolution) * self.encoder_resolution
+        if self.position_noise > 0:
+            q = q + rng.normal(scale=self.position_noise, size=q.shape)
+        if self.velocity_noise > 0:
+            qd = qd + rng.normal(scale=self.velocity_noise, size=qd.shape)
+        return q, qd
