@@ -2,19 +2,34 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+KERNEL_SOURCES := CMakeLists.txt $(wildcard cpp/*.hpp cpp/*.cpp)
+# The build requirements are read from pyproject.toml (written once): installed into the venv,
+# they let pip build without isolation, so a C++ change recompiles incrementally in build/.
+PYPROJECT = $(BIN)/python -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
+	print(' '.join(repr(r) for r in $(1)))"
+BUILD_REQUIRES = $$($(call PYPROJECT,p['build-system']['requires']))
+TEST_REQUIRES = $$($(call PYPROJECT,p['project']['optional-dependencies']['test']))
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench fuzz clean compiler
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(VENV)/.installed: $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e .
+compiler:
+	@command -v "$${CXX:-c++}" >/dev/null 2>&1 || { \
+	  echo "dlcc compiles its simulation kernel and needs a C++17 compiler, which was not"; \
+	  echo "found ($${CXX:-c++}). Install one, e.g. 'apt-get install g++' (Debian/Ubuntu),"; \
+	  echo "'dnf install gcc-c++' (Fedora) or 'xcode-select --install' (macOS), then rerun."; \
+	  exit 1; }
+
+$(VENV)/.installed: $(BIN)/python pyproject.toml $(KERNEL_SOURCES) | compiler
+	eval $(BIN)/python -m pip install --quiet $(BUILD_REQUIRES)
+	$(BIN)/python -m pip install --quiet --no-build-isolation -e .
 	touch $@
 
 $(VENV)/.installed-test: $(VENV)/.installed
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	eval $(BIN)/python -m pip install --quiet $(TEST_REQUIRES)
 	touch $@
 
 demo: $(VENV)/.installed

@@ -73,6 +73,26 @@ def write_weakened_seed6r(folder: Path, factor: float) -> Path:
     return path
 
 
+def write_strong_seed6r(folder: Path) -> Path:
+    """A copy of seed6r.toml with motors too strong and fast ever to saturate (Us 1e7 N m,
+    ws 1e5 rad/s): with a long control period its sampled loop runs away."""
+    text = (resources.files("dlcc.robots") / "seed6r.toml").read_text()
+    text = text.replace("stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]",
+                        "stall_torque = [1e7, 1e7, 1e7, 1e7, 1e7, 1e7]")
+    text = text.replace("no_load_speed = [1.32, 1.04, 0.73, 9.01, 9.01, 9.01]",
+                        "no_load_speed = [1e5, 1e5, 1e5, 1e5, 1e5, 1e5]")
+    assert "1e7" in text and "1e5" in text
+    path = folder / "strong.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="session")
+def strong_seed6r():
+    """write_strong_seed6r(folder) -> path of a seed6r copy whose motors never saturate."""
+    return write_strong_seed6r
+
+
 @pytest.fixture(scope="session")
 def weakened_seed6r():
     """write_weakened_seed6r(folder, factor) -> path of a seed6r copy with weaker motors."""

@@ -4,7 +4,6 @@ delay, and the paper's scenarios (Sec. 3.1 point-to-point, Sec. 3.2 circle)."""
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +20,6 @@ from dlcc.trajectory import PointToPoint
 P_I = np.array([0.3501, 0.5119, 0.6501])  # paper Sec. 3.1, m
 P_F = np.array([0.5253, -0.3212, 0.3092])
 US = np.array([114.0, 98.0, 382.2, 40.4, 40.4, 40.4])  # Table 1 stall torques, N m
-SEED6R_TOML = Path(__file__).resolve().parents[1] / "src" / "dlcc" / "robots" / "seed6r.toml"
 
 
 def final_distance(result) -> float:
@@ -146,17 +144,11 @@ def test_unknown_payload_costs_accuracy(ptp_scenario):
 
 # -- divergence -----------------------------------------------------------------------------
 
-def test_unstable_sampled_loop_diverges_without_raising(tmp_path, ptp_scenario):
+def test_unstable_sampled_loop_diverges_without_raising(tmp_path, ptp_scenario,
+                                                        strong_seed6r):
     """Motors strong enough never to saturate and a 0.2 s control period (wn T = 3): the
     sampled loop is unstable, the joint speeds run away, the run stops with a message."""
-    text = SEED6R_TOML.read_text()
-    text = text.replace("stall_torque = [114.0, 98.0, 382.2, 40.4, 40.4, 40.4]",
-                        "stall_torque = [1e7, 1e7, 1e7, 1e7, 1e7, 1e7]")
-    text = text.replace("no_load_speed = [1.32, 1.04, 0.73, 9.01, 9.01, 9.01]",
-                        "no_load_speed = [1e5, 1e5, 1e5, 1e5, 1e5, 1e5]")
-    assert "1e7" in text and "1e5" in text
-    robot_file = tmp_path / "strong.toml"
-    robot_file.write_text(text)
+    robot_file = strong_seed6r(tmp_path)
     scenario = dataclasses.replace(ptp_scenario, robot=str(robot_file), control_every=200)
     result = simulate(scenario)
     assert result.status == "diverged"

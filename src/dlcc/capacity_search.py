@@ -312,9 +312,9 @@ def scenario_capacity(scenario: Scenario, gains: Gains | None, executor,
 
 
 def capacity(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
-             progress: Callable | None = None) -> CapacityResult:
-    """DLCC of a scenario (name, path or Scenario): local processes, or Dask at `scheduler`."""
+             progress: Callable | None = None, executor: str = "processes") -> CapacityResult:
+    """DLCC of a scenario (name, path or Scenario) on local processes or threads, or Dask."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    with make_executor(workers, scheduler) as executor:
-        return scenario_capacity(scenario, None, executor, progress)
+    with make_executor(workers, scheduler, executor) as pool:
+        return scenario_capacity(scenario, None, pool, progress)

@@ -8,6 +8,10 @@ controller continuously, as the ideal continuous-time closed loop, for reference
 
 Runs are deterministic (sensor noise comes from a seeded generator). A run that produces a
 non-finite state or a joint speed beyond `speed_limit` stops early with status "diverged".
+
+`run_fixed_step` is also the Python twin of the compiled loop (`dlcc.kernel.run_compiled`, C++
+in cpp/closed_loop.hpp): both follow the same order of operations, and the tests hold them to
+1e-12 rad. It takes any plant with reset/step (dlcc's, or MuJoCo's).
 """
 
 from __future__ import annotations
@@ -16,7 +20,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from dlcc.controller import Gains, fl_torque
 from dlcc.dynamics import RigidBodyModel
@@ -88,6 +91,13 @@ class Trace:
     status: str = STATUS_OK
     message: str = ""
     samples: int = 0  # rows filled (all of them unless the run diverged)
+    tool_position: np.ndarray | None = None  # (N, 3) m, where the loop logged it
+
+
+def divergence_message(time_s: float, qd: np.ndarray, speed_limit: np.ndarray | float) -> str:
+    """What stopped a run: the time (s) and joint speeds (rad/s) beyond the speed limit."""
+    return (f"diverged at t = {time_s:.4f} s: joint speeds {np.round(qd, 3).tolist()} rad/s "
+            f"(limit {np.round(speed_limit, 3).tolist()})")
 
 
 def run_fixed_step(
@@ -139,8 +149,7 @@ def run_fixed_step(
         # NaN fails the comparison too; a non-finite q always drags qd along within a step.
         if not (np.abs(qd) <= speed_limit).all():
             status = STATUS_DIVERGED
-            message = (f"diverged at t = {t[i + 1]:.4f} s: joint speeds {np.round(qd, 3).tolist()}"
-                       f" rad/s (limit {np.round(speed_limit, 3).tolist()})")
+            message = divergence_message(float(t[i + 1]), qd, speed_limit)
             filled = i + 1
             break
         if progress is not None and i % 250 == 0:
@@ -166,6 +175,8 @@ def run_adaptive(
     speed_limit: np.ndarray | float = np.inf,
 ) -> Trace:
     """Continuous-time closed loop (controller inside the ODE), scipy solve_ivp (DOP853)."""
+    from scipy.integrate import solve_ivp  # 0.3 s to import: only adaptive runs pay for it
+
     dof = len(q0)
 
     def command(time: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:

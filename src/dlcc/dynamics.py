@@ -14,6 +14,8 @@ All quantities are SI: rad, rad/s, rad/s^2, N m, m, kg.
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 import pinocchio as pin
 
@@ -90,6 +92,13 @@ class RigidBodyModel:
         self.model, self.tool_id = build_pinocchio_model(description)
         self.data = self.model.createData()
         self.dof = self.model.nv
+
+    @cached_property
+    def archive(self) -> bytes:
+        """The Pinocchio model as a binary archive: every parameter exact, for dlcc's kernel."""
+        buffer = pin.serialization.StreamBuffer()
+        self.model.saveToBinary(buffer)
+        return buffer.tobytes()
 
     # -- kinematics -------------------------------------------------------------------------
     def fk(self, q: np.ndarray) -> np.ndarray:

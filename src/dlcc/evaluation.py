@@ -49,13 +49,17 @@ def scenario_key(scenario: Scenario) -> str:
 
 
 def prepared_for(scenario: Scenario) -> Prepared:
-    """The scenario's payload-independent preparation, computed once per process."""
+    """The scenario's payload-independent preparation, computed once per process and thread."""
+    last = getattr(_LOCAL, "last", None)
+    if last is not None and last[0] is scenario:  # same object again: skip hashing it
+        return last[1]
     cache = _LOCAL.__dict__.setdefault("prepared", {})
     key = scenario_key(scenario)
     if key not in cache:
         if len(cache) >= 8:
             cache.clear()
         cache[key] = prepare(scenario)
+    _LOCAL.last = (scenario, cache[key])
     return cache[key]
 
 

@@ -1,4 +1,7 @@
-"""Where independent evaluations run: in this process, in local processes, or on Dask.
+"""Where independent evaluations run: in this process, on threads, in local processes, or on Dask.
+
+Threads pay off because the compiled loop releases the GIL (only its Python set-up and metrics
+are serialised); processes suit the Python engine and the MuJoCo plant.
 
 All executors expose ``map(function, items) -> list`` preserving order, and are context
 managers. The function and items must be picklable for the process and Dask executors.
@@ -9,7 +12,7 @@ from __future__ import annotations
 import multiprocessing
 import signal
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 from dlcc.errors import InputError
 
@@ -27,6 +30,29 @@ class SerialExecutor:
 
     def __exit__(self, *exc) -> None:
         return None
+
+
+class ThreadExecutor:
+    """A pool of threads in this process (each thread keeps its own Pinocchio workspaces)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="dlcc")
+
+    def map(self, function: Callable, items: Iterable) -> list:
+        futures = [self.pool.submit(function, item) for item in items]
+        try:
+            return [future.result() for future in futures]
+        except BaseException:  # Ctrl-C: drop what has not started, let running ones finish
+            for future in futures:
+                future.cancel()
+            raise
+
+    def __enter__(self) -> ThreadExecutor:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _ignore_interrupts() -> None:
@@ -82,10 +108,15 @@ class DaskExecutor:
         self.client.close()
 
 
-def make_executor(workers: int = 1, scheduler: str | None = None):
-    """Dask when a scheduler address is given, else local processes (serial for 1 worker)."""
+EXECUTORS = ("processes", "threads")  # local kinds; Dask is chosen by a scheduler address
+
+
+def make_executor(workers: int = 1, scheduler: str | None = None, kind: str = "processes"):
+    """Dask when a scheduler address is given, else local processes or threads (serial for 1)."""
     if scheduler:
         return DaskExecutor(scheduler)
     if workers <= 1:
         return SerialExecutor()
-    return ProcessExecutor(workers)
+    if kind not in EXECUTORS:
+        raise ValueError(f"unknown executor {kind!r}; expected one of {', '.join(EXECUTORS)}")
+    return ThreadExecutor(workers) if kind == "threads" else ProcessExecutor(workers)

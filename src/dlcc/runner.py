@@ -180,6 +180,13 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
     if scenario.integrator == "adaptive":
         trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
                              prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
+    elif scenario.loop_engine == "compiled":
+        from dlcc.kernel import run_compiled
+
+        trace = run_compiled(
+            plant_model, prepared.limits, controller_model, gains, reference, q0, qd0,
+            control_every=scenario.control_every, sensors=scenario.sensors,
+            delay_samples=scenario.control_delay_samples, speed_limit=speed_limit)
     else:
         trace = run_fixed_step(
             _plant(prepared, plant_model), controller_model, gains, reference, q0, qd0,
@@ -188,7 +195,8 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
             delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
             progress=progress)
     n = trace.samples
-    tool = plant_model.tool_positions(trace.q)
+    tool = (trace.tool_position if trace.tool_position is not None
+            else plant_model.tool_positions(trace.q))
     tool_desired = prepared.tool_desired[:n]
     tau_min, tau_max = prepared.limits.bounds(trace.qd)
     metrics = compute_metrics(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command,

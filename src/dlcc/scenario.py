@@ -20,6 +20,7 @@ from dlcc.schema import Table, read_toml
 from dlcc.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "nominal")
+ENGINES = ("auto", "compiled", "python")  # auto: compiled where the scenario allows it
 INTEGRATORS = ("rk4", "adaptive")
 PLANTS = ("dlcc", "mujoco")
 TRAJECTORIES = ("point-to-point", "circle")
@@ -114,7 +115,20 @@ class Scenario:
     speed_limit_factor: float = 3.0  # divergence: |qd| above this times the joint speed limit
     capacity: CapacitySpec = field(default_factory=CapacitySpec)
     tradeoff: TradeoffSpec = field(default_factory=TradeoffSpec)
+    engine: str = "auto"  # fixed-step loop: compiled (C++), python (its twin), or auto
     file: str = "<memory>"
+
+    @property
+    def compiled_allowed(self) -> bool:
+        """The compiled loop covers fixed-step RK4 on dlcc's own plant."""
+        return self.integrator == "rk4" and self.plant.kind == "dlcc"
+
+    @property
+    def loop_engine(self) -> str:
+        """The engine that runs this scenario: "compiled", "python" (or the adaptive solver)."""
+        if self.engine == "auto":
+            return "compiled" if self.compiled_allowed else "python"
+        return self.engine
 
     def with_payload(self, payload_kg: float) -> Scenario:
         """The same scenario with another true payload (kg)."""
@@ -186,8 +200,12 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         speed_limit_factor=root.number("speed_limit_factor", 3.0, exclusive_minimum=0.0),
         capacity=_capacity(root.sub("capacity", required=False)),
         tradeoff=_tradeoff(root.sub("tradeoff", required=False)),
+        engine=root.string("engine", "auto", ENGINES),
         file=str(source),
     )
+    if scenario.engine == "compiled" and not scenario.compiled_allowed:
+        raise root.error("engine", scenario.engine, 'the compiled loop runs integrator = "rk4" '
+                         'on the dlcc plant; use engine = "auto" or "python" here')
     root.finish()
     return scenario
 

@@ -31,3 +31,18 @@ class Sensors:
         if self.velocity_noise > 0:
             qd = qd + rng.normal(scale=self.velocity_noise, size=qd.shape)
         return q, qd
+
+    def noise(self, rng: np.random.Generator, samples: int, dof: int
+              ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The noise `measure` would add over `samples` calls: (samples, dof) arrays or None.
+
+        Drawn in measure's order (per sample: position, then velocity) as loc + scale * z, the
+        way Generator.normal computes it, so both give the same numbers to the last bit.
+        """
+        scales = [s for s in (self.position_noise, self.velocity_noise) if s > 0]
+        if not scales:
+            return None, None
+        z = rng.standard_normal(size=(samples, len(scales), dof))
+        drawn = iter(0.0 + scale * z[:, k] for k, scale in enumerate(scales))
+        return (next(drawn) if self.position_noise > 0 else None,
+                next(drawn) if self.velocity_noise > 0 else None)

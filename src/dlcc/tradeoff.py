@@ -89,7 +89,7 @@ def pareto_flags(errors: list[float], ratios: list[float]) -> list[bool]:
 
 
 def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
-             progress: Callable | None = None) -> TradeoffResult:
+             progress: Callable | None = None, executor: str = "processes") -> TradeoffResult:
     """Sweep the scenario's [tradeoff] gain grid; grid points run in parallel."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -97,11 +97,11 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     grid = [(wn, zeta) for zeta in spec.damping_ratio for wn in spec.natural_frequency]
     task = partial(evaluate_gain_point, scenario, spec.capacity)
     points, interrupted = [], False
-    with make_executor(workers, scheduler) as executor:
-        chunk = max(1, executor.workers)
+    with make_executor(workers, scheduler, executor) as pool:
+        chunk = max(1, pool.workers)
         try:
             for start in range(0, len(grid), chunk):
-                points += executor.map(task, grid[start:start + chunk])
+                points += pool.map(task, grid[start:start + chunk])
                 if progress is not None:
                     progress(len(points), len(grid))
         except KeyboardInterrupt:

@@ -1,0 +1,33 @@
+# dlcc._kernel: the compiled closed loop (cpp/), linked against Pinocchio's C++ library from
+# the `libpinocchio` wheel that `pin` depends on, bound with nanobind. Built by
+# scikit-build-core (pyproject.toml); needs only a C++17 compiler beside the registry packages.
+cmake_minimum_required(VERSION 3.18...3.30)
+project(dlcc_kernel LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+
+find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
+find_package(nanobind CONFIG REQUIRED)
+
+# Pinocchio, Eigen and Boost live under site-packages/cmeel.prefix of the build environment.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -m cmeel cmake
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE CMEEL_PREFIX_PATH ERROR_QUIET)
+string(REPLACE ":" ";" CMEEL_PREFIX_PATH "${CMEEL_PREFIX_PATH}")
+list(PREPEND CMAKE_PREFIX_PATH ${CMEEL_PREFIX_PATH})
+find_package(pinocchio 4.1 REQUIRED)
+
+# NOMINSIZE: nanobind would build the module with -Os, which makes the loop 3x slower.
+nanobind_add_module(_kernel NB_STATIC NOMINSIZE cpp/kernel.cpp)
+target_link_libraries(_kernel PRIVATE pinocchio::pinocchio_default)
+# No fused multiply-add contraction: the loop must round like its Python twin (numpy does not
+# fuse), also on targets where FMA is baseline (aarch64).
+target_compile_options(_kernel PRIVATE -ffp-contract=off)
+# Installed as site-packages/dlcc/_kernel*.so; Pinocchio's libraries are in
+# site-packages/cmeel.prefix/lib (importing pinocchio first loads them too).
+set_target_properties(_kernel PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
+install(TARGETS _kernel LIBRARY DESTINATION dlcc)

@@ -1,0 +1,226 @@
+"""The compiled closed loop (dlcc.kernel, C++) against its Python twin (closedloop.run_fixed_step).
+
+Both engines must give the same run to <= 1e-12 rad and <= 1e-9 N m: on every bundled scenario,
+while saturating, with sensor quantisation, noise and control delay, with a control period
+longer than the step, on both sides of a DLCC, and when the run diverges (same status, same
+step, same message). Measured: every difference is exactly 0.0 (the kernel calls the same
+Pinocchio library functions in the same order of operations).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dlcc.capacity_search import capacity
+from dlcc.closedloop import Reference, RigidBodyPlant, run_fixed_step
+from dlcc.controller import Gains
+from dlcc.errors import InputError
+from dlcc.kernel import KernelUnavailable, load_kernel, run_compiled
+from dlcc.motors import MotorLimits
+from dlcc.runner import prepare, run
+from dlcc.scenario import PlantSpec, bundled_scenarios, load_scenario, parse_scenario
+from dlcc.sensors import Sensors
+from dlcc.tradeoff import tradeoff
+from dlcc.trajectory import PointToPoint
+
+ANGLE_TOLERANCE_RAD = 1e-12
+TORQUE_TOLERANCE_NM = 1e-9
+
+
+def on_dlcc_plant(scenario):
+    """The scenario on dlcc's rigid-body plant (what the compiled loop covers)."""
+    return dataclasses.replace(scenario, plant=PlantSpec(), integrator="rk4")
+
+
+def both_engines(scenario, payload_kg=None, gains=None):
+    compiled = run(prepare(dataclasses.replace(scenario, engine="compiled")), payload_kg, gains)
+    python = run(prepare(dataclasses.replace(scenario, engine="python")), payload_kg, gains)
+    return compiled, python
+
+
+def assert_same_run(compiled, python) -> None:
+    assert compiled.status == python.status and compiled.message == python.message
+    assert len(compiled.t) == len(python.t)
+    for name in ("q", "qd", "tool_position"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), rtol=0,
+                                   atol=ANGLE_TOLERANCE_RAD, err_msg=name)
+    for name in ("tau_command", "tau_applied"):
+        np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), rtol=0,
+                                   atol=TORQUE_TOLERANCE_NM, err_msg=name)
+    assert compiled.metrics == python.metrics
+
+
+@pytest.mark.parametrize("name", sorted(bundled_scenarios()))
+def test_every_bundled_scenario_runs_alike(name):
+    """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay)."""
+    scenario = on_dlcc_plant(load_scenario(name))
+    assert_same_run(*both_engines(scenario))
+
+
+def test_saturating_run_is_alike():
+    """paper-circle-accuracy saturates joint 2 at the start: clipping at every RK4 stage."""
+    compiled, python = both_engines(load_scenario("paper-circle-accuracy"))
+    assert compiled.metrics.saturated
+    assert np.any(compiled.tau_applied != compiled.tau_command)
+    assert_same_run(compiled, python)
+
+
+def test_sensors_and_delay_are_alike():
+    """The paper-experiment measurement chain (encoder, noise, one sample of delay)."""
+    scenario = on_dlcc_plant(load_scenario("paper-experiment"))
+    assert not scenario.sensors.ideal and scenario.control_delay_samples > 0
+    heavy = dataclasses.replace(scenario, control_delay_samples=4, sensors=Sensors(
+        encoder_resolution=1e-3, position_noise=1e-4, velocity_noise=1e-2, seed=11))
+    for variant in (scenario, heavy):
+        assert_same_run(*both_engines(variant, payload_kg=0.3))
+
+
+def test_longer_control_period_is_alike():
+    scenario = dataclasses.replace(load_scenario("paper-ptp"), control_every=7)
+    compiled, python = both_engines(scenario, payload_kg=0.4)
+    assert_same_run(compiled, python)
+    held = compiled.tau_command[:7 * 600].reshape(600, 7, 6)
+    np.testing.assert_array_equal(held, np.repeat(held[:, :1], 7, axis=1))
+
+
+def test_both_sides_of_the_dlcc_are_alike():
+    """At the DLCC the error bound holds, one resolution above it fails, in both engines."""
+    scenario = load_scenario("paper-ptp")
+    found = capacity(scenario)
+    above = round(found.dlcc_kg + found.resolution_kg, 12)
+    for payload, passes in ((found.dlcc_kg, True), (above, False)):
+        compiled, python = both_engines(scenario, payload_kg=payload)
+        assert_same_run(compiled, python)
+        assert compiled.within_error_bound is passes
+
+
+def test_divergence_is_alike(tmp_path, strong_seed6r):
+    """A 0.2 s hold with strong motors makes the sampled loop unstable: same stop, same step."""
+    scenario = dataclasses.replace(load_scenario("paper-ptp"), robot=str(strong_seed6r(tmp_path)),
+                                   control_every=200)
+    compiled, python = both_engines(scenario)
+    assert compiled.status == "diverged" and "diverged at t =" in compiled.message
+    assert len(compiled.t) < 4501
+    assert_same_run(compiled, python)
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(payload=st.floats(0.0, 3.0), wn=st.floats(2.0, 60.0), zeta=st.floats(0.3, 2.0),
+       control_every=st.integers(1, 20), delay=st.integers(0, 3),
+       strength=st.sampled_from([0.05, 0.3, 1.0, 1e3]), seed=st.integers(0, 2**31))
+def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay, strength,
+                                seed):
+    """Direct twin comparison on short runs over gains, payloads, hold, delay and motor
+    strength (weak motors saturate most of the time, strong ones never)."""
+    rng = np.random.default_rng(seed)
+    q0 = rng.uniform(-1.0, 1.0, 6)
+    goal = q0 + rng.uniform(-0.5, 0.5, 6)
+    t = np.linspace(0.0, 0.3, 301)
+    reference = Reference.from_trajectory(PointToPoint(q0, goal, 0.3), t)
+    limits = MotorLimits(stall_torque=strength * np.array([114.0, 98.0, 382.2, 40.4, 40.4,
+                                                            40.4]),
+                         slope=strength * np.array([86.4, 94.2, 523.6, 4.48, 4.48, 4.48]))
+    plant = seed6r.with_payload(payload)
+    gains = Gains.from_frequency(wn, zeta)
+    sensors = Sensors(encoder_resolution=1e-4, position_noise=1e-5, velocity_noise=1e-4,
+                      seed=seed % 1000)
+    offset = rng.normal(scale=0.01, size=6)
+    arguments = dict(control_every=control_every, sensors=sensors, delay_samples=delay,
+                     speed_limit=20.0)
+    python = run_fixed_step(RigidBodyPlant(plant, limits), seed6r, gains, reference,
+                            q0 + offset, np.zeros(6), **arguments)
+    compiled = run_compiled(plant, limits, seed6r, gains, reference, q0 + offset, np.zeros(6),
+                            **arguments)
+    assert (compiled.status, compiled.samples, compiled.message) == \
+        (python.status, python.samples, python.message)
+    np.testing.assert_allclose(compiled.q, python.q, rtol=0, atol=ANGLE_TOLERANCE_RAD)
+    np.testing.assert_allclose(compiled.qd, python.qd, rtol=0, atol=ANGLE_TOLERANCE_RAD)
+    np.testing.assert_allclose(compiled.tau_command, python.tau_command, rtol=0,
+                               atol=TORQUE_TOLERANCE_NM)
+    np.testing.assert_allclose(compiled.tau_applied, python.tau_applied, rtol=0,
+                               atol=TORQUE_TOLERANCE_NM)
+    np.testing.assert_allclose(compiled.tool_position, plant.tool_positions(python.q), rtol=0,
+                               atol=ANGLE_TOLERANCE_RAD)
+
+
+# -- capacity and trade-off: identical with either engine and any executor -------------------
+
+@pytest.fixture(scope="module")
+def small_study():
+    """paper-ptp with a coarse capacity grid and two gain points, to keep the Python engine
+    affordable."""
+    scenario = load_scenario("paper-ptp")
+    return dataclasses.replace(
+        scenario, capacity=dataclasses.replace(scenario.capacity, resolution_kg=0.01,
+                                               ceiling_kg=1.5),
+        tradeoff=dataclasses.replace(scenario.tradeoff, natural_frequency=(10.0, 15.0),
+                                     damping_ratio=(1.0,)))
+
+
+def test_capacity_is_identical_with_either_engine_and_executor(small_study):
+    reference = capacity(dataclasses.replace(small_study, engine="python")).as_dict()
+    compiled = dataclasses.replace(small_study, engine="compiled")
+    for workers, executor in ((1, "processes"), (2, "threads"), (2, "processes")):
+        assert capacity(compiled, workers=workers, executor=executor).as_dict() == reference
+
+
+def test_tradeoff_is_identical_with_either_engine_and_executor(small_study):
+    reference = tradeoff(dataclasses.replace(small_study, engine="python")).as_dict()
+    assert reference["best_capacity"] is not None
+    compiled = dataclasses.replace(small_study, engine="compiled")
+    for workers, executor in ((1, "processes"), (2, "threads")):
+        assert tradeoff(compiled, workers=workers, executor=executor).as_dict() == reference
+
+
+# -- engine choice and the extension's guard rails -------------------------------------------
+
+def test_auto_engine_is_compiled_where_allowed():
+    ptp = load_scenario("paper-ptp")
+    assert ptp.engine == "auto" and ptp.loop_engine == "compiled"
+    assert load_scenario("paper-experiment").loop_engine == "python"  # MuJoCo plant
+    assert dataclasses.replace(ptp, integrator="adaptive").loop_engine == "python"
+    assert dataclasses.replace(ptp, engine="python").loop_engine == "python"
+
+
+@pytest.mark.parametrize("changes, rule", [
+    ({"engine": "fast"}, "one of"),
+    ({"engine": "compiled", "integrator": "adaptive"}, "rk4"),
+])
+def test_bad_engine_is_refused(changes, rule):
+    import tomllib
+    from importlib import resources
+
+    text = (resources.files("dlcc.scenarios") / "paper-ptp.toml").read_text()
+    with pytest.raises(InputError) as caught:
+        parse_scenario({**tomllib.loads(text), **changes}, "bad.toml")
+    assert "'engine'" in str(caught.value) and rule in str(caught.value)
+
+
+def test_version_mismatch_says_what_to_reinstall(monkeypatch):
+    import pinocchio
+
+    import dlcc.kernel
+
+    kernel = load_kernel()
+    monkeypatch.setattr(dlcc.kernel, "_MODULE", None)
+    monkeypatch.setattr(pinocchio, "__version__", "0.0.1")
+    with pytest.raises(KernelUnavailable) as caught:
+        load_kernel()
+    message = str(caught.value)
+    assert kernel.PINOCCHIO_VERSION in message and "0.0.1" in message
+    assert "reinstall" in message
+
+
+def test_kernel_checks_shapes(seed6r):
+    kernel = load_kernel()
+    rows = np.zeros((11, 6))
+    with pytest.raises(ValueError, match="kp"):
+        kernel.run_feedback_linearization(
+            seed6r.archive, seed6r.archive, seed6r.tool_id, np.ones(5), np.ones(6), rows, rows,
+            rows, np.zeros(6), np.zeros(6), 1e-3, 10, 1, 0, np.ones(6), np.ones(6),
+            np.full(6, np.inf), 0.0, None, None)
