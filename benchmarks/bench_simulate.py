@@ -1,7 +1,9 @@
-"""Benchmark: wall time of paper-ptp (4.5 s of motion, RK4 at 1 ms) on one core.
+"""Benchmark: one closed-loop simulation, compiled kernel against its Python twin, in one run.
 
-Run on demand: `.venv/bin/python benchmarks/bench_simulate.py [--profile]`. Reports the best of
-several repeats, the ratio of simulated to wall time, and optionally where the time goes.
+Run on demand: `.venv/bin/python benchmarks/bench_simulate.py [--repeats N] [--profile]`.
+The two engines are timed alternately on the same prepared scenario (this machine's speed
+drifts from run to run, so only ratios measured in one run are comparable); reported are the
+best and the median of the repeats, the ratio, and the speed against real time.
 """
 
 from __future__ import annotations
@@ -15,41 +17,53 @@ from dataclasses import replace
 from dlcc.runner import prepare, run
 from dlcc.scenario import load_scenario
 
+SCENARIOS = ("paper-ptp", "puma560-ptp", "paper-circle-torque")
+ENGINES = ("compiled", "python")
+
+
+def time_runs(prepared: dict, payload_kg: float, repeats: int) -> dict[str, list[float]]:
+    """Wall times (s) of `repeats` runs per engine, the engines alternating."""
+    times: dict[str, list[float]] = {engine: [] for engine in prepared}
+    for _ in range(repeats):
+        for engine, ready in prepared.items():
+            started = time.perf_counter()
+            run(ready, payload_kg=payload_kg)
+            times[engine].append(time.perf_counter() - started)
+    return times
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--scenario", default="paper-ptp")
+    parser.add_argument("--scenario", nargs="+", default=list(SCENARIOS))
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--payload-kg", type=float, default=0.5)
-    parser.add_argument("--plant", choices=("dlcc", "mujoco"), default="dlcc")
-    parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--profile", action="store_true", help="profile one compiled run")
     args = parser.parse_args()
-    scenario = load_scenario(args.scenario)
-    scenario = replace(scenario, plant=replace(scenario.plant, kind=args.plant))
-    started = time.perf_counter()
-    prepared = prepare(scenario)
-    prepare_s = time.perf_counter() - started
-    run(prepared, payload_kg=args.payload_kg)  # warm-up
-    times = []
-    for _ in range(args.repeats):
-        started = time.perf_counter()
-        result = run(prepared, payload_kg=args.payload_kg)
-        times.append(time.perf_counter() - started)
-    simulated = float(result.t[-1])
-    best = min(times)
-    step_ms = prepared.scenario.step * 1e3
-    print(f"{args.scenario} on the {args.plant} plant: {len(result.t) - 1} RK4 steps of "
-          f"{step_ms:g} ms, {simulated:g} s simulated")
-    print(f"  prepare (IK, references): {prepare_s * 1e3:.1f} ms")
-    print(f"  run: best {best * 1e3:.1f} ms, median {sorted(times)[len(times) // 2] * 1e3:.1f} ms"
-          f" over {args.repeats}; {simulated / best:.1f} x faster than real time; "
-          f"{best / (len(result.t) - 1) * 1e6:.1f} us per step")
+    for name in args.scenario:
+        scenario = load_scenario(name)
+        prepared = {engine: prepare(replace(scenario, engine=engine)) for engine in ENGINES}
+        for ready in prepared.values():
+            result = run(ready, payload_kg=args.payload_kg)  # warm-up
+        times = time_runs(prepared, args.payload_kg, args.repeats)
+        steps, simulated = len(result.t) - 1, float(result.t[-1])
+        print(f"{name}: {steps} RK4 steps of {scenario.step * 1e3:g} ms ({simulated:g} s), "
+              f"payload {args.payload_kg:g} kg, {args.repeats} repeats")
+        best = {engine: min(values) for engine, values in times.items()}
+        for engine, values in times.items():
+            median = sorted(values)[len(values) // 2]
+            print(f"  {engine:8s} best {best[engine] * 1e3:7.1f} ms  median {median * 1e3:7.1f} "
+                  f"ms  {best[engine] / steps * 1e6:5.1f} us/step  "
+                  f"{simulated / best[engine]:6.1f} x real time")
+        print(f"  compiled is {best['python'] / best['compiled']:.1f} x faster than the Python "
+              "loop (best against best)")
     if args.profile:
+        ready = prepare(load_scenario(args.scenario[0]))
         profiler = cProfile.Profile()
         profiler.enable()
-        run(prepared, payload_kg=args.payload_kg)
+        for _ in range(10):
+            run(ready, payload_kg=args.payload_kg)
         profiler.disable()
-        pstats.Stats(profiler).sort_stats("tottime").print_stats(10)
+        pstats.Stats(profiler).sort_stats("tottime").print_stats(12)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Executors (issue #4): serial, local processes and Dask give identical DLCC and trade-off
+"""Executors: serial, threads, local processes and Dask give identical DLCC and trade-off
 results, evaluation for evaluation."""
 
 from __future__ import annotations
@@ -11,7 +11,13 @@ from dataclasses import replace
 import pytest
 
 from dlcc.capacity_search import capacity
-from dlcc.executors import DaskExecutor, ProcessExecutor, SerialExecutor, make_executor
+from dlcc.executors import (
+    DaskExecutor,
+    ProcessExecutor,
+    SerialExecutor,
+    ThreadExecutor,
+    make_executor,
+)
 from dlcc.scenario import CapacitySpec, TradeoffSpec, load_scenario
 from dlcc.tradeoff import tradeoff
 
@@ -85,6 +91,11 @@ def test_local_processes_match_serial(weak_ptp, serial):
     assert_identical(timed("capacity 2 processes", capacity, weak_ptp, workers=2), serial)
 
 
+def test_threads_match_serial(weak_ptp, serial):
+    result = timed("capacity 2 threads", capacity, weak_ptp, workers=2, executor="threads")
+    assert_identical(result, serial)
+
+
 def test_dask_matches_serial(weak_ptp, serial, cluster):
     result = timed("capacity dask", capacity, weak_ptp, scheduler=cluster.scheduler_address)
     assert_identical(result, serial)
@@ -94,8 +105,9 @@ def test_tradeoff_identical_on_every_executor(circle, serial_tradeoff, cluster):
     assert len(serial_tradeoff.points) == 2
     assert all(p.dlcc_kg is not None for p in serial_tradeoff.points)
     local = timed("tradeoff 2 processes", tradeoff, circle, workers=2)
+    threads = timed("tradeoff 2 threads", tradeoff, circle, workers=2, executor="threads")
     dask = timed("tradeoff dask", tradeoff, circle, scheduler=cluster.scheduler_address)
-    for other in (local, dask):
+    for other in (local, threads, dask):
         assert other.points == serial_tradeoff.points
         assert other.best_capacity == serial_tradeoff.best_capacity
         assert other.as_dict() == serial_tradeoff.as_dict()
@@ -110,15 +122,24 @@ def test_make_executor_picks_the_backend(cluster):
     with make_executor(2) as local:
         assert isinstance(local, ProcessExecutor) and local.workers == 2
         assert local.map(operator.neg, [1.0, 2.0, 3.0, 4.0, 5.0]) == [-1.0, -2.0, -3.0, -4.0, -5.0]
+    with make_executor(2, kind="threads") as threads:
+        assert isinstance(threads, ThreadExecutor) and threads.workers == 2
+        assert list(threads.imap(operator.neg, range(5))) == [0, -1, -2, -3, -4]
+    with pytest.raises(ValueError, match="threads"):
+        make_executor(2, kind="fibres")
     with make_executor(4, cluster.scheduler_address) as dask:
         assert isinstance(dask, DaskExecutor) and dask.workers == 2
         assert dask.map(operator.neg, list(range(7))) == [-i for i in range(7)]
 
 
-@pytest.mark.parametrize("kind", ["serial", "processes", "dask"])
+@pytest.mark.parametrize("kind", ["serial", "threads", "processes", "dask"])
 def test_errors_in_tasks_reach_the_caller(kind, cluster):
-    executor = {"serial": SerialExecutor, "processes": lambda: ProcessExecutor(2),
+    executor = {"serial": SerialExecutor, "threads": lambda: ThreadExecutor(2),
+                "processes": lambda: ProcessExecutor(2),
                 "dask": lambda: DaskExecutor(cluster.scheduler_address)}[kind]()
-    with executor, pytest.raises(ValueError, match="math domain error"):
-        executor.map(math.sqrt, [1.0, 4.0, -1.0, 9.0])
+    with executor:
+        with pytest.raises(ValueError, match="math domain error"):
+            executor.map(math.sqrt, [1.0, 4.0, -1.0, 9.0])
+        with pytest.raises(ValueError, match="math domain error"):
+            list(executor.imap(math.sqrt, [1.0, -1.0]))
 

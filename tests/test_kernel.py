@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 from dlcc.capacity_search import capacity
 from dlcc.closedloop import Reference, RigidBodyPlant, run_fixed_step
 from dlcc.controller import Gains
-from dlcc.errors import InputError
-from dlcc.kernel import KernelUnavailable, load_kernel, run_compiled
+from dlcc.errors import InputError, KernelUnavailable
+from dlcc.kernel import load_kernel, run_compiled
 from dlcc.motors import MotorLimits
 from dlcc.runner import prepare, run
 from dlcc.scenario import PlantSpec, bundled_scenarios, load_scenario, parse_scenario
@@ -224,3 +224,29 @@ def test_kernel_checks_shapes(seed6r):
             seed6r.archive, seed6r.archive, seed6r.tool_id, np.ones(5), np.ones(6), rows, rows,
             rows, np.zeros(6), np.zeros(6), 1e-3, 10, 1, 0, np.ones(6), np.ones(6),
             np.full(6, np.inf), 0.0, None, None)
+
+
+def test_cli_says_what_to_reinstall(monkeypatch, tmp_path, capsys):
+    import pinocchio
+
+    import dlcc.kernel
+    from dlcc.cli import EXIT_NO_KERNEL, main
+
+    monkeypatch.setattr(dlcc.kernel, "_MODULE", None)
+    monkeypatch.setattr(pinocchio, "__version__", "0.0.1")
+    assert main(["simulate", "paper-ptp", "--out", str(tmp_path / "run")]) == EXIT_NO_KERNEL
+    err = capsys.readouterr().err
+    assert "reinstall" in err and "Traceback" not in err
+    assert not (tmp_path / "run").exists()
+
+
+def test_cli_capacity_on_threads_matches_serial(tmp_path):
+    import json
+
+    from dlcc.cli import main
+
+    for name, extra in (("serial", []), ("threads", ["--workers", "2", "--executor", "threads"])):
+        assert main(["capacity", "paper-ptp", "--out", str(tmp_path / name), *extra]) == 0
+    serial, threads = (json.loads((tmp_path / n / "capacity.json").read_text())
+                       for n in ("serial", "threads"))
+    assert threads == serial and serial["dlcc_kg"] > 0

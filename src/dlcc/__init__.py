@@ -1,15 +1,38 @@
 """dlcc: feedback-linearization control of 6R arms and their dynamic load carrying capacity.
 
 Top-level API: `load_robot`, `load_scenario`, `simulate(scenario)`, `capacity(scenario)`; the
-gain sweep is `dlcc.tradeoff.tradeoff`. Matplotlib is imported only when a figure is written.
+gain sweep is `dlcc.tradeoff.tradeoff`. The names are resolved on first use, so `import dlcc`
+does not pay for Pinocchio, SciPy, MuJoCo, Dask or matplotlib until something needs them.
 """
 
-from dlcc.capacity_search import capacity
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING
+
 from dlcc.errors import InputError, UnreachableError
-from dlcc.robot import Robot, load_robot
-from dlcc.runner import simulate
-from dlcc.scenario import load_scenario
+
+if TYPE_CHECKING:
+    from dlcc.capacity_search import capacity
+    from dlcc.robot import Robot, load_robot
+    from dlcc.runner import simulate
+    from dlcc.scenario import load_scenario
+
+_LAZY = {"capacity": "dlcc.capacity_search", "Robot": "dlcc.robot", "load_robot": "dlcc.robot",
+         "simulate": "dlcc.runner", "load_scenario": "dlcc.scenario"}
 
 __all__ = ["InputError", "Robot", "UnreachableError", "capacity", "load_robot",
            "load_scenario", "simulate"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'dlcc' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -1,7 +1,8 @@
 """The dlcc command line: argument parsing and output files only.
 
 Exit status: 0 success; 2 bad input (the message names file, field, value and rule);
-3 a simulation diverged; 130 interrupted.
+3 a simulation diverged; 4 the compiled kernel cannot be loaded (the message says what to
+reinstall); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -13,10 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dlcc.errors import InputError, UnreachableError
+from dlcc.errors import InputError, KernelUnavailable, UnreachableError
+from dlcc.executors import EXECUTORS
 
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+EXIT_NO_KERNEL = 4
 EXIT_INTERRUPTED = 130
 
 PAPER_IK_TABLE = (  # seed paper, Sec. 3.1 and Eqs. 20-21
@@ -113,14 +116,16 @@ def _check_workers(args: argparse.Namespace) -> None:
                          "must be a Dask scheduler address such as tcp://host:8786")
 
 
-def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | None) -> int:
+def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | None,
+                 executor: str = "processes") -> int:
     """DLCC search with outputs; returns the exit status."""
     from dlcc.capacity_search import capacity
     from dlcc.output import write_capacity
 
     progress = _Progress(f"DLCC {scenario}")
     try:
-        result = capacity(scenario, workers=workers, scheduler=scheduler, progress=progress)
+        result = capacity(scenario, workers=workers, scheduler=scheduler, progress=progress,
+                          executor=executor)
     finally:
         progress.close()
     folder = Path(out or f"dlcc-out/{result.scenario}")
@@ -150,7 +155,7 @@ def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | 
 
 def _cmd_capacity(args: argparse.Namespace) -> int:
     _check_workers(args)
-    return run_capacity(args.scenario, args.out, args.workers, args.scheduler)
+    return run_capacity(args.scenario, args.out, args.workers, args.scheduler, args.executor)
 
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
@@ -161,7 +166,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
     progress = _Progress(f"trade-off {args.scenario}")
     try:
         result = tradeoff(args.scenario, workers=args.workers, scheduler=args.scheduler,
-                          progress=progress)
+                          progress=progress, executor=args.executor)
     finally:
         progress.close()
     folder = Path(args.out or f"dlcc-out/{result.scenario}")
@@ -256,7 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=text)
         sub.add_argument("scenario")
         sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
-        sub.add_argument("--workers", type=int, default=1, help="local worker processes")
+        sub.add_argument("--workers", type=int, default=1, help="local workers")
+        sub.add_argument("--executor", choices=EXECUTORS, default="processes",
+                         help="what the local workers are (default processes)")
         sub.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
         sub.set_defaults(run=run)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
@@ -295,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("dlcc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except KernelUnavailable as exc:
+        print(f"dlcc: error: {exc}", file=sys.stderr)
+        return EXIT_NO_KERNEL
 
 
 if __name__ == "__main__":

@@ -19,3 +19,7 @@ class InputError(ValueError):
 
 class UnreachableError(ValueError):
     """Inverse kinematics found no solution for a target."""
+
+
+class KernelUnavailable(ImportError):
+    """The compiled kernel cannot be used in this environment (the message says why)."""

@@ -3,15 +3,17 @@
 Threads pay off because the compiled loop releases the GIL (only its Python set-up and metrics
 are serialised); processes suit the Python engine and the MuJoCo plant.
 
-All executors expose ``map(function, items) -> list`` preserving order, and are context
-managers. The function and items must be picklable for the process and Dask executors.
+All executors expose ``map(function, items) -> list`` and ``imap(function, items)``, an
+iterator over the results as they become ready in order (all items are submitted at once, so
+workers never wait for a slow neighbour), and are context managers. The function and items
+must be picklable for the process and Dask executors.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import signal
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 from dlcc.errors import InputError
@@ -24,6 +26,9 @@ class SerialExecutor:
 
     def map(self, function: Callable, items: Iterable) -> list:
         return [function(item) for item in items]
+
+    def imap(self, function: Callable, items: Iterable) -> Iterator:
+        return (function(item) for item in items)
 
     def __enter__(self) -> SerialExecutor:
         return self
@@ -40,13 +45,16 @@ class ThreadExecutor:
         self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="dlcc")
 
     def map(self, function: Callable, items: Iterable) -> list:
+        return list(self.imap(function, items))
+
+    def imap(self, function: Callable, items: Iterable) -> Iterator:
         futures = [self.pool.submit(function, item) for item in items]
         try:
-            return [future.result() for future in futures]
-        except BaseException:  # Ctrl-C: drop what has not started, let running ones finish
+            for future in futures:
+                yield future.result()
+        finally:  # Ctrl-C or an early stop: drop what has not started
             for future in futures:
                 future.cancel()
-            raise
 
     def __enter__(self) -> ThreadExecutor:
         return self
@@ -73,6 +81,9 @@ class ProcessExecutor:
     def map(self, function: Callable, items: Iterable) -> list:
         return list(self.pool.map(function, items))
 
+    def imap(self, function: Callable, items: Iterable) -> Iterator:
+        return self.pool.map(function, items)
+
     def __enter__(self) -> ProcessExecutor:
         return self
 
@@ -94,12 +105,15 @@ class DaskExecutor:
         self.workers = max(1, sum(self.client.nthreads().values()))
 
     def map(self, function: Callable, items: Iterable) -> list:
+        return list(self.imap(function, items))
+
+    def imap(self, function: Callable, items: Iterable) -> Iterator:
         futures = self.client.map(function, list(items), pure=False)
         try:
-            return self.client.gather(futures)
-        except BaseException:
+            for future in futures:
+                yield future.result()
+        finally:
             self.client.cancel(futures)
-            raise
 
     def __enter__(self) -> DaskExecutor:
         return self

@@ -21,14 +21,11 @@ import numpy as np
 from dlcc.closedloop import STATUS_DIVERGED, STATUS_OK, Reference, Trace, divergence_message
 from dlcc.controller import Gains
 from dlcc.dynamics import RigidBodyModel
+from dlcc.errors import KernelUnavailable
 from dlcc.motors import MotorLimits
 from dlcc.sensors import Sensors
 
 _MODULE: ModuleType | None = None
-
-
-class KernelUnavailable(ImportError):
-    """The compiled kernel cannot be used in this environment (the message says why)."""
 
 
 def load_kernel() -> ModuleType:

@@ -98,10 +98,9 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     task = partial(evaluate_gain_point, scenario, spec.capacity)
     points, interrupted = [], False
     with make_executor(workers, scheduler, executor) as pool:
-        chunk = max(1, pool.workers)
         try:
-            for start in range(0, len(grid), chunk):
-                points += pool.map(task, grid[start:start + chunk])
+            for point in pool.imap(task, grid):
+                points.append(point)
                 if progress is not None:
                     progress(len(points), len(grid))
         except KeyboardInterrupt:
