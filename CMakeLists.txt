@@ -7,6 +7,13 @@ project(dlcc_kernel LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
+# libpinocchio from the wheel is a baseline (SSE2) build: compiling this module with AVX changes
+# Eigen's alignment of Model/Data and crashes at the first call.
+if(CMAKE_CXX_FLAGS MATCHES "-march=|-mavx|-mfma")
+  message(FATAL_ERROR "build dlcc's kernel without -march/-mavx/-mfma (the Pinocchio wheel is "
+                      "a baseline x86-64 build; mixing them crashes): CXXFLAGS='${CMAKE_CXX_FLAGS}'")
+endif()
+
 find_package(Python 3.11 REQUIRED COMPONENTS Interpreter Development.Module)
 execute_process(
   COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
@@ -19,6 +26,7 @@ execute_process(
   OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE CMEEL_PREFIX_PATH ERROR_QUIET)
 string(REPLACE ":" ";" CMEEL_PREFIX_PATH "${CMEEL_PREFIX_PATH}")
 list(PREPEND CMAKE_PREFIX_PATH ${CMEEL_PREFIX_PATH})
+set(Boost_NO_WARN_NEW_VERSIONS ON)  # CMake's FindBoost predates the wheel's Boost
 find_package(pinocchio 4.1 REQUIRED)
 
 # NOMINSIZE: nanobind would build the module with -Os, which makes the loop 3x slower.

@@ -25,7 +25,8 @@ compiler:
 
 $(VENV)/.installed: $(BIN)/python pyproject.toml $(KERNEL_SOURCES) | compiler
 	eval $(BIN)/python -m pip install --quiet $(BUILD_REQUIRES)
-	$(BIN)/python -m pip install --quiet --no-build-isolation -e .
+	@echo "dlcc: compiling the simulation kernel (C++ on Pinocchio; 2-4 minutes on 2 cores)"
+	$(BIN)/python -m pip install --quiet --no-build-isolation -Cbuild-dir=build/kernel -e .
 	touch $@
 
 $(VENV)/.installed-test: $(VENV)/.installed

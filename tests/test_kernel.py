@@ -250,3 +250,10 @@ def test_cli_capacity_on_threads_matches_serial(tmp_path):
     serial, threads = (json.loads((tmp_path / n / "capacity.json").read_text())
                        for n in ("serial", "threads"))
     assert threads == serial and serial["dlcc_kg"] > 0
+
+
+def test_compiled_engine_refuses_a_plant_it_does_not_cover():
+    """A Scenario built in Python (no loader) cannot run MuJoCo's plant on the compiled loop."""
+    scenario = dataclasses.replace(load_scenario("paper-experiment"), engine="compiled")
+    with pytest.raises(InputError, match="engine"):
+        run(prepare(scenario))

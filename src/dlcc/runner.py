@@ -177,10 +177,11 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
                            if scenario.initial_joint_offset is not None else 0.0)
     qd0 = np.zeros(prepared.robot.dof)
     speed_limit = scenario.speed_limit_factor * prepared.robot.description.qd_max
+    engine = scenario.loop_engine  # InputError where the choice does not fit the scenario
     if scenario.integrator == "adaptive":
         trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
                              prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
-    elif scenario.loop_engine == "compiled":
+    elif engine == "compiled":
         from dlcc.kernel import run_compiled
 
         trace = run_compiled(

@@ -125,9 +125,13 @@ class Scenario:
 
     @property
     def loop_engine(self) -> str:
-        """The engine that runs this scenario: "compiled", "python" (or the adaptive solver)."""
+        """The engine that runs this scenario: "compiled" or "python" (InputError if neither)."""
         if self.engine == "auto":
             return "compiled" if self.compiled_allowed else "python"
+        if self.engine == "compiled" and not self.compiled_allowed:
+            raise InputError(self.file, "engine", self.engine, 'the compiled loop runs '
+                             'integrator = "rk4" on the dlcc plant; use engine = "auto" or '
+                             '"python" here')
         return self.engine
 
     def with_payload(self, payload_kg: float) -> Scenario:
@@ -203,9 +207,7 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         engine=root.string("engine", "auto", ENGINES),
         file=str(source),
     )
-    if scenario.engine == "compiled" and not scenario.compiled_allowed:
-        raise root.error("engine", scenario.engine, 'the compiled loop runs integrator = "rk4" '
-                         'on the dlcc plant; use engine = "auto" or "python" here')
+    scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
     root.finish()
     return scenario
 
