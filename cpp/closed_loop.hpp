@@ -11,6 +11,7 @@
 
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -59,6 +60,10 @@ struct LoopSettings {
   const double* velocity_noise = nullptr;
   Vector speed_limit;          // rad/s; |qd| beyond it (or NaN) is divergence
   pinocchio::FrameIndex tool_frame = 0;  // plant frame whose origin is logged
+  // Called with the steps done every `poll_every` steps and at the end (progress reports,
+  // Ctrl-C); it may throw to abandon the run.
+  std::function<void(Eigen::Index)> poll;
+  Eigen::Index poll_every = 20000;
 };
 
 enum class Status { ok = 0, diverged = 1 };
@@ -179,7 +184,9 @@ inline LoopLogs run_fixed_step(const pinocchio::Model& plant, const MotorLimits&
       logs.diverged_qd = qd;
       break;
     }
+    if (settings.poll && (i + 1) % settings.poll_every == 0) settings.poll(i + 1);
   }
+  if (settings.poll) settings.poll(settings.steps);
   logs.tool_position.resize(logs.filled, 3);
   for (Eigen::Index i = 0; i < logs.filled; ++i) {
     q = logs.q.row(i).transpose();

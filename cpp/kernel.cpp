@@ -64,7 +64,8 @@ nb::dict run_feedback_linearization(
     Array2 reference_q, Array2 reference_qd, Array2 reference_qdd, Array1 q0, Array1 qd0,
     double step, int64_t steps, int control_every, int delay_samples, Array1 stall_torque,
     Array1 slope, Array1 speed_limit, double encoder_resolution,
-    std::optional<Array2> position_noise, std::optional<Array2> velocity_noise) {
+    std::optional<Array2> position_noise, std::optional<Array2> velocity_noise,
+    std::optional<nb::callable> progress) {
   const std::string plant_archive(plant_model.c_str(), plant_model.size());
   const std::string controller_archive(controller_model.c_str(), controller_model.size());
   if (steps < 1 || control_every < 1 || delay_samples < 0 || !(step > 0.0))
@@ -89,6 +90,13 @@ nb::dict run_feedback_linearization(
     settings.encoder_resolution = encoder_resolution;
     settings.speed_limit = vector(speed_limit, dof, "speed_limit");
     settings.tool_frame = tool_frame;
+    // Every poll_every steps: take the GIL, let Python handle Ctrl-C (KeyboardInterrupt ends
+    // the run) and report progress (steps done, steps in all).
+    settings.poll = [&](Eigen::Index done) {
+      nb::gil_scoped_acquire locked;
+      if (PyErr_CheckSignals() != 0) throw nb::python_error();
+      if (progress) (*progress)(static_cast<int64_t>(done), steps);
+    };
     if (position_noise)
       settings.position_noise = matrix(*position_noise, samples, dof, "position_noise").data();
     if (velocity_noise)
@@ -127,5 +135,6 @@ NB_MODULE(_kernel, m) {
         "reference_qd"_a, "reference_qdd"_a, "q0"_a, "qd0"_a, "step"_a, "steps"_a,
         "control_every"_a, "delay_samples"_a, "stall_torque"_a, "slope"_a, "speed_limit"_a,
         "encoder_resolution"_a, "position_noise"_a.none(), "velocity_noise"_a.none(),
+        "progress"_a.none() = nb::none(),
         "Fixed-step closed loop under the FL law; see cpp/closed_loop.hpp.");
 }

@@ -257,3 +257,25 @@ def test_compiled_engine_refuses_a_plant_it_does_not_cover():
     scenario = dataclasses.replace(load_scenario("paper-experiment"), engine="compiled")
     with pytest.raises(InputError, match="engine"):
         run(prepare(scenario))
+
+
+def test_progress_is_reported_and_can_stop_the_run(seed6r):
+    """The compiled loop reports (steps done, steps in all) and gives Python the chance to
+    stop it (Ctrl-C raises KeyboardInterrupt at the next report)."""
+    q0 = np.zeros(6)
+    t = np.linspace(0.0, 50.0, 50001)
+    reference = Reference.from_trajectory(PointToPoint(q0, q0 + 0.1, 50.0), t)
+    limits = MotorLimits(stall_torque=np.full(6, 1e3), slope=np.zeros(6))
+    gains = Gains.from_frequency(15.0, 1.0)
+    calls = []
+    trace = run_compiled(seed6r, limits, seed6r, gains, reference, q0, np.zeros(6),
+                         progress=lambda done, total: calls.append((done, total)))
+    assert trace.status == "ok"
+    assert calls == [(20000, 50000), (40000, 50000), (50000, 50000)]
+
+    def interrupt(done, total):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_compiled(seed6r, limits, seed6r, gains, reference, q0, np.zeros(6),
+                     progress=interrupt)

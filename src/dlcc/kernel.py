@@ -63,8 +63,13 @@ def run_compiled(
     sensors: Sensors | None = None,
     delay_samples: int = 0,
     speed_limit: np.ndarray | float = np.inf,
+    progress=None,
 ) -> Trace:
-    """`closedloop.run_fixed_step` on dlcc's plant, compiled; the Trace has tool positions."""
+    """`closedloop.run_fixed_step` on dlcc's plant, compiled; the Trace has tool positions.
+
+    `progress(steps_done, steps_total)` is called every 20,000 steps and at the end; Ctrl-C
+    (or an exception from `progress`) abandons the run at the next such point.
+    """
     kernel = load_kernel()
     t = reference.t
     steps = len(t) - 1
@@ -80,7 +85,7 @@ def run_compiled(
         _rows(reference.qd), _rows(reference.qdd), _vector(q0, dof), _vector(qd0, dof), dt,
         steps, int(control_every), int(delay_samples), _vector(limits.stall_torque, dof),
         _vector(limits.slope, dof), _vector(speed_limit, dof), float(sensors.encoder_resolution),
-        position_noise, velocity_noise)
+        position_noise, velocity_noise, progress)
     filled = int(out["samples"])
     status, message = STATUS_OK, ""
     if out["diverged"]:

@@ -187,7 +187,8 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
         trace = run_compiled(
             plant_model, prepared.limits, controller_model, gains, reference, q0, qd0,
             control_every=scenario.control_every, sensors=scenario.sensors,
-            delay_samples=scenario.control_delay_samples, speed_limit=speed_limit)
+            delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
+            progress=progress)
     else:
         trace = run_fixed_step(
             _plant(prepared, plant_model), controller_model, gains, reference, q0, qd0,
