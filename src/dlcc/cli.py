@@ -7,6 +7,7 @@ Exit status: 0 success; 2 bad input (the message names file, field, value and ru
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import warnings
 from pathlib import Path
@@ -80,17 +81,35 @@ class _Progress:
             self.bar.close()
 
 
+def _scenario(args: argparse.Namespace):
+    """The scenario of a command with its --set overrides applied (validated as the file)."""
+    from dlcc.scenario import load_scenario, parse_override
+
+    return load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
+
+
+def _record_overrides(path: Path, scenario) -> None:
+    """Add the scenario file and its --set overrides to a written JSON result."""
+    from dlcc.output import write_json
+
+    data = json.loads(path.read_text())
+    data.update(scenario_file=scenario.file, overrides=scenario.overrides)
+    write_json(path, data)
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from dlcc.output import write_simulation
     from dlcc.runner import simulate
 
+    scenario = _scenario(args)
     progress = _Progress(f"simulate {args.scenario}", unit="step")
     try:
-        result = simulate(args.scenario, progress=progress)
+        result = simulate(scenario, progress=progress)
     finally:
         progress.close()
     out = Path(args.out or f"dlcc-out/{result.scenario}")
     write_simulation(result, out)
+    _record_overrides(out / "summary.json", scenario)
     m = result.metrics
     print(f"{result.scenario}: status {result.status}, payload {result.payload_kg:g} kg")
     print(f"  max error {1e3 * m.max_error_m:.3f} mm at {m.max_error_time_s:.3f} s "
@@ -113,18 +132,21 @@ def _check_workers(args: argparse.Namespace) -> None:
                          "must be a Dask scheduler address such as tcp://host:8786")
 
 
-def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | None) -> int:
-    """DLCC search with outputs; returns the exit status."""
+def run_capacity(scenario, out: str | None, workers: int, scheduler: str | None) -> int:
+    """DLCC search of a scenario (name, path or Scenario) with outputs; returns the exit status."""
     from dlcc.capacity_search import capacity
     from dlcc.output import write_capacity
+    from dlcc.scenario import load_scenario
 
-    progress = _Progress(f"DLCC {scenario}")
+    scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
+    progress = _Progress(f"DLCC {scenario.name}")
     try:
         result = capacity(scenario, workers=workers, scheduler=scheduler, progress=progress)
     finally:
         progress.close()
     folder = Path(out or f"dlcc-out/{result.scenario}")
     write_capacity(result, folder)
+    _record_overrides(folder / "capacity.json", scenario)
     print(f"{result.scenario}: dynamic load carrying capacity (error bound "
           f"{1e3 * result.error_bound_m:g} mm, resolution {1e3 * result.resolution_kg:g} g)")
     if result.status == "interrupted":
@@ -133,8 +155,10 @@ def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | 
     for part in (result.error, result.torque):
         where = ""
         if part.first_failure_kg is not None:
-            where = (f"; fails at {part.first_failure_kg:g} kg on joint {part.joint} at "
-                     f"t = {part.time_s:.3f} s")
+            joint = (f"largest joint-angle error on joint {part.joint}"
+                     if part.constraint == "error" else f"joint {part.joint} beyond its bound")
+            where = (f"; fails at {part.first_failure_kg:g} kg at t = {part.time_s:.3f} s, "
+                     f"{joint}")
         bound = ">=" if part.status == "above-ceiling" else "="
         print(f"  capacity under the {part.constraint} bound {bound} {part.capacity_kg:.3f} kg "
               f"({part.status}{where})")
@@ -150,7 +174,7 @@ def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | 
 
 def _cmd_capacity(args: argparse.Namespace) -> int:
     _check_workers(args)
-    return run_capacity(args.scenario, args.out, args.workers, args.scheduler)
+    return run_capacity(_scenario(args), args.out, args.workers, args.scheduler)
 
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
@@ -158,14 +182,16 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
     from dlcc.tradeoff import tradeoff
 
     _check_workers(args)
+    scenario = _scenario(args)
     progress = _Progress(f"trade-off {args.scenario}")
     try:
-        result = tradeoff(args.scenario, workers=args.workers, scheduler=args.scheduler,
+        result = tradeoff(scenario, workers=args.workers, scheduler=args.scheduler,
                           progress=progress)
     finally:
         progress.close()
     folder = Path(args.out or f"dlcc-out/{result.scenario}")
     write_tradeoff(result, folder)
+    _record_overrides(folder / "tradeoff.json", scenario)
     print(f"{result.scenario}: {len(result.points)} gain points at payload "
           f"{result.payload_kg:g} kg")
     for p in result.pareto_front:
@@ -220,7 +246,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from dlcc.experiment import run_experiment
 
-    result = run_experiment(args.scenario, args.out or f"dlcc-out/{args.scenario}")
+    result = run_experiment(_scenario(args), args.out or f"dlcc-out/{args.scenario}")
     print(f"{result.experiment.scenario}: ideal simulation vs realistic plant "
           f"({result.experiment.t[-1]:.2f} s)")
     print(f"  experiment status {result.experiment.status}; final distance to goal "
@@ -233,16 +259,70 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
+RUN_FIGURES = ("joint_angles", "joint_torques", "path_3d", "tracking_error")
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from dlcc import plots
+    from dlcc.output import save_figure
+    from dlcc.rundir import load_run
+
+    runs = [load_run(folder) for folder in args.run_dirs]
+    out = Path(args.out or (args.run_dirs[0] if len(runs) == 1 else "dlcc-out/plot"))
+    for name in RUN_FIGURES:
+        figure = getattr(plots, name)(runs)
+        try:
+            save_figure(out / f"{name}.png", figure)
+        finally:
+            plots.close(figure)
+    labels = plots.run_labels(runs)
+    print(f"{len(runs)} run(s) overlaid: {'; '.join(labels)}")
+    print(f"  {', '.join(f'{name}.png' for name in RUN_FIGURES)} in {out}/")
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from dlcc import plots
+    from dlcc.output import atomic_write
+    from dlcc.robot import load_robot
+    from dlcc.rundir import load_run
+
+    if args.frames < 2:
+        raise InputError("command line", "--frames", args.frames, "must be >= 2")
+    if args.fps < 1:
+        raise InputError("command line", "--fps", args.fps, "must be >= 1")
+    run = load_run(args.run_dir)
+    robot = load_robot(run.robot, payload_kg=run.payload_kg)
+    index = np.linspace(0, len(run.t) - 1, min(args.frames, len(run.t))).round().astype(int)
+    frames = np.array([robot.joint_origins(q) for q in run.q[index]])
+    out = Path(args.out or Path(args.run_dir) / "animation.gif")
+    if out.suffix.lower() != ".gif":
+        raise InputError("command line", "--out", str(out), "must be a .gif file")
+    atomic_write(out, lambda temp: plots.animate_run(run, frames, temp, fps=args.fps))
+    print(f"wrote {out} ({len(frames)} frames over {run.t[-1]:.2f} s at {args.fps} frame/s)")
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     print_ik_table()
     print()
     return run_capacity("paper-ptp", args.out, 1, None)
 
 
+def _add_set(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a scenario value before validation, dotted key and TOML value "
+             "(repeatable), e.g. --set payload_kg=0.5 --set controller.natural_frequency=20")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="dlcc", description="Feedback-linearization control and dynamic load carrying "
         "capacity (DLCC) of 6R manipulators.")
+    from dlcc import __version__
+
+    parser.add_argument("--version", action="version", version=f"dlcc {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
     commands.add_parser("robots", help="list the bundled robots").set_defaults(run=_cmd_robots)
     commands.add_parser("scenarios", help="list the bundled scenarios").set_defaults(
@@ -250,6 +330,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim = commands.add_parser("simulate", help="simulate a scenario (bundled name or .toml)")
     sim.add_argument("scenario")
     sim.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+    _add_set(sim)
     sim.set_defaults(run=_cmd_simulate)
     for name, run, text in (("capacity", _cmd_capacity, "DLCC search of a scenario"),
                             ("tradeoff", _cmd_tradeoff, "gain sweep: accuracy vs torque")):
@@ -258,6 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
         sub.add_argument("--workers", type=int, default=1, help="local worker processes")
         sub.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        _add_set(sub)
         sub.set_defaults(run=run)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
@@ -272,7 +354,21 @@ def build_parser() -> argparse.ArgumentParser:
     experiment = commands.add_parser("experiment", help="simulation vs realistic-plant workflow")
     experiment.add_argument("scenario")
     experiment.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+    _add_set(experiment)
     experiment.set_defaults(run=_cmd_experiment)
+    plot = commands.add_parser("plot", help="figures of one or more simulate runs, overlaid")
+    plot.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                      help="output folders of dlcc simulate")
+    plot.add_argument("--out", help="output folder (default: the run folder if one, else "
+                      "dlcc-out/plot)")
+    plot.set_defaults(run=_cmd_plot)
+    animate = commands.add_parser("animate", help="GIF of the arm moving in a simulate run")
+    animate.add_argument("run_dir", help="output folder of dlcc simulate")
+    animate.add_argument("--out", help="output .gif file (default RUN_DIR/animation.gif)")
+    animate.add_argument("--frames", type=int, default=60,
+                         help="frames, evenly spread over the run (default 60)")
+    animate.add_argument("--fps", type=int, default=15, help="frames per second (default 15)")
+    animate.set_defaults(run=_cmd_animate)
     demo = commands.add_parser("demo", help="the main job on the bundled default: the paper's "
                                "IK table and the DLCC of paper-ptp")
     demo.add_argument("--out", help="output folder (default dlcc-out/paper-ptp)")

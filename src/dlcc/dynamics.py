@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from dlcc.errors import InputError
 from dlcc.model import Link, RobotDescription
 
 TOOL_FRAME = "dlcc_tool"
@@ -83,6 +84,10 @@ class RigidBodyModel:
     """Kinematics and dynamics of one robot description (with its payload).
 
     Holds a Pinocchio model and a workspace; not thread-safe (give each thread its own).
+    Vectors may be any array-like of dof numbers; a wrong length or a non-finite value raises
+    InputError. forward_dynamics and inverse_dynamics, the simulation's hot path, convert and
+    check their arguments only when Pinocchio refuses them (wrong type or length), so NaN
+    passes through them; the closed loop stops on a non-finite state.
     """
 
     def __init__(self, description: RobotDescription):
@@ -91,29 +96,64 @@ class RigidBodyModel:
         self.data = self.model.createData()
         self.dof = self.model.nv
 
+    def as_vector(self, name: str, value, what: str = "rad") -> np.ndarray:
+        """`value` as a (dof,) float array; InputError unless dof finite numbers."""
+        if not (type(value) is np.ndarray and value.dtype == np.float64
+                and value.shape == (self.dof,)):
+            try:
+                value = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise InputError(f"robot {self.description.name}", name, value,
+                                 f"needs {self.dof} numbers ({what})") from None
+            if value.shape != (self.dof,):
+                raise InputError(f"robot {self.description.name}", name, value.tolist(),
+                                 f"needs {self.dof} numbers ({what}), got shape {value.shape}")
+        if not np.isfinite(value).all():
+            raise InputError(f"robot {self.description.name}", name, value.tolist(),
+                             f"every value must be finite ({what})")
+        return value
+
+    def _state(self, q, qd=None):
+        """Checked q (rad) and, if given, qd (rad/s)."""
+        if qd is None:
+            return self.as_vector("q", q)
+        return self.as_vector("q", q), self.as_vector("qd", qd, "rad/s")
+
     # -- kinematics -------------------------------------------------------------------------
     def fk(self, q: np.ndarray) -> np.ndarray:
         """Tool frame pose in the base frame, (4, 4) homogeneous matrix (m)."""
+        q = self._state(q)
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.tool_id].homogeneous.copy()
 
     def tool_position(self, q: np.ndarray) -> np.ndarray:
         """Tool point position in the base frame, (3,) m."""
+        q = self._state(q)
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.tool_id].translation.copy()
 
     def tool_positions(self, qs: np.ndarray) -> np.ndarray:
         """Tool positions for a (N, dof) batch of configurations, (N, 3) m."""
-        return np.array([self.tool_position(q) for q in np.atleast_2d(qs)])
+        return np.array([self.tool_position(q)
+                         for q in np.atleast_2d(np.asarray(qs, dtype=float))]).reshape(-1, 3)
+
+    def joint_origins(self, q: np.ndarray) -> np.ndarray:
+        """Base origin, every joint frame's origin and the tool point at q, (dof + 2, 3) m."""
+        q = self._state(q)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        joints = [self.data.oMi[i].translation for i in range(1, self.model.njoints)]
+        return np.array([np.zeros(3), *joints, self.data.oMf[self.tool_id].translation])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Geometric Jacobian of the tool frame in base-frame axes, (6, dof), linear rows first."""
+        q = self._state(q)
         return pin.computeFrameJacobian(
             self.model, self.data, q, self.tool_id, pin.LOCAL_WORLD_ALIGNED
         ).copy()
 
     def jacobian_drift(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Jdot(q, qd) qd of the tool frame (linear part is the classical acceleration), (6,)."""
+        q, qd = self._state(q, qd)
         pin.forwardKinematics(self.model, self.data, q, qd, np.zeros(self.dof))
         pin.updateFramePlacements(self.model, self.data)
         return pin.getFrameClassicalAcceleration(
@@ -123,37 +163,52 @@ class RigidBodyModel:
     # -- dynamics ----------------------------------------------------------------------------
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), (dof, dof) kg m^2."""
+        q = self._state(q)
         return pin.crba(self.model, self.data, q).copy()
 
     def coriolis(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Coriolis and centrifugal torques C(q, qd) qd, (dof,) N m."""
+        q, qd = self._state(q, qd)
         return pin.rnea(self.model, self.data, q, qd, np.zeros(self.dof)) - self.gravity(q)
 
     def coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """Coriolis matrix C(q, qd) (Christoffel form, so Mdot - 2C is skew), (dof, dof)."""
+        q, qd = self._state(q, qd)
         return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Gravity torques G(q), (dof,) N m."""
+        q = self._state(q)
         return pin.computeGeneralizedGravity(self.model, self.data, q).copy()
 
     def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         """C(q, qd) qd + G(q), (dof,) N m."""
+        q, qd = self._state(q, qd)
         return pin.nonLinearEffects(self.model, self.data, q, qd).copy()
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques M qdd + C qd + G by the recursive Newton-Euler algorithm, (dof,) N m."""
-        return pin.rnea(self.model, self.data, q, qd, qdd)
+        try:
+            return pin.rnea(self.model, self.data, q, qd, qdd)
+        except (TypeError, ValueError, RuntimeError):  # Boost's ArgumentError is a TypeError
+            q, qd = self._state(q, qd)
+            return pin.rnea(self.model, self.data, q, qd, self.as_vector("qdd", qdd, "rad/s^2"))
 
     # Pinocchio's bindings return fresh arrays from rnea and aba: no copy needed on this hot path.
     def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint accelerations under torques tau, articulated-body algorithm, (dof,) rad/s^2."""
-        return pin.aba(self.model, self.data, q, qd, tau)
+        try:
+            return pin.aba(self.model, self.data, q, qd, tau)
+        except (TypeError, ValueError, RuntimeError):
+            q, qd = self._state(q, qd)
+            return pin.aba(self.model, self.data, q, qd, self.as_vector("tau", tau, "N m"))
 
     def kinetic_energy(self, q: np.ndarray, qd: np.ndarray) -> float:
         """Kinetic energy 0.5 qd^T M qd (rotor armature included), J."""
+        q, qd = self._state(q, qd)
         return float(pin.computeKineticEnergy(self.model, self.data, q, qd))
 
     def potential_energy(self, q: np.ndarray) -> float:
         """Gravitational potential energy, J (zero at the base origin height)."""
+        q = self._state(q)
         return float(pin.computePotentialEnergy(self.model, self.data, q))

@@ -1,9 +1,14 @@
 """Figures of results. The only module that imports matplotlib (Agg: files, never windows).
 
-Each function takes a result and returns a matplotlib Figure; none calls show().
+Each function takes a result and returns a matplotlib Figure; none calls show(). The run
+figures (joint angles, torques, 3D path, tracking error) also take a sequence of simulation
+results and overlay them, as the paper's Figs. 7-9 overlay its two circle cases.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
 
 import matplotlib
 
@@ -11,86 +16,237 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 
 JOINTS = 6
+COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+OFF_SCALE = 1.6  # a torque bound further than this times the data's extent is written, not drawn
+
+
+def _runs(results) -> list:
+    """One result or a sequence of them, as a list."""
+    return list(results) if isinstance(results, Sequence) else [results]
+
+
+def _same(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two runs share a reference (drawn once when overlaid)."""
+    return a.shape == b.shape and np.allclose(a, b)
+
+
+def run_labels(runs: list) -> list[str]:
+    """Legend labels of overlaid runs: scenario and payload, numbered if they repeat."""
+    labels = [f"{r.scenario}, {r.payload_kg:g} kg" for r in runs]
+    if len(set(labels)) < len(labels):
+        labels = [f"{i + 1}: {label}" for i, label in enumerate(labels)]
+    return labels
+
+
+def _title(runs: list, what: str) -> str:
+    if len(runs) == 1:
+        return f"{runs[0].scenario}: {what} (payload {runs[0].payload_kg:g} kg)"
+    return f"{what}: {len(runs)} runs"
 
 
 def _grid(title: str) -> tuple[Figure, np.ndarray]:
-    figure, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True, constrained_layout=True)
+    figure, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True, layout="constrained")
     figure.suptitle(title)
     return figure, axes.ravel()
 
 
-def _angle_grid(title: str, t: np.ndarray, series: list[tuple[np.ndarray, str, str]]) -> Figure:
-    """Six joint-angle panels (rad) against time (s), one line per (values, style, label)."""
+def _finish_grid(figure: Figure, axes: np.ndarray, columns: int = 4) -> None:
+    """Time labels on the bottom row; one legend above the panels, so it hides no data."""
+    for ax in axes[-2:]:
+        ax.set_xlabel("time (s)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    figure.legend(unique.values(), unique.keys(), loc="outside lower center", ncol=columns,
+                  fontsize=8)
+
+
+def _angle_grid(title: str, series: list[tuple[np.ndarray, np.ndarray, dict, str]]) -> Figure:
+    """Six joint-angle panels (rad) against time (s), one line per (t, values, style, label)."""
     figure, axes = _grid(title)
     for j, ax in enumerate(axes[:JOINTS]):
-        for values, style, label in series:
-            ax.plot(t, values[:, j], style, label=label)
+        for t, values, style, label in series:
+            ax.plot(t, values[:, j], label=label, **style)
         ax.set_ylabel(f"q{j + 1} (rad)")
         ax.grid(alpha=0.3)
-    axes[0].legend()
-    for ax in axes[-2:]:
-        ax.set_xlabel("time (s)")
+    _finish_grid(figure, axes)
     return figure
 
 
-def joint_angles(result) -> Figure:
-    """Desired vs actual joint angles (rad) against time."""
-    return _angle_grid(f"{result.scenario}: joint angles (payload {result.payload_kg:g} kg)",
-                       result.t, [(result.q_d, "--", "desired"), (result.q, "-", "actual")])
+def joint_angles(results) -> Figure:
+    """Desired vs actual joint angles (rad) against time; several runs are overlaid."""
+    runs = _runs(results)
+    series = []
+    for index, (colour, run, label) in enumerate(zip(COLOURS, runs, run_labels(runs),
+                                                     strict=False)):
+        if index == 0 or not _same(run.q_d, runs[0].q_d):
+            series.append((run.t, run.q_d, {"color": "0.35", "ls": "--", "lw": 1.0},
+                           "desired" if index == 0 else f"desired ({label})"))
+        series.append((run.t, run.q, {"color": colour}, "actual" if len(runs) == 1 else label))
+    return _angle_grid(_title(runs, "joint angles"), series)
 
 
-def joint_torques(result) -> Figure:
-    """Commanded and applied torques with the speed-dependent bounds (paper Figs. 5 and 8)."""
-    figure, axes = _grid(f"{result.scenario}: joint torques and motor bounds")
+def _clipped(run) -> np.ndarray:
+    """(N, dof) mask of samples where the command lies beyond its motor bound (clipped)."""
+    return (run.tau_command > run.tau_max) | (run.tau_command < run.tau_min)
+
+
+def _shade(ax, t: np.ndarray, values: np.ndarray, mask: np.ndarray, colour: str) -> None:
+    """Shade the clipped spans and mark the clipped samples (a span may be a few ms wide)."""
+    if mask.any():
+        ax.fill_between(t, 0.0, 1.0, where=mask, transform=ax.get_xaxis_transform(),
+                        color=colour, alpha=0.18, lw=0, step="mid")
+        ax.plot(t[mask], values[mask], "x", color=colour, ms=4)
+
+
+def joint_torques(results) -> Figure:
+    """Commanded and applied torques (N m) with the speed-dependent bounds (paper Figs. 5, 8).
+
+    Each panel is scaled to its joint's torques; a bound far outside them is written in the
+    panel instead of flattening the data. Shaded and marked: where the motor clips the command.
+    Several runs are overlaid, one colour each.
+    """
+    from matplotlib.lines import Line2D
+
+    runs = _runs(results)
+    single = len(runs) == 1
+    figure, axes = _grid(_title(runs, "joint torques and motor bounds"))
+    colours = [COLOURS[0]] if single else COLOURS[:len(runs)]
+    bound_styles = (("tau_max", ":", "U_max(w)"), ("tau_min", "-.", "U_min(w)"))
     for j, ax in enumerate(axes[:JOINTS]):
-        ax.plot(result.t, result.tau_command[:, j], label="commanded")
-        ax.plot(result.t, result.tau_applied[:, j], "--", label="applied")
-        ax.plot(result.t, result.tau_max[:, j], "r:", label="U_max(w)")
-        ax.plot(result.t, result.tau_min[:, j], "r-.", label="U_min(w)")
+        data = np.concatenate([np.r_[r.tau_command[:, j], r.tau_applied[:, j]] for r in runs])
+        low, high = data.min(), data.max()
+        extent = max(high - low, 1e-3 * max(abs(low), abs(high), 1.0))
+        centre = 0.5 * (high + low)
+        view_lo, view_hi = centre - 0.5 * OFF_SCALE * extent, centre + 0.5 * OFF_SCALE * extent
+        for colour, run in zip(colours, runs, strict=False):
+            ax.plot(run.t, run.tau_command[:, j], color=colour, lw=1.2)
+            ax.plot(run.t, run.tau_applied[:, j], color=COLOURS[1] if single else colour,
+                    ls="--", lw=1.0)
+        off_scale = []
+        for key, style, name in bound_styles:
+            values = np.concatenate([getattr(r, key)[:, j] for r in runs])
+            if values.min() <= view_hi and values.max() >= view_lo:
+                for colour, run in zip(colours, runs, strict=False):
+                    ax.plot(run.t, getattr(run, key)[:, j], color="r" if single else colour,
+                            ls=style, lw=1.0)
+                view_lo, view_hi = min(view_lo, values.min()), max(view_hi, values.max())
+            else:
+                off_scale.append(f"{name} {values.min():.3g} to {values.max():.3g}")
+        for colour, run in zip(colours, runs, strict=False):
+            _shade(ax, run.t, run.tau_command[:, j], _clipped(run)[:, j],
+                   "r" if single else colour)
+        margin = 0.08 * (view_hi - view_lo)
+        ax.set_ylim(view_lo - margin, view_hi + margin)
+        if off_scale:
+            ax.text(0.01, 0.02, "off scale: " + ", ".join(off_scale) + " N m",
+                    transform=ax.transAxes, fontsize=7, color="0.3")
         ax.set_ylabel(f"U{j + 1} (N m)")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
     for ax in axes[-2:]:
         ax.set_xlabel("time (s)")
+    grey = "0.3"
+    handles = [Line2D([], [], color=COLOURS[0] if single else grey, label="commanded"),
+               Line2D([], [], color=COLOURS[1] if single else grey, ls="--", label="applied"),
+               *(Line2D([], [], color="r" if single else grey, ls=style, label=name)
+                 for _, style, name in bound_styles),
+               Line2D([], [], color="r" if single else grey, marker="x", ls="",
+                      label="clipped (shaded)")]
+    if not single:
+        handles += [Line2D([], [], color=c, lw=4, label=label)
+                    for c, label in zip(colours, run_labels(runs), strict=False)]
+    figure.legend(handles=handles, loc="outside lower center", ncol=5, fontsize=8)
     return figure
 
 
-def path_3d(result, measured: np.ndarray | None = None, measured_label: str = "measured"
-            ) -> Figure:
-    """End-effector path desired vs actual in 3D (paper Figs. 4, 7, 12), in m."""
-    figure = plt.figure(figsize=(7, 6), constrained_layout=True)
-    ax = figure.add_subplot(projection="3d")
-    desired, actual = result.tool_position_desired, result.tool_position
-    ax.plot(*desired.T, "--", label="desired")
-    ax.plot(*actual.T, label="simulated")
-    if measured is not None:
-        ax.plot(*measured.T, ":", label=measured_label)
-    ax.scatter(*actual[0], marker="o", color="k", label="start")
-    ax.scatter(*actual[-1], marker="x", color="k", label="end")
+def equal_aspect_3d(ax, points: np.ndarray) -> None:
+    """Equal scale on the three axes of a 3D plot, around (N, 3) points (m)."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    centre, half = 0.5 * (lo + hi), 0.55 * max(float(np.max(hi - lo)), 1e-3)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1.0, 1.0, 1.0))
+
+
+def _axes_3d(figure: Figure, position=111):
+    ax = figure.add_subplot(position, projection="3d")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
-    ax.set_title(f"{result.scenario}: end-effector path")
-    ax.legend()
+    return ax
+
+
+def _mark_ends(ax, start: np.ndarray, target: np.ndarray, labelled: bool) -> None:
+    ax.scatter(*start, marker="o", s=110, facecolors="none", edgecolors="tab:green",
+               linewidths=2.0, depthshade=False, label="start" if labelled else None)
+    ax.scatter(*target, marker="*", s=90, color="tab:red", depthshade=False,
+               label="target" if labelled else None)
+
+
+def face_path(ax, points: np.ndarray) -> None:
+    """Turn the 3D view towards a closed planar path's normal (a circle seen nearly face on)."""
+    centred = points - points.mean(axis=0)
+    _, spread, axes = np.linalg.svd(centred, full_matrices=False)
+    closed = np.linalg.norm(points[-1] - points[0]) < 0.1 * np.ptp(points, axis=0).max()
+    if not closed or spread[0] <= 0.0 or spread[2] > 0.2 * spread[0]:
+        return
+    normal = axes[2] * np.sign(axes[2][np.argmax(np.abs(axes[2]))])
+    azimuth = np.degrees(np.arctan2(normal[1], normal[0]))
+    elevation = np.degrees(np.arcsin(np.clip(normal[2], -1.0, 1.0)))
+    ax.view_init(elev=elevation + 20.0, azim=azimuth + 35.0)
+
+
+def path_3d(results, measured: np.ndarray | None = None, measured_label: str = "measured"
+            ) -> Figure:
+    """End-effector path desired vs actual in 3D, equal axes (paper Figs. 4, 7, 12), in m."""
+    runs = _runs(results)
+    figure = plt.figure(figsize=(7, 6.5), layout="constrained")
+    ax = _axes_3d(figure)
+    points = []
+    for index, (colour, run, label) in enumerate(zip(COLOURS, runs, run_labels(runs),
+                                                     strict=False)):
+        desired, actual = run.tool_position_desired, run.tool_position
+        if index == 0 or not _same(desired, runs[0].tool_position_desired):
+            ax.plot(*desired.T, "--", color="0.35", lw=1.0,
+                    label="desired" if index == 0 else f"desired ({label})")
+        ax.plot(*actual.T, color=colour if len(runs) > 1 else COLOURS[0],
+                label="actual" if len(runs) == 1 else label)
+        if index == 0:
+            _mark_ends(ax, desired[0], run.goal_position, labelled=True)
+        points += [desired, actual]
+    if measured is not None:
+        ax.plot(*measured.T, ":", label=measured_label)
+        points.append(measured)
+    equal_aspect_3d(ax, np.vstack(points))
+    face_path(ax, runs[0].tool_position_desired)
+    ax.set_title(_title(runs, "end-effector path"))
+    ax.legend(fontsize=8, loc="upper left")
     return figure
 
 
-def tracking_error(result) -> Figure:
+def tracking_error(results) -> Figure:
     """Cartesian error e(t) of Eq. 24 (mm) with the error bound (paper Fig. 9)."""
-    figure, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
-    error = np.linalg.norm(result.tool_position_desired - result.tool_position, axis=1)
-    ax.plot(result.t, 1e3 * error, label="e(t)")
-    ax.axhline(1e3 * result.error_bound_m, color="r", ls="--", label="bound")
-    m = result.metrics
-    ax.plot(m.max_error_time_s, 1e3 * m.max_error_m, "ko",
-            label=f"max {1e3 * m.max_error_m:.2f} mm at {m.max_error_time_s:.2f} s")
+    runs = _runs(results)
+    figure, ax = plt.subplots(figsize=(8, 4), layout="constrained")
+    for colour, run, label in zip(COLOURS, runs, run_labels(runs), strict=False):
+        error = np.linalg.norm(run.tool_position_desired - run.tool_position, axis=1)
+        m = run.metrics
+        name = "e(t)" if len(runs) == 1 else label
+        ax.plot(run.t, 1e3 * error, color=colour, label=name)
+        ax.plot(m.max_error_time_s, 1e3 * m.max_error_m, "o", color=colour, mec="k",
+                label=f"max {1e3 * m.max_error_m:.2f} mm at {m.max_error_time_s:.2f} s")
+    bounds = sorted({run.error_bound_m for run in runs})
+    for bound in bounds:
+        ax.axhline(1e3 * bound, color="r", ls="--", label=f"bound {1e3 * bound:g} mm")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("error (mm)")
-    ax.set_title(f"{result.scenario}: Cartesian tracking error (payload {result.payload_kg:g} kg)")
+    ax.set_ylim(bottom=0.0)
+    ax.set_title(_title(runs, "Cartesian tracking error"))
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=8)
     return figure
 
 
@@ -101,7 +257,7 @@ def capacity_curve(result) -> Figure:
     error = np.array([e.max_error_m for e in evaluations])
     ratio = np.array([e.max_torque_ratio for e in evaluations])
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 7), sharex=True,
-                                         constrained_layout=True)
+                                         layout="constrained")
     top.plot(payload, 1e3 * error, "o-", ms=3)
     top.axhline(1e3 * result.error_bound_m, color="r", ls="--", label="error bound")
     top.set_ylabel("max Cartesian error (mm)")
@@ -120,57 +276,168 @@ def capacity_curve(result) -> Figure:
     return figure
 
 
+def _plain_log_ticks(axis) -> None:
+    """Log-axis ticks at 1, 2, 5 x 10^k written as plain numbers (2, 5, 10, 20 ...)."""
+    axis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(FuncFormatter(lambda value, _: ""))
+
+
+_LABEL_OFFSETS = ((6, 4), (6, -11), (-6, 4), (-6, -11), (0, 9), (0, -15), (12, -4), (-12, -4),
+                  (14, 10), (-14, 10), (14, -18), (-14, -18))
+
+
+def _place_labels(ax, xy: np.ndarray, texts: list[str], fontsize: float) -> None:
+    """Annotate points, each label at the first offset (points) where it overlaps no other."""
+    figure = ax.figure
+    figure.canvas.draw()  # fixes the axis limits so display coordinates are final
+    to_pixels = figure.dpi / 72.0
+    anchors = ax.transData.transform(xy)
+    taken = [(px - 4, py - 4, px + 4, py + 4) for px, py in anchors]  # the markers themselves
+    width_per_char, height = 0.6 * fontsize * to_pixels, 1.2 * fontsize * to_pixels
+    for (px, py), (x, y), text in zip(anchors, xy, texts, strict=True):
+        w = width_per_char * len(text)
+        for dx, dy in _LABEL_OFFSETS:
+            left = px + dx * to_pixels - (w if dx < 0 else (0.5 * w if dx == 0 else 0))
+            bottom = py + dy * to_pixels
+            box = (left, bottom, left + w, bottom + height)
+            if not any(box[0] < b[2] and b[0] < box[2] and box[1] < b[3] and b[1] < box[3]
+                       for b in taken):
+                break
+        else:
+            continue  # no free place: leave this point unlabelled rather than overlap
+        taken.append(box)
+        ax.annotate(text, (x, y), xytext=(dx, dy), textcoords="offset points",
+                    fontsize=fontsize, ha="right" if dx < 0 else ("center" if dx == 0
+                                                                   else "left"),
+                    va="bottom", color="0.2")
+
+
 def pareto(result) -> Figure:
-    """Max error against max torque ratio over the gain grid, Pareto front and DLCC."""
-    figure, ax = plt.subplots(figsize=(8, 6), constrained_layout=True)
+    """Max error against max torque ratio over the gain grid, Pareto front and best DLCC."""
+    figure, ax = plt.subplots(figsize=(9, 6.5), layout="constrained")
     points = [p for p in result.points if p.status == "ok"]
     errors = np.array([1e3 * p.max_error_m for p in points])
     ratios = np.array([p.max_torque_ratio for p in points])
     capacity = np.array([np.nan if p.dlcc_kg is None else p.dlcc_kg for p in points])
-    if np.all(np.isnan(capacity)):
-        ax.scatter(ratios, errors, color="tab:blue", label="gain points")
-    else:
-        shown = ax.scatter(ratios, errors, c=capacity, cmap="viridis", label="gain points")
+    markers = dict(zip(sorted({p.damping_ratio for p in points}), "os^Dvp<>", strict=False))
+    shown = None
+    for zeta, marker in markers.items():
+        mine = np.array([p.damping_ratio == zeta for p in points])
+        if np.all(np.isnan(capacity)):
+            ax.scatter(ratios[mine], errors[mine], marker=marker, color="tab:blue",
+                       label=f"zeta {zeta:g}")
+        else:
+            shown = ax.scatter(ratios[mine], errors[mine], c=capacity[mine], marker=marker,
+                               cmap="viridis", vmin=np.nanmin(capacity),
+                               vmax=max(np.nanmax(capacity), np.nanmin(capacity) + 1e-9),
+                               edgecolors="k", linewidths=0.4, label=f"zeta {zeta:g}")
+    if shown is not None:
         figure.colorbar(shown, ax=ax, label="DLCC (kg)")
     front = result.pareto_front
     ax.plot([p.max_torque_ratio for p in front], [1e3 * p.max_error_m for p in front], "k--",
-            label="Pareto front")
-    for p in points:
-        ax.annotate(f"{p.natural_frequency:g}/{p.damping_ratio:g}",
-                    (p.max_torque_ratio, 1e3 * p.max_error_m), fontsize=6)
+            lw=1.0, label="Pareto front")
+    best = result.best_capacity
+    if best is not None and best.status == "ok":
+        ax.scatter([best.max_torque_ratio], [1e3 * best.max_error_m], marker="*", s=420,
+                   facecolors="none", edgecolors="tab:red", linewidths=2.0, zorder=5,
+                   label=f"largest DLCC {best.dlcc_kg:.3f} kg (wn {best.natural_frequency:g}, "
+                         f"zeta {best.damping_ratio:g})")
     ax.axhline(1e3 * result.error_bound_m, color="r", ls=":", label="error bound")
     ax.axvline(1.0, color="r", ls="-.", label="motor bound")
     ax.set_xlabel("max torque / available torque")
     ax.set_ylabel("max Cartesian error (mm)")
     ax.set_yscale("log")
-    ax.set_title(f"{result.scenario}: accuracy vs torque (labels wn/zeta), "
-                 f"payload {result.payload_kg:g} kg")
+    _plain_log_ticks(ax.yaxis)
+    ax.set_title(f"{result.scenario}: accuracy vs torque at payload {result.payload_kg:g} kg "
+                 "(labels: wn in rad/s)")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
+    if points:
+        _place_labels(ax, np.column_stack([ratios, errors]),
+                      [f"{p.natural_frequency:g}" for p in points], fontsize=7)
     return figure
 
 
 def compare_joint_angles(comparison) -> Figure:
     """Joint angles simulated vs measured (paper Fig. 11), rad."""
-    return _angle_grid("joint angles: simulation vs measurement", comparison.t,
-                       [(comparison.q_simulated, "-", "simulated"),
-                        (comparison.q_measured, "--", "measured")])
+    return _angle_grid("joint angles: simulation vs measurement",
+                       [(comparison.t, comparison.q_simulated, {}, "simulated"),
+                        (comparison.t, comparison.q_measured, {"ls": "--"}, "measured")])
 
 
 def compare_path(comparison) -> Figure:
-    """End-effector trajectories simulated vs measured in 3D (paper Fig. 12), m."""
-    figure = plt.figure(figsize=(7, 6), constrained_layout=True)
-    ax = figure.add_subplot(projection="3d")
-    ax.plot(*comparison.tool_simulated.T, label="simulated")
-    ax.plot(*comparison.tool_measured.T, "--", label="measured")
-    ax.scatter(*comparison.tool_simulated[-1], marker="x", color="k", label="simulated end")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    """End-effector paths simulated vs measured in 3D (paper Fig. 12), m, and their distance
+    (mm) against time, which is too small to see on the path itself."""
+    figure = plt.figure(figsize=(12, 5.5), layout="constrained")
+    grid = figure.add_gridspec(1, 2, width_ratios=(1.0, 1.1))
+    ax = _axes_3d(figure, grid[0])
+    simulated, measured = comparison.tool_simulated, comparison.tool_measured
+    ax.plot(*simulated.T, label="simulated")
+    ax.plot(*measured.T, "--", label="measured")
+    ax.scatter(*simulated[0], marker="o", s=40, color="tab:green", depthshade=False,
+               label="start")
+    ax.scatter(*simulated[-1], marker="x", s=40, color="k", depthshade=False,
+               label="simulated end")
+    equal_aspect_3d(ax, np.vstack([simulated, measured]))
+    ax.legend(fontsize=8, loc="upper left")
     d = comparison.summary["cartesian_difference_m"]
-    ax.set_title(f"end-effector: simulation vs measurement (max diff {1e3 * d['max']:.2f} mm)")
-    ax.legend()
+    ax.set_title("end-effector path")
+    right = figure.add_subplot(grid[1])
+    difference = np.linalg.norm(measured - simulated, axis=1)
+    right.plot(comparison.t, 1e3 * difference, color="tab:purple")
+    right.plot(d["max_time_s"], 1e3 * d["max"], "ko",
+               label=f"max {1e3 * d['max']:.2f} mm at {d['max_time_s']:.2f} s")
+    right.set_xlabel("time (s)")
+    right.set_ylabel("|p_measured - p_simulated| (mm)")
+    right.set_ylim(bottom=0.0)
+    overlap = comparison.summary.get("overlap_s", [comparison.t[0], comparison.t[-1]])
+    right.set_title(f"distance over the compared span {overlap[0]:g}-{overlap[1]:g} s")
+    right.grid(alpha=0.3)
+    right.legend(fontsize=8)
+    figure.suptitle("end-effector: simulation vs measurement")
     return figure
+
+
+def animate_run(result, frames: np.ndarray, path: Path, fps: int = 15) -> Path:
+    """Write a GIF of the arm (stick figure) with its desired and actual tool paths.
+
+    `frames` is (K, points, 3): the base, joint origins and tool point (m) at K instants
+    spread evenly over result.t. Paths are thinned to a few hundred points to render fast.
+    """
+    from PIL import Image  # matplotlib's own image dependency
+
+    frames = np.asarray(frames, dtype=float)
+    index = np.linspace(0, len(result.t) - 1, len(frames)).round().astype(int)
+    stride = max(1, len(result.t) // 400)
+    desired = result.tool_position_desired[::stride]
+    actual = result.tool_position
+    figure = plt.figure(figsize=(5.0, 5.0), dpi=72)
+    figure.subplots_adjust(left=0.0, right=1.0, bottom=0.0, top=0.93)
+    ax = _axes_3d(figure)
+    ax.plot(*desired.T, "--", color="0.35", lw=1.0, label="desired path")
+    trail, = ax.plot([], [], [], color=COLOURS[0], lw=1.5, label="actual path")
+    arm, = ax.plot([], [], [], "o-", color="0.15", lw=3, ms=4, mfc=COLOURS[1], label="arm")
+    _mark_ends(ax, result.tool_position_desired[0], result.goal_position, labelled=True)
+    equal_aspect_3d(ax, np.vstack([frames.reshape(-1, 3), desired, actual[::stride]]))
+    ax.legend(fontsize=7, loc="upper left")
+    title = figure.suptitle("", fontsize=9)
+
+    images = []
+    try:  # one draw per frame (matplotlib's animation writers draw each frame several times)
+        for k, sample in enumerate(index):
+            trail.set_data_3d(*actual[:sample + 1:stride].T)
+            arm.set_data_3d(*frames[k].T)
+            title.set_text(f"{result.scenario}, payload {result.payload_kg:g} kg, "
+                           f"t = {result.t[sample]:.2f} s")
+            figure.canvas.draw()
+            rgb = Image.fromarray(np.asarray(figure.canvas.buffer_rgba())).convert("RGB")
+            images.append(rgb.quantize(colors=128))
+    finally:
+        plt.close(figure)
+    images[0].save(path, format="GIF", save_all=True, append_images=images[1:],
+                   duration=round(1000 / fps), loop=0)
+    return Path(path)
 
 
 def close(figure: Figure) -> None:

@@ -7,8 +7,23 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.dynamics import RigidBodyModel
+from dlcc.errors import InputError
 from dlcc.kinematics import solve_ik
 from dlcc.model import RobotDescription, load_description, make_payload, with_payload
+
+
+def _checked(source: str, name: str, value, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """`value` as a finite float array of `shape`, or InputError."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(source, name, value, f"needs numbers of shape {shape} ({what})") from None
+    if array.shape != shape:
+        raise InputError(source, name, array.tolist(),
+                         f"needs shape {shape} ({what}), got {array.shape}")
+    if not np.isfinite(array).all():
+        raise InputError(source, name, array.tolist(), f"every value must be finite ({what})")
+    return array
 
 
 class Robot(RigidBodyModel):
@@ -17,6 +32,17 @@ class Robot(RigidBodyModel):
     def ik(self, position: np.ndarray, orientation: np.ndarray | None = None,
            q_seed: np.ndarray | None = None) -> np.ndarray:
         """Joint angles (rad) for a tool position (m) and optional (3, 3) orientation."""
+        source = f"robot {self.name}: ik"
+        position = _checked(source, "position", position, (3,), "m")
+        if orientation is not None:
+            orientation = _checked(source, "orientation", orientation, (3, 3),
+                                   "rotation matrix")
+            if not np.allclose(orientation @ orientation.T, np.eye(3), atol=1e-6) or \
+                    np.linalg.det(orientation) <= 0.0:
+                raise InputError(source, "orientation", orientation.tolist(),
+                                 "must be a rotation matrix (R R^T = I, det R = +1)")
+        if q_seed is not None:
+            q_seed = self.as_vector("q_seed", q_seed)
         return solve_ik(self, position, orientation, q_seed)
 
     def with_payload(self, payload_kg: float, com: np.ndarray | None = None,

@@ -8,10 +8,14 @@ never passes silently. Lengths in m, angles in rad, times in s, masses in kg.
 
 from __future__ import annotations
 
+import copy
 import math
+import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -115,6 +119,7 @@ class Scenario:
     capacity: CapacitySpec = field(default_factory=CapacitySpec)
     tradeoff: TradeoffSpec = field(default_factory=TradeoffSpec)
     file: str = "<memory>"
+    overrides: dict[str, Any] = field(default_factory=dict)  # dotted key -> value, as loaded
 
     def with_payload(self, payload_kg: float) -> Scenario:
         """The same scenario with another true payload (kg)."""
@@ -136,8 +141,52 @@ def bundled_scenarios() -> dict[str, str]:
     return found
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load and validate a scenario by bundled name or path."""
+def parse_override(text: str) -> tuple[str, Any]:
+    """A command-line override "KEY=VALUE" (dotted key, TOML value) as (key, value).
+
+    The value is read as TOML (`0.5`, `[1, 2, 3]`, `"mujoco"`, `{ q = [...] }`); a value
+    that is not valid TOML is taken as a plain string, so `plant.type=mujoco` works too.
+    """
+    key, separator, value = text.partition("=")
+    key = key.strip()
+    if not separator or not key or any(not part.strip() for part in key.split(".")):
+        raise InputError("command line", "--set", text, "must be KEY=VALUE with a dotted KEY, "
+                         "e.g. controller.natural_frequency=20")
+    try:
+        parsed = tomllib.loads(f"value = {value.strip()}")["value"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key, parsed
+
+
+def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str | Path) -> dict:
+    """A copy of a raw scenario table with each dotted key set (missing tables are created)."""
+    data = copy.deepcopy(data)
+    for key, value in overrides.items():
+        table = data
+        parts = [part.strip() for part in key.split(".")]
+        for depth, part in enumerate(parts[:-1]):
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise InputError(source, ".".join(parts[:depth + 1]), table,
+                                 f"is not a table, so it has no key '{parts[depth + 1]}'")
+        table[parts[-1]] = value
+    return data
+
+
+def _names_override(field_name: str, key: str) -> bool:
+    return (field_name == key or field_name.startswith(key + ".")
+            or field_name.startswith(key + "[") or key.startswith(field_name + "."))
+
+
+def load_scenario(name_or_path: str | Path,
+                  overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Load and validate a scenario by bundled name or path.
+
+    `overrides` maps dotted keys to values, e.g. {"payload_kg": 0.5,
+    "controller.natural_frequency": 20.0}; they are set in the file's table before it is
+    validated, so the file's rules apply to them, and they are kept in `Scenario.overrides`.
+    """
     candidate = Path(name_or_path)
     if candidate.suffix == ".toml" or candidate.exists():
         path = candidate
@@ -149,7 +198,17 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
                              "nor an existing .toml file")
         with resources.as_file(entry) as resolved:
             path = Path(resolved)
-    return parse_scenario(read_toml(path), path)
+    overrides = dict(overrides or {})
+    try:
+        scenario = parse_scenario(apply_overrides(read_toml(path), overrides, path), path)
+    except InputError as exc:
+        named = [k for k in overrides if _names_override(exc.field, k)]
+        if not named:
+            raise
+        shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
+        raise InputError(f"{exc.source} with override {shown}", exc.field, exc.value,
+                         exc.rule) from None
+    return replace(scenario, overrides=overrides)
 
 
 def parse_scenario(data: dict, source: str | Path) -> Scenario:
