@@ -104,7 +104,10 @@ def test_export_round_trips_structure(name: str, payload: float) -> None:
     model = mujoco.MjModel.from_xml_string(export_mjcf(robot, timestep=2e-3).xml)
     d = robot.description
     assert (model.nq, model.nv, model.nu, model.njnt) == (6, 6, 6, 6)
-    assert model.nbody == 7 and model.ngeom == 0 and model.nsite == 1
+    assert model.nbody == 7 and model.nsite == 1
+    # Visual geometry only: drawn by the viewer, never in contact.
+    assert model.ngeom > 0 and np.all(model.geom_contype == 0)
+    assert np.all(model.geom_conaffinity == 0)
     assert np.all(model.jnt_type == mujoco.mjtJoint.mjJNT_HINGE)
     assert np.all(model.jnt_limited == 1)
     np.testing.assert_array_equal(model.jnt_range, np.column_stack([d.q_min, d.q_max]))
@@ -249,3 +252,28 @@ def test_any_psd_link_inertia_exports_and_compiles_exactly(
     assert all(note.startswith("body link3:") for note in export.notes)
     err_m, err_b, err_x = max_relative_errors(robot, compile_exact(robot))
     assert err_m < REL_TOL and err_b < REL_TOL and err_x < 1e-12
+
+
+@pytest.mark.parametrize("name", ["seed6r", "puma560"])
+def test_link_capsules_join_the_joint_origins(name: str) -> None:
+    """The viewer's arm: every capsule runs between two of dlcc's joint origins (or the tool)
+    at an arbitrary configuration, and every joint origin is on some capsule."""
+    robot = robot_of(name, 0.0)
+    model = mujoco.MjModel.from_xml_string(export_mjcf(robot).xml)
+    data = mujoco.MjData(model)
+    q = np.array([0.3, -0.7, 0.4, 1.1, -0.5, 0.9])
+    data.qpos[:] = q
+    mujoco.mj_kinematics(model, data)
+    points = robot.joint_origins(q)
+    capsules = np.flatnonzero(model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE)
+    assert len(capsules) >= 3
+    touched = set()
+    for g in capsules:
+        axis = data.geom_xmat[g].reshape(3, 3)[:, 2]
+        for end in (data.geom_xpos[g] + model.geom_size[g, 1] * axis,
+                    data.geom_xpos[g] - model.geom_size[g, 1] * axis):
+            distance = np.linalg.norm(points - end, axis=1)
+            assert distance.min() < 1e-9, f"capsule {g} ends {distance.min():.3e} m off"
+            touched.add(int(np.argmin(distance)))
+    distinct = {tuple(np.round(p, 9)) for p in points}
+    assert len({tuple(np.round(points[i], 9)) for i in touched}) == len(distinct)

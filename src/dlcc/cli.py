@@ -117,6 +117,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
           f"RMS {1e3 * m.rms_error_m:.3f} mm")
     print(f"  max torque ratio {m.max_torque_ratio:.3f} (joint {m.max_torque_ratio_joint} at "
           f"{m.max_torque_ratio_time_s:.3f} s), saturated: {m.saturated}")
+    if m.left_position_limits:
+        j = m.position_limit_joint
+        print(f"  warning: the simulated arm left its position limits: joint {j} by "
+              f"{m.position_limit_excess_rad[j - 1]:.4g} rad at t = {m.position_limit_time_s:.3f}"
+              " s (dlcc's plant does not enforce joint limits; the MuJoCo plant does, as a soft "
+              "constraint)")
     print(f"  outputs in {out}/")
     if result.status != "ok":
         print(f"dlcc: {result.message}", file=sys.stderr)
@@ -220,14 +226,19 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 def _print_comparison(summary: dict) -> None:
     joint = summary["joint_difference_rad"]
     cartesian = summary["cartesian_difference_m"]
+    (start, end), (sim_start, sim_end), (meas_start, meas_end) = (
+        summary["overlap_s"], summary["simulated_span_s"], summary["measured_span_s"])
+    print(f"  compared on the simulated time base where both exist: t = {start:g} to {end:g} s, "
+          f"{summary['samples']} samples (simulated {sim_start:g} to {sim_end:g} s, measured "
+          f"{meas_start:g} to {meas_end:g} s, resampled linearly); \"final\" is at t = {end:g} s")
     print(f"  joint difference max {np.array2string(np.array(joint['max']), precision=4)} rad")
     print(f"  end-effector difference max {1e3 * cartesian['max']:.3f} mm at "
           f"{cartesian['max_time_s']:.3f} s, RMS {1e3 * cartesian['rms']:.3f} mm, final "
           f"{1e3 * cartesian['final']:.3f} mm")
     if "final_distance_to_target_m" in summary:
         final = summary["final_distance_to_target_m"]
-        print(f"  final distance to the target: simulated {1e3 * final['simulated']:.3f} mm, "
-              f"measured {1e3 * final['measured']:.3f} mm")
+        print(f"  distance to the target at t = {end:g} s: simulated "
+              f"{1e3 * final['simulated']:.3f} mm, measured {1e3 * final['measured']:.3f} mm")
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:

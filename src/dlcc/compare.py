@@ -116,7 +116,11 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
     joint = _stats(q_meas - q_sim)
     cartesian = np.linalg.norm(tool_meas - tool_sim, axis=1)
     summary = {
+        # What was compared: the simulated samples inside both time bases; "final" is at the
+        # end of that overlap, which is earlier than the run's end when the log is shorter.
         "overlap_s": [float(t[0]), float(t[-1])],
+        "simulated_span_s": [float(simulated.t[0]), float(simulated.t[-1])],
+        "measured_span_s": [float(measured.t[0]), float(measured.t[-1])],
         "samples": int(len(t)),
         "joint_difference_rad": joint,
         "cartesian_difference_m": {"max": float(cartesian.max()),

@@ -7,8 +7,10 @@ slide) joint along the joint's motion axis at the body origin, with the robot's 
 armature (kg m^2) and optional damping and frictionloss, and an `<inertial>` with the
 Pinocchio body inertia (mass in kg, centre of mass in m, inertia about the centre of mass in
 kg m^2, joint-frame axes). The tool frame is a site named "tool". One motor actuator (gear 1,
-unlimited control, so ctrl is the joint torque in N m) drives each joint. Contacts are disabled
-and there are no geoms; inertias are never computed from geoms.
+unlimited control, so ctrl is the joint torque in N m) drives each joint. Contacts are disabled.
+For MuJoCo's viewer each body has visual geometry only: a capsule from its joint to each
+child joint (and to the tool), a sphere at the joint; they never collide (contype and
+conaffinity 0) and add no mass (inertias are never computed from geoms).
 
 MuJoCo's compiler refuses bodies with zero mass or with principal moments that break the
 triangle inequality (I1 + I2 >= I3). Such bodies are written with the smallest adjustments that
@@ -154,6 +156,32 @@ def _comment(text: str) -> str:
     return text.replace("--", "- -")
 
 
+def _visual(parent: ET.Element, start: np.ndarray, end: np.ndarray, radius: float) -> None:
+    """A capsule from start to end (m, in parent's frame): drawn, never colliding, no mass."""
+    if np.linalg.norm(end - start) > 1e-6:
+        ET.SubElement(parent, "geom", type="capsule", fromto=_fmt(np.r_[start, end]),
+                      size=_fmt(radius), rgba="0.55 0.6 0.7 1", **_VISUAL_ONLY)
+
+
+_VISUAL_ONLY = {"contype": "0", "conaffinity": "0", "group": "1", "mass": "0"}
+
+
+def _link_geometry(model: pin.Model, elements: dict, tool) -> None:
+    """Capsules between consecutive joint origins and to the tool; a sphere at every joint."""
+    ends: dict[int, list[np.ndarray]] = {i: [] for i in range(model.njoints)}
+    for index in range(1, model.njoints):
+        ends[model.parents[index]].append(np.asarray(model.jointPlacements[index].translation))
+    ends[tool.parentJoint].append(np.asarray(tool.placement.translation))
+    reach = sum(float(np.linalg.norm(end)) for tips in ends.values() for end in tips)
+    radius = float(np.clip(0.03 * reach, 0.005, 0.05))
+    for index, tips in ends.items():
+        for tip in tips:
+            _visual(elements[index], np.zeros(3), tip, radius)
+        if index > 0:
+            ET.SubElement(elements[index], "geom", type="sphere", size=_fmt(1.3 * radius),
+                          rgba="0.9 0.5 0.2 1", **_VISUAL_ONLY)
+
+
 def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
                 timestep: float = 1e-3, integrator: str = "RK4",
                 joint_limits: bool = True) -> MjcfExport:
@@ -213,6 +241,7 @@ def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
         joint_names.append(joint_name)
 
     tool = model.frames[robot.tool_id]
+    _link_geometry(model, elements, tool)
     ET.SubElement(elements[tool.parentJoint], "site", name=TOOL_SITE,
                   pos=_fmt(tool.placement.translation),
                   quat=_fmt(_quat_wxyz(tool.placement.rotation)), size="0.01")

@@ -39,6 +39,11 @@ class Prepared:
     limits: MotorLimits
     goal_position: np.ndarray  # (3,) m: the motion's final target (FK of the goal joints)
 
+    @property
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The robot's joint position limits (q_min, q_max), rad."""
+        return self.robot.description.q_min, self.robot.description.q_max
+
 
 @dataclass(frozen=True)
 class SimulationResult:
@@ -87,6 +92,7 @@ class SimulationResult:
             "within_error_bound": self.within_error_bound,
             "within_torque_bound": self.within_torque_bound,
             "duration_s": float(self.t[-1]),
+            "left_position_limits": self.metrics.left_position_limits,
             **self.metrics.as_dict(),
         }
 
@@ -117,6 +123,27 @@ def build_trajectory(robot: Robot, scenario: Scenario) -> PointToPoint | Cartesi
         duration=spec.duration, kind=spec.profile, blend=spec.blend)
 
 
+def check_reference_limits(robot: Robot, reference: Reference, scenario: Scenario) -> None:
+    """InputError unless the joint reference stays inside the position and speed limits."""
+    description = robot.description
+    margin = 1e-9  # rad, rad/s: IK solutions are projected onto the limits themselves
+    checks = (("position", reference.q, description.q_min - margin, description.q_max + margin,
+               "rad"),
+              ("speed", reference.qd, -description.qd_max * (1 + 1e-9),
+               description.qd_max * (1 + 1e-9), "rad/s"))
+    for what, values, low, high, unit in checks:
+        outside = (values < low) | (values > high)
+        if outside.any():
+            sample, joint = divmod(int(np.argmax(outside)), values.shape[1])
+            lo, hi = (description.q_min[joint], description.q_max[joint]) if what == "position" \
+                else (-description.qd_max[joint], description.qd_max[joint])
+            raise InputError(
+                scenario.file, "trajectory", f"joint {joint + 1} {what} "
+                f"{values[sample, joint]:.6g} {unit} at t = {reference.t[sample]:.4g} s",
+                f"the reference leaves joint {joint + 1}'s {what} limits [{lo:.6g}, {hi:.6g}] "
+                f"{unit} of robot {description.name}; dlcc refuses to simulate it")
+
+
 def prepare(scenario: Scenario | str) -> Prepared:
     """Robot, trajectory and sampled references of a scenario (payload-independent)."""
     if not isinstance(scenario, Scenario):
@@ -132,6 +159,7 @@ def prepare(scenario: Scenario | str) -> Prepared:
         reference = Reference.from_trajectory(trajectory, t)
     except UnreachableError as exc:
         raise InputError(scenario.file, "trajectory", "circle", str(exc)) from None
+    check_reference_limits(robot, reference, scenario)
     tool_desired = robot.tool_positions(reference.q)
     goal = (robot.tool_position(trajectory.q_goal) if isinstance(trajectory, PointToPoint)
             else tool_desired[-1])
@@ -192,7 +220,7 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
     tool_desired = prepared.tool_desired[:n]
     tau_min, tau_max = prepared.limits.bounds(trace.qd)
     metrics = compute_metrics(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command,
-                              tool, tool_desired, prepared.limits)
+                              tool, tool_desired, prepared.limits, prepared.position_limits)
     return SimulationResult(
         scenario=scenario.name, robot=scenario.robot, payload_kg=payload,
         error_bound_m=scenario.error_bound_m, goal_position=prepared.goal_position,
