@@ -67,6 +67,12 @@ class CapacityResult:
             return None
         return self.error if self.limited_by.startswith("error") else self.torque
 
+    def plot(self):
+        """Figure of max error and torque ratio against payload, DLCC marked (dlcc.plots)."""
+        from dlcc import plots
+
+        return plots.capacity_curve(self)
+
     def as_dict(self) -> dict:
         binding = self.binding
         return {

@@ -270,13 +270,11 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     return 0
 
 
-RUN_FIGURES = ("joint_angles", "joint_torques", "path_3d", "tracking_error")
-
-
 def _cmd_plot(args: argparse.Namespace) -> int:
     from dlcc import plots
     from dlcc.output import save_figure
     from dlcc.rundir import load_run
+    from dlcc.runner import RUN_FIGURES
 
     runs = [load_run(folder) for folder in args.run_dirs]
     out = Path(args.out or (args.run_dirs[0] if len(runs) == 1 else "dlcc-out/plot"))

@@ -91,6 +91,15 @@ class Comparison:
     tool_measured: np.ndarray
     summary: dict
 
+    def plot(self, kind: str = "path"):
+        """Figure of the comparison: "path" (3D and distance against time) or "joint_angles"."""
+        from dlcc import plots
+
+        figures = {"path": plots.compare_path, "joint_angles": plots.compare_joint_angles}
+        if kind not in figures:
+            raise InputError("plot", "kind", kind, f"must be one of {', '.join(figures)}")
+        return figures[kind](self)
+
 
 def _stats(difference: np.ndarray) -> dict:
     """max |d|, RMS and final value along time of a (N,) or (N, k) difference."""

@@ -26,6 +26,8 @@ from dlcc.robot import Robot, load_robot
 from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
 from dlcc.trajectory import CartesianCircle, PointToPoint
 
+RUN_FIGURES = ("tracking_error", "path_3d", "joint_torques", "joint_angles")
+
 
 @dataclass(frozen=True)
 class Prepared:
@@ -76,6 +78,15 @@ class SimulationResult:
     @property
     def within_torque_bound(self) -> bool:
         return self.status == "ok" and not self.metrics.saturated
+
+    def plot(self, kind: str = "tracking_error"):
+        """A matplotlib Figure of the run: tracking_error, path_3d, joint_torques or
+        joint_angles (dlcc.plots; matplotlib is imported only here)."""
+        from dlcc import plots
+
+        if kind not in RUN_FIGURES:
+            raise InputError("plot", "kind", kind, f"must be one of {', '.join(RUN_FIGURES)}")
+        return getattr(plots, kind)(self)
 
     def summary(self) -> dict:
         """The run's headline numbers (JSON-ready)."""

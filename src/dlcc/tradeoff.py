@@ -51,6 +51,12 @@ class TradeoffResult:
     def pareto_front(self) -> list[TradeoffPoint]:
         return sorted((p for p in self.points if p.pareto), key=lambda p: p.max_torque_ratio)
 
+    def plot(self):
+        """Figure of max error against max torque ratio, Pareto front, best DLCC (dlcc.plots)."""
+        from dlcc import plots
+
+        return plots.pareto(self)
+
     def as_dict(self) -> dict:
         return {
             "scenario": self.scenario,
