@@ -168,3 +168,31 @@ def test_interrupted_capacity_keeps_finished_simulations(monkeypatch, ptp_coarse
     assert data["status"] == "interrupted" and data["dlcc_kg"] is None
     assert [row["payload_kg"] for row in data["evaluations"]] == [0.1, 0.2, 0.3]
     assert_png(tmp_path / "capacity.png")
+
+
+def test_error_failure_names_the_joint_with_the_largest_angle_error(capacity_run):
+    _, out, printed = capacity_run
+    data = json.loads((out / "capacity.json").read_text())
+    failing = next(row for row in data["evaluations"]
+                   if row["payload_kg"] == data["binding_payload_kg"])
+    assert not failing["passes_error"]
+    assert (f"fails at {data['binding_payload_kg']:g} kg at t = {data['binding_time_s']:.3f} s, "
+            f"largest joint-angle error on joint {failing['worst_error_joint']}") in printed
+
+
+def test_capacity_overrides_apply_and_are_recorded(ptp_coarse, tmp_path, capsys):
+    status = main(["capacity", str(ptp_coarse), "--set", "capacity.ceiling_kg=0.1",
+                   "--set", "capacity.start_kg=0.1", "--out", str(tmp_path)])
+    assert status == 0
+    data = json.loads((tmp_path / "capacity.json").read_text())
+    assert data["overrides"] == {"capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1}
+    assert data["ceiling_kg"] == 0.1
+    assert max(row["payload_kg"] for row in data["evaluations"]) <= 0.1
+
+
+def test_tradeoff_overrides_are_recorded(circle_grid, tmp_path, capsys):
+    assert main(["tradeoff", str(circle_grid), "--set", "tradeoff.natural_frequency=[8.0]",
+                 "--out", str(tmp_path)]) == 0
+    data = json.loads((tmp_path / "tradeoff.json").read_text())
+    assert data["overrides"] == {"tradeoff.natural_frequency": [8.0]}
+    assert [p["natural_frequency"] for p in data["points"]] == [8.0]

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dlcc.errors import InputError
 from dlcc.model import parse_description
 from dlcc.robot import Robot
 
@@ -272,3 +273,71 @@ def test_jacobian_drift_is_jdot_qd(robot, q, qd):
     accel = (robot.tool_position(q + h2 * qd) - 2 * robot.tool_position(q)
              + robot.tool_position(q - h2 * qd)) / h2**2
     np.testing.assert_allclose(drift[:3], accel, rtol=0, atol=1e-5 * scale)
+
+
+# ---------------------------------------------------------------- inputs of the public API
+
+Q = [0.3, -0.7, 0.4, 1.1, -0.5, 0.9]
+QD = [0.1, 0.2, -0.3, 0.4, -0.5, 0.6]
+
+
+@pytest.mark.parametrize("method", ["fk", "tool_position", "jacobian", "mass_matrix",
+                                    "gravity", "potential_energy", "joint_origins"])
+def test_lists_and_tuples_give_the_array_result(seed6r, method):
+    expected = getattr(seed6r, method)(np.array(Q))
+    for like in (Q, tuple(Q)):
+        np.testing.assert_array_equal(getattr(seed6r, method)(like), expected)
+
+
+@pytest.mark.parametrize("method", ["coriolis", "coriolis_matrix", "bias", "kinetic_energy",
+                                    "jacobian_drift"])
+def test_state_methods_accept_lists(seed6r, method):
+    expected = getattr(seed6r, method)(np.array(Q), np.array(QD))
+    np.testing.assert_array_equal(getattr(seed6r, method)(Q, QD), expected)
+
+
+def test_dynamics_hot_path_accepts_lists(seed6r):
+    tau = seed6r.inverse_dynamics(Q, QD, [0.0] * 6)
+    np.testing.assert_array_equal(tau, seed6r.inverse_dynamics(np.array(Q), np.array(QD),
+                                                               np.zeros(6)))
+    np.testing.assert_allclose(seed6r.forward_dynamics(Q, QD, list(tau)), 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize(("call", "field"), [
+    (lambda r: r.fk(Q[:5]), "q"),
+    (lambda r: r.gravity(Q + [0.0]), "q"),
+    (lambda r: r.mass_matrix([[0.0] * 6]), "q"),
+    (lambda r: r.coriolis(Q, QD[:2]), "qd"),
+    (lambda r: r.forward_dynamics(Q, QD, [1.0] * 5), "tau"),
+    (lambda r: r.inverse_dynamics(Q[:3], QD, QD), "q"),
+    (lambda r: r.jacobian("abc"), "q"),
+    (lambda r: r.ik([0.5, 0.0]), "position"),
+    (lambda r: r.ik([0.5, 0.0, 0.3], np.ones((3, 3))), "orientation"),
+    (lambda r: r.ik([0.5, 0.0, 0.3], q_seed=[0.0] * 4), "q_seed"),
+])
+def test_wrong_shapes_raise_dlccs_input_error(seed6r, call, field):
+    with pytest.raises(InputError) as caught:
+        call(seed6r)
+    assert caught.value.field == field and "seed6r" in caught.value.source
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_non_finite_inputs_are_refused(seed6r, bad):
+    q = list(Q)
+    q[2] = bad
+    for call in (seed6r.fk, seed6r.gravity, seed6r.mass_matrix, seed6r.jacobian):
+        with pytest.raises(InputError, match="finite"):
+            call(q)
+    with pytest.raises(InputError, match="finite"):
+        seed6r.ik([0.5, bad, 0.3])
+
+
+def test_joint_origins_run_from_the_base_to_the_tool(seed6r):
+    points = seed6r.joint_origins(Q)
+    assert points.shape == (seed6r.dof + 2, 3)
+    np.testing.assert_array_equal(points[0], 0.0)
+    np.testing.assert_allclose(points[-1], seed6r.tool_position(Q), atol=1e-15)
+    # Joint 1 turns about the base z axis: joint 2's origin keeps its height and radius.
+    turned = seed6r.joint_origins([Q[0] + 1.0, *Q[1:]])
+    assert turned[2][2] == pytest.approx(points[2][2], abs=1e-12)
+    assert np.hypot(*turned[2][:2]) == pytest.approx(np.hypot(*points[2][:2]), abs=1e-12)

@@ -205,3 +205,40 @@ def test_step_refuses_a_dt_that_is_not_a_whole_number_of_timesteps(dt: float) ->
     with pytest.raises(ValueError, match="multiple"):
         plant.step(np.zeros(6), dt)
     assert plant.steps_per(3e-3) == 3 and plant.steps_per(0.1) == 100
+
+
+def test_mujoco_enforces_joint_position_limits_and_dlcc_does_not() -> None:
+    """Pushed against its upper limit, joint 6 stops there on MuJoCo (a soft constraint, a few
+    mrad of give) and sails past it on dlcc's own plant; the metrics report the excursion."""
+    from dlcc.closedloop import RigidBodyPlant
+    from dlcc.metrics import compute_metrics
+
+    robot = robot_of("seed6r", gravity=False)
+    limits = stall_only(robot)
+    q_max = robot.description.q_max
+    q0 = np.zeros(6)
+    q0[5] = q_max[5] - 0.05
+    command = np.zeros(6)
+    command[5] = 5.0  # N m: joint 6 accelerates towards its upper limit
+    finals, histories = {}, {}
+    for name, plant in (("mujoco", MujocoPlant(robot, limits, timestep=TIMESTEP)),
+                        ("dlcc", RigidBodyPlant(robot, limits))):
+        plant.reset(q0, np.zeros(6))
+        history = [q0]
+        for _ in range(300):
+            q, _, _ = plant.step(command, TIMESTEP)
+            history.append(q)
+        finals[name], histories[name] = q, np.array(history)
+    assert finals["dlcc"][5] > q_max[5] + 0.5
+    assert q_max[5] - 0.05 < finals["mujoco"][5] < q_max[5] + 0.02
+    t = np.arange(301) * TIMESTEP
+    zeros, tool = np.zeros((301, 6)), np.zeros((301, 3))
+    for name, expected in (("dlcc", True), ("mujoco", False)):
+        q = histories[name]
+        m = compute_metrics(t, q, q, zeros, zeros, tool, tool, limits,
+                            (robot.description.q_min, robot.description.q_max))
+        excess = max(0.0, q[:, 5].max() - q_max[5])
+        assert m.position_limit_excess_rad[5] == pytest.approx(excess, abs=1e-15)
+        assert m.left_position_limits == (excess > 0.0)
+        if expected:
+            assert m.position_limit_joint == 6 and m.position_limit_time_s == t[-1]

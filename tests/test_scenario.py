@@ -10,7 +10,13 @@ import pytest
 
 from dlcc.errors import InputError
 from dlcc.runner import prepare
-from dlcc.scenario import bundled_scenarios, load_scenario, parse_scenario
+from dlcc.scenario import (
+    apply_overrides,
+    bundled_scenarios,
+    load_scenario,
+    parse_override,
+    parse_scenario,
+)
 from dlcc.schema import read_toml
 
 BASE = {
@@ -188,3 +194,87 @@ def test_paper_ptp_values():
     np.testing.assert_allclose(scenario.controller.kd, 30.0)
     assert scenario.duration == 4.5 and scenario.trajectory.duration == 4.5
     np.testing.assert_allclose(scenario.trajectory.goal.position, [0.5253, -0.3212, 0.3092])
+
+
+# ---------------------------------------------------------------- overrides (--set)
+
+
+@pytest.mark.parametrize(("text", "key", "value"), [
+    ("payload_kg=0.5", "payload_kg", 0.5),
+    ("controller.natural_frequency=20", "controller.natural_frequency", 20),
+    ("trajectory.goal.q = [0, 0.1, 0, 0, -1, 0]", "trajectory.goal.q", [0, 0.1, 0, 0, -1, 0]),
+    ('plant.type="mujoco"', "plant.type", "mujoco"),
+    ("plant.type=mujoco", "plant.type", "mujoco"),  # not TOML: a plain string
+    ("trajectory.goal={ q = [1, 2] }", "trajectory.goal", {"q": [1, 2]}),
+])
+def test_parse_override_reads_toml_values(text, key, value):
+    assert parse_override(text) == (key, value)
+
+
+@pytest.mark.parametrize("text", ["payload_kg", "=3", "controller..kp=1", "a.=1"])
+def test_malformed_override_is_refused(text):
+    with pytest.raises(InputError) as caught:
+        parse_override(text)
+    assert caught.value.field == "--set" and caught.value.value == text
+
+
+def test_overrides_set_nested_keys_and_create_tables():
+    data = apply_overrides(BASE, {"controller.natural_frequency": 20.0,
+                                  "sensors.position_noise": 1e-4}, "case.toml")
+    assert data["controller"]["natural_frequency"] == 20.0
+    assert data["sensors"] == {"position_noise": 1e-4}
+    assert BASE["controller"]["natural_frequency"] == 10.0  # the input is not changed
+
+
+def test_overrides_reach_the_validated_scenario_and_are_kept():
+    overrides = {"payload_kg": 0.5, "controller.natural_frequency": 20.0}
+    scenario = load_scenario("paper-ptp", overrides)
+    assert scenario.payload_kg == 0.5 and scenario.overrides == overrides
+    np.testing.assert_allclose(scenario.controller.kp, 400.0)
+    np.testing.assert_allclose(scenario.controller.kd, 40.0)
+    assert load_scenario("paper-ptp").overrides == {}
+
+
+@pytest.mark.parametrize(("overrides", "field", "rule"), [
+    ({"payload_kg": -1.0}, "payload_kg", ">= 0"),
+    ({"controller.natural_frequency": -3.0}, "natural_frequency", "left half plane"),
+    ({"controller.natural_frequncy": 3.0}, "controller", "unknown key"),
+    ({"integrator": "euler"}, "integrator", "one of"),
+    ({"payload_kg.x": 1.0}, "payload_kg", "not a table"),
+])
+def test_bad_override_gets_the_loaders_message_naming_the_override(overrides, field, rule):
+    with pytest.raises(InputError) as caught:
+        load_scenario("paper-ptp", overrides)
+    message = str(caught.value)
+    (key, value), = overrides.items()
+    assert f"with override {key} = {value!r}" in message
+    assert field in caught.value.field and rule in message and "paper-ptp.toml" in message
+
+
+def test_error_elsewhere_in_the_file_does_not_blame_an_override(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text((resources.files("dlcc.scenarios") / "paper-ptp.toml").read_text()
+                    .replace("error_bound_m = 0.010", "error_bound_m = -1.0"))
+    with pytest.raises(InputError) as caught:
+        load_scenario(path, {"payload_kg": 0.5})
+    assert caught.value.field == "error_bound_m" and "override" not in str(caught.value)
+
+
+def test_circle_scenario_starts_on_the_plus_y_side():
+    """The comments say so: the circle's first point is centre + radius along +y."""
+    for name in ("paper-circle-torque", "paper-circle-accuracy-ramp"):
+        scenario = load_scenario(name)
+        prepared = prepare(scenario)
+        spec = scenario.trajectory
+        np.testing.assert_allclose(prepared.tool_desired[0],
+                                   spec.centre + [0.0, spec.radius, 0.0], atol=1e-9)
+        assert prepared.tool_desired[50, 2] > spec.centre[2]  # moving up (+z) first
+
+
+def test_ramp_variant_starts_at_rest_and_makes_one_turn():
+    prepared = prepare("paper-circle-torque-ramp")
+    reference = prepared.reference
+    np.testing.assert_allclose(reference.qd[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(reference.qd[-1], 0.0, atol=1e-9)
+    np.testing.assert_allclose(prepared.tool_desired[-1], prepared.tool_desired[0], atol=1e-9)
+    assert np.abs(reference.qd).max() > 0.1
