@@ -139,3 +139,96 @@ def test_atomic_write_success_replaces(tmp_path):
     assert atomic_write(target, lambda temp: temp.write_text("new")) == target
     assert target.read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
+
+
+# ---------------------------------------------------------------- --set, --version, plot, animate
+
+
+@pytest.fixture(scope="module")
+def short_runs(tmp_path_factory):
+    """Two 0.6 s paper-ptp runs at different payloads and gains, made with --set."""
+    folders = []
+    for payload, wn in ((0.0, 15), (2.0, 5)):
+        out = tmp_path_factory.mktemp(f"ptp-{payload:g}")
+        status = main(["simulate", "paper-ptp", "--set", "duration=0.6",
+                       "--set", f"payload_kg={payload}",
+                       "--set", f"controller.natural_frequency={wn}", "--out", str(out)])
+        assert status == 0
+        folders.append(out)
+    return folders
+
+
+def test_set_overrides_are_applied_and_recorded(short_runs):
+    summary = json.loads((short_runs[1] / "summary.json").read_text())
+    assert summary["payload_kg"] == 2.0 and summary["duration_s"] == pytest.approx(0.6)
+    assert summary["overrides"] == {"duration": 0.6, "payload_kg": 2.0,
+                                    "controller.natural_frequency": 5}
+    assert summary["scenario_file"].endswith("paper-ptp.toml")
+    unloaded = json.loads((short_runs[0] / "summary.json").read_text())
+    assert summary["max_error_m"] > unloaded["max_error_m"]  # heavier and softer: worse
+
+
+@pytest.mark.parametrize(("setting", "words"), [
+    ("payload_kg=-0.5", ["with override payload_kg = -0.5", "payload_kg", ">= 0"]),
+    ("controller.natural_frequency=abc",
+     ["with override controller.natural_frequency = 'abc'", "must be"]),
+    ("no_equals_sign", ["--set", "KEY=VALUE"]),
+    ("controller.wn=3", ["with override controller.wn = 3", "unknown key"]),
+])
+def test_bad_set_exits_2_naming_the_override(setting, words, tmp_path, capsys):
+    status = main(["simulate", "paper-ptp", "--set", setting, "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert status == 2 and "Traceback" not in err
+    for word in words:
+        assert word in err, (word, err)
+
+
+def test_version(capsys):
+    import dlcc
+
+    with pytest.raises(SystemExit) as caught:
+        main(["--version"])
+    assert caught.value.code == 0
+    assert capsys.readouterr().out.strip() == f"dlcc {dlcc.__version__}"
+
+
+def test_run_folder_reads_back_into_the_same_result(short_runs):
+    from dlcc.rundir import load_run
+    from dlcc.runner import simulate
+    from dlcc.scenario import load_scenario
+
+    run = load_run(short_runs[1])
+    fresh = simulate(load_scenario("paper-ptp", {"duration": 0.6, "payload_kg": 2.0,
+                                                 "controller.natural_frequency": 5}))
+    np.testing.assert_allclose(run.t, fresh.t, atol=1e-12)
+    np.testing.assert_allclose(run.q, fresh.q, rtol=1e-9, atol=1e-12)  # 10 digits in the file
+    np.testing.assert_allclose(run.tau_max, fresh.tau_max, rtol=1e-9, atol=1e-9)
+    assert run.metrics == fresh.metrics and run.payload_kg == 2.0
+
+
+def test_plot_overlays_runs(short_runs, tmp_path, capsys):
+    assert main(["plot", *map(str, short_runs), "--out", str(tmp_path)]) == 0
+    assert "2 run(s) overlaid" in capsys.readouterr().out
+    for name in ("joint_angles", "joint_torques", "path_3d", "tracking_error"):
+        assert (tmp_path / f"{name}.png").read_bytes()[:8] == PNG_SIGNATURE
+
+
+def test_plot_of_a_folder_that_is_no_run_exits_2(tmp_path, capsys):
+    assert main(["plot", str(tmp_path)]) == 2
+    assert "summary.json" in capsys.readouterr().err
+
+
+def test_animate_writes_a_gif_of_the_requested_frames(short_runs, tmp_path, capsys):
+    from PIL import Image
+
+    out = tmp_path / "arm.gif"
+    assert main(["animate", str(short_runs[0]), "--out", str(out), "--frames", "8"]) == 0
+    with Image.open(out) as image:
+        assert image.format == "GIF" and image.n_frames == 8
+    assert main(["animate", str(short_runs[0]), "--out", str(tmp_path / "arm.mp4")]) == 2
+
+
+def test_package_is_marked_typed():
+    from importlib import resources
+
+    assert resources.files("dlcc").joinpath("py.typed").is_file()
