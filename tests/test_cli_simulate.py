@@ -232,3 +232,34 @@ def test_package_is_marked_typed():
     from importlib import resources
 
     assert resources.files("dlcc").joinpath("py.typed").is_file()
+
+
+def test_progress_bar_draws_and_clears_on_a_pty_without_size(monkeypatch):
+    """Under `script` the pty reports 0 x 0; the bar must still draw, and be cleared at the end
+    (it once drew nothing there, and stayed on screen in tmux)."""
+    import os
+    import pty
+    import select
+    import sys
+    import time
+
+    from dlcc.cli import _Progress
+
+    master, slave = pty.openpty()
+    stream = os.fdopen(slave, "w")
+    monkeypatch.setattr(sys, "stderr", stream)
+    try:
+        progress = _Progress("bar-test")
+        assert progress.bar is not None
+        for done in range(1, 13):  # past the bar's 1 s delay
+            progress(done, 12)
+            time.sleep(0.1)
+        progress.close()
+        stream.flush()
+        readable, _, _ = select.select([master], [], [], 1.0)  # nothing drawn: no hang
+        text = os.read(master, 1 << 16).decode("utf-8", "replace") if readable else ""
+    finally:
+        stream.close()
+        os.close(master)
+    assert "bar-test:" in text and "/12" in text
+    assert text.rstrip("\r").split("\r")[-1].strip() == ""  # the last thing written: blanks

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -68,13 +69,24 @@ class _Progress:
         if sys.stderr.isatty():
             from tqdm import tqdm
 
-            self.bar = tqdm(desc=label, unit=unit, delay=1.0, leave=False, file=sys.stderr)
+            # A pty without a size (under `script`, some CI runners) reports 0 x 0, where
+            # tqdm draws nothing (no rows); a bar as wide as the terminal leaves the cursor
+            # pending a wrap, so clearing it at the end misses the line: one column less.
+            try:
+                size = os.get_terminal_size(sys.stderr.fileno())
+            except OSError:
+                size = os.terminal_size((0, 0))
+            sized = size.columns > 1 and size.lines > 0
+            self.bar = tqdm(desc=label, unit=unit, delay=1.0, leave=False, file=sys.stderr,
+                            ncols=size.columns - 1 if sized else 80,
+                            nrows=size.lines if sized else 24)
 
     def __call__(self, done: int, total: int) -> None:
         if self.bar is not None:
+            # update(), not n = done and refresh(): tqdm's close() clears only a bar that
+            # update() has drawn, so a refreshed bar stayed on the screen.
             self.bar.total = total
-            self.bar.n = done
-            self.bar.refresh()
+            self.bar.update(done - self.bar.n)
 
     def close(self) -> None:
         if self.bar is not None:
