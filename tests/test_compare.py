@@ -107,3 +107,26 @@ def test_cli_compare_writes_json_and_figures_and_rejects_bad_file(tmp_path, caps
     assert main(["compare", str(run_dir), str(bad)]) == 2
     err = capsys.readouterr().err
     assert "line 3" in err and "q2_rad" in err and "Traceback" not in err
+
+
+def test_summary_and_cli_say_what_was_compared(tmp_path, capsys):
+    """A shorter log is compared on the overlap only, and "final" is at the overlap's end."""
+    run_dir = tmp_path / "run"
+    assert main(["simulate", "paper-ptp", "--set", "duration=0.5", "--out", str(run_dir)]) == 0
+    rows = (run_dir / "timeseries.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    keep = [header.index(c) for c in ("t_s", *(f"q{j}_rad" for j in range(1, 7)))]
+    short = [",".join(header[i] for i in keep)]
+    short += [",".join(row.split(",")[i] for i in keep) for row in rows[1:401]]  # 0-0.399 s
+    measured = write(tmp_path / "short.csv", short)
+    capsys.readouterr()
+    assert main(["compare", str(run_dir), str(measured), "--out", str(tmp_path / "c")]) == 0
+    printed = capsys.readouterr().out
+    summary = json.loads((tmp_path / "c" / "compare.json").read_text())
+    assert summary["overlap_s"] == [0.0, pytest.approx(0.399)]
+    assert summary["simulated_span_s"] == [0.0, pytest.approx(0.5)]
+    assert summary["measured_span_s"] == [0.0, pytest.approx(0.399)]
+    assert summary["samples"] == 400
+    assert "t = 0 to 0.399 s, 400 samples" in printed
+    assert "simulated 0 to 0.5 s, measured 0 to 0.399 s" in printed
+    assert '"final" is at t = 0.399 s' in printed

@@ -1,0 +1,31 @@
+#!/bin/sh
+# Regenerates the README's figures in docs/ with dlcc's own commands (about 1 min), then
+# shrinks them to 128-colour PNGs. Run from the repository root with the venv's dlcc on PATH.
+set -e
+work=$(mktemp -d)
+for case in torque accuracy torque-ramp accuracy-ramp; do
+    dlcc simulate "paper-circle-$case" --out "$work/$case" > /dev/null
+done
+dlcc plot "$work/torque" "$work/accuracy" --out "$work/circle"
+dlcc plot "$work/torque-ramp" "$work/accuracy-ramp" --out "$work/circle-ramp"
+dlcc animate "$work/accuracy-ramp" --frames 12 --out "$work/arm.gif"
+python - "$work" <<'PY'
+import sys
+from pathlib import Path
+
+from PIL import Image
+
+work, docs = Path(sys.argv[1]), Path("docs")
+pick = {"circle/path_3d.png": "circle-path.png", "circle/joint_torques.png": "circle-torques.png",
+        "circle/tracking_error.png": "circle-error.png",
+        "circle-ramp/path_3d.png": "circle-ramp-path.png",
+        "circle-ramp/joint_torques.png": "circle-ramp-torques.png",
+        "circle-ramp/tracking_error.png": "circle-ramp-error.png"}
+for source, target in pick.items():
+    Image.open(work / source).convert("RGB").quantize(colors=128).save(docs / target,
+                                                                       optimize=True)
+with Image.open(work / "arm.gif") as gif:
+    gif.seek(7)
+    gif.convert("RGB").quantize(colors=128).save(docs / "arm-frame.png", optimize=True)
+PY
+rm -rf "$work"
