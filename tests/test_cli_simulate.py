@@ -263,3 +263,22 @@ def test_progress_bar_draws_and_clears_on_a_pty_without_size(monkeypatch):
         os.close(master)
     assert "bar-test:" in text and "/12" in text
     assert text.rstrip("\r").split("\r")[-1].strip() == ""  # the last thing written: blanks
+
+
+def test_run_folder_from_before_the_limit_report_still_reads(short_runs, tmp_path):
+    import shutil
+
+    from dlcc.rundir import load_run
+
+    old = tmp_path / "old"
+    shutil.copytree(short_runs[0], old)
+    summary = json.loads((old / "summary.json").read_text())
+    for key in ("position_limit_excess_rad", "position_limit_joint", "position_limit_time_s"):
+        del summary[key]
+    (old / "summary.json").write_text(json.dumps(summary))
+    run = load_run(old)
+    assert run.metrics.position_limit_excess_rad is None and not run.metrics.left_position_limits
+    del summary["max_error_m"]
+    (old / "summary.json").write_text(json.dumps(summary))
+    with pytest.raises(Exception, match="max_error_m"):
+        load_run(old)

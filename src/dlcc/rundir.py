@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import fields
+from dataclasses import MISSING, fields
 from pathlib import Path
 
 import numpy as np
@@ -58,9 +58,10 @@ def load_run(run_dir: str | Path) -> SimulationResult:
                              "missing column: not a dlcc simulate timeseries")
         return table[:, [column[n] for n in names]]
 
-    metric_names = [f.name for f in fields(Metrics)]
+    required = [f.name for f in fields(Metrics) if f.default is MISSING]
+    metric_names = [f.name for f in fields(Metrics) if f.name in summary]  # older runs: fewer
     missing = [k for k in ("scenario", "robot", "payload_kg", "error_bound_m", "status",
-                           *metric_names) if k not in summary]
+                           *required) if k not in summary]
     if missing:
         raise InputError(summary_path, missing[0], None, "missing: not a dlcc simulate summary")
     dof = sum(1 for name in header if name.startswith("q") and name.endswith("_rad")
