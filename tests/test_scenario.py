@@ -263,7 +263,7 @@ def test_error_elsewhere_in_the_file_does_not_blame_an_override(tmp_path):
 def test_circle_scenario_starts_on_the_plus_y_side():
     """The comments say so: the circle's first point is centre + radius along +y."""
     for name in ("paper-circle-torque", "paper-circle-accuracy-ramp"):
-        scenario = load_scenario(name)
+        scenario = load_scenario(name, {"duration": 0.1})
         prepared = prepare(scenario)
         spec = scenario.trajectory
         np.testing.assert_allclose(prepared.tool_desired[0],
