@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from dlcc.metrics import cartesian_error, compute_metrics
+from dlcc.metrics import cartesian_error, compute_metrics, position_limit_excess
 from dlcc.motors import MotorLimits
 
 US = np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
@@ -96,3 +96,25 @@ def test_as_dict_round_trip():
     assert d["max_error_m"] == m.max_error_m and d["saturated"] is False
     assert set(d) >= {"max_error_m", "max_error_time_s", "final_error_m", "rms_error_m",
                       "max_torque_ratio", "saturated", "saturated_time_s"}
+
+
+def test_position_limit_excess_on_a_built_run():
+    q_min, q_max = -np.ones(6), np.ones(6)
+    t = np.arange(10) * 0.1
+    q = np.zeros((10, 6))
+    q[3, 1] = 1.25  # joint 2 0.25 rad beyond its upper limit at 0.3 s
+    q[6, 4] = -1.5  # joint 5 0.5 rad beyond its lower limit at 0.6 s: the largest
+    q[7, 4] = -1.0  # exactly on the limit: not beyond
+    np.testing.assert_allclose(position_limit_excess(q, q_min, q_max)[[3, 6, 7]],
+                               [[0, 0.25, 0, 0, 0, 0], [0, 0, 0, 0, 0.5, 0], [0] * 6])
+    zeros, tool = np.zeros((10, 6)), np.zeros((10, 3))
+    m = compute_metrics(t, q, q, zeros, zeros, tool, tool, LIMITS, (q_min, q_max))
+    assert m.left_position_limits
+    assert m.position_limit_excess_rad == pytest.approx([0, 0.25, 0, 0, 0.5, 0])
+    assert m.position_limit_joint == 5 and m.position_limit_time_s == pytest.approx(0.6)
+    inside = compute_metrics(t, 0.5 * q_max + zeros, zeros, zeros, zeros, tool, tool, LIMITS,
+                             (q_min, q_max))
+    assert not inside.left_position_limits and inside.position_limit_joint is None
+    assert inside.position_limit_excess_rad == [0.0] * 6
+    unchecked = compute_metrics(t, q, q, zeros, zeros, tool, tool, LIMITS)
+    assert unchecked.position_limit_excess_rad is None and not unchecked.left_position_limits

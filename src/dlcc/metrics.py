@@ -34,7 +34,7 @@ class Metrics:
     saturated_joints: list[int]  # 1-based
     max_command_step_nm: list[float]  # largest sample-to-sample change of the command, per joint
     # Beyond the joint position limits (not computed: None): largest excess per joint (rad),
-    # and the joint (1-based) and first time (s) of the largest excess.
+    # and the joint (1-based) and time (s) of the largest excess (None if inside throughout).
     position_limit_excess_rad: list[float] | None = None
     position_limit_joint: int | None = None
     position_limit_time_s: float | None = None
@@ -79,9 +79,10 @@ def compute_metrics(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, qd: np.ndarra
     if position_limits is not None:
         beyond_limits = position_limit_excess(q, *position_limits)
         worst_sample, worst_joint = divmod(int(np.argmax(beyond_limits)), q.shape[1])
+        left = bool(beyond_limits[worst_sample, worst_joint] > 0.0)
         excess = {"position_limit_excess_rad": beyond_limits.max(axis=0).tolist(),
-                  "position_limit_joint": worst_joint + 1,
-                  "position_limit_time_s": float(t[worst_sample])}
+                  "position_limit_joint": worst_joint + 1 if left else None,
+                  "position_limit_time_s": float(t[worst_sample]) if left else None}
     return Metrics(
         max_error_m=float(error[worst]),
         max_error_time_s=float(t[worst]),
