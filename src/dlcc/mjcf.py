@@ -9,8 +9,8 @@ Pinocchio body inertia (mass in kg, centre of mass in m, inertia about the centr
 kg m^2, joint-frame axes). The tool frame is a site named "tool". One motor actuator (gear 1,
 unlimited control, so ctrl is the joint torque in N m) drives each joint. Contacts are disabled.
 For MuJoCo's viewer each body has visual geometry only: a capsule from its joint to each
-child joint (and to the tool), a sphere at the joint; they never collide (contype and
-conaffinity 0) and add no mass (inertias are never computed from geoms).
+child joint (and to the tool), a sphere at the joint, a floor plane at z = 0 and a light; they
+never collide (contype and conaffinity 0) and add no mass (inertias never come from geoms).
 
 MuJoCo's compiler refuses bodies with zero mass or with principal moments that break the
 triangle inequality (I1 + I2 >= I3). Such bodies are written with the smallest adjustments that
@@ -206,6 +206,9 @@ def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
                            gravity=_fmt(model.gravity.linear))
     ET.SubElement(option, "flag", contact="disable")
     world = ET.SubElement(root, "worldbody")
+    ET.SubElement(world, "light", name="top", pos="0 0 3", dir="0 0 -1", directional="true")
+    ET.SubElement(world, "geom", name="floor", type="plane", size="1 1 0.01",
+                  rgba="0.85 0.85 0.85 1", **_VISUAL_ONLY)
 
     elements = {0: world}
     notes: list[str] = []
