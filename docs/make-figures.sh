@@ -9,6 +9,8 @@ done
 dlcc plot "$work/torque" "$work/accuracy" --out "$work/circle"
 dlcc plot "$work/torque-ramp" "$work/accuracy-ramp" --out "$work/circle-ramp"
 dlcc animate "$work/accuracy-ramp" --frames 12 --out "$work/arm.gif"
+# docs/tradeoff.png is dlcc-out/paper-circle-torque/tradeoff.png of
+# `dlcc tradeoff paper-circle-torque --workers 2` (about 2.5 min), shrunk the same way.
 python - "$work" <<'PY'
 import sys
 from pathlib import Path
