@@ -217,7 +217,7 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
     robot = root.string("robot", "seed6r")
     local = Path(source).parent / robot
     if robot.endswith((".toml", ".urdf")) and local.exists():
-        robot = str(local)
+        robot = str(local.resolve())  # absolute: run folders record it for later commands
     duration = root.number("duration", exclusive_minimum=0.0)
     step = root.number("step", 0.001, exclusive_minimum=0.0)
     control_period = root.number("control_period", step, exclusive_minimum=0.0)
