@@ -256,8 +256,10 @@ def test_progress_bar_draws_and_clears_on_a_pty_without_size(monkeypatch):
             time.sleep(0.1)
         progress.close()
         stream.flush()
-        readable, _, _ = select.select([master], [], [], 1.0)  # nothing drawn: no hang
-        text = os.read(master, 1 << 16).decode("utf-8", "replace") if readable else ""
+        chunks = []
+        while select.select([master], [], [], 0.5)[0]:  # until quiet (nothing drawn: no hang)
+            chunks.append(os.read(master, 1 << 16))
+        text = b"".join(chunks).decode("utf-8", "replace")
     finally:
         stream.close()
         os.close(master)

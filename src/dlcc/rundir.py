@@ -7,7 +7,6 @@ column names with units, as written by dlcc.output); both must be there.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import MISSING, fields
 from pathlib import Path
 
@@ -23,9 +22,8 @@ _ARRAYS = (("q", "q{}_rad"), ("qd", "qd{}_rad_s"), ("q_d", "q_d{}_rad"), ("qd_d"
 
 
 def _number(value):
-    """JSON numbers as written by dlcc.output ("inf"/"-inf" strings, null for NaN)."""
-    if value is None:
-        return math.nan
+    """JSON numbers as written by dlcc.output ("inf"/"-inf" strings); null stays None (a
+    field not computed; dlcc.output also writes NaN as null, which metrics never hold)."""
     if isinstance(value, str) and value in ("inf", "-inf"):
         return float(value)
     if isinstance(value, list):
