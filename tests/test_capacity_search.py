@@ -12,7 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dlcc.capacity_search import capacity, search_capacity
+from dlcc.constraints import Check, paper_constraints
 from dlcc.evaluation import Evaluation, evaluate
+from dlcc.outcomes import RunStatus
 from dlcc.scenario import CapacitySpec, load_scenario
 
 WEAKEN = 0.6  # stall torques of the weakened seed6r, as a fraction of the paper's Table 1
@@ -24,14 +26,14 @@ WEAKEN = 0.6  # stall torques of the weakened seed6r, as a fraction of the paper
 def fake_evaluation(payload: float, passes_error: bool, passes_torque: bool,
                     status: str = "ok") -> Evaluation:
     diverged = status != "ok"
+    error = math.inf if diverged else (0.001 if passes_error else 0.02)
+    ratio = math.inf if diverged else (0.5 if passes_torque else 1.5)
     return Evaluation(
-        payload_kg=float(payload),
-        max_error_m=math.inf if diverged else (0.001 if passes_error else 0.02),
-        max_error_time_s=0.5, max_torque_ratio=math.inf if diverged else
-        (0.5 if passes_torque else 1.5),
-        max_torque_ratio_joint=2, max_torque_ratio_time_s=0.1, worst_error_joint=3,
-        saturated=not passes_torque, status=status,
-        passes_error=passes_error and not diverged, passes_torque=passes_torque and not diverged)
+        payload_kg=float(payload), max_error_m=error, max_error_time_s=0.5,
+        max_torque_ratio=ratio, max_torque_ratio_joint=2, max_torque_ratio_time_s=0.1,
+        worst_error_joint=3, saturated=not passes_torque, status=RunStatus(status),
+        checks=(("error", Check(error, passes_error and not diverged, 3, 0.5)),
+                ("torque", Check(ratio, passes_torque and not diverged, 2, 0.1))))
 
 
 class Fake:
@@ -54,6 +56,7 @@ class Fake:
         return [p for batch in self.calls for p in batch]
 
 
+PAPER = paper_constraints(0.01)  # the paper's two constraints, 10 mm error bound
 SPEC = CapacitySpec(start_kg=0.1, step_kg=0.1, ceiling_kg=5.0, resolution_kg=0.001)
 
 
@@ -70,7 +73,7 @@ def on_grid(value: float, resolution: float) -> bool:
 
 def test_monotonic_fake_gives_the_exact_grid_capacity():
     fake = Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345)
-    result = search_capacity(fake, SPEC, 0.01, "toy")
+    result = search_capacity(fake, SPEC, PAPER, "toy")
     assert result.error.capacity_kg == 0.456 and result.error.first_failure_kg == 0.457
     assert result.torque.capacity_kg == 1.234 and result.torque.first_failure_kg == 1.235
     assert result.error.status == result.torque.status == "found"
@@ -94,7 +97,7 @@ def test_monotonic_fake_gives_the_exact_grid_capacity():
     (0.4567, 0.4567, "error and torque", 0.456),
 ])
 def test_limited_by_names_the_smaller_capacity(error_kg, torque_kg, limited_by, dlcc):
-    result = search_capacity(Fake(lambda p: p <= error_kg, lambda p: p <= torque_kg), SPEC, 0.01)
+    result = search_capacity(Fake(lambda p: p <= error_kg, lambda p: p <= torque_kg), SPEC, PAPER)
     assert result.dlcc_kg == dlcc and result.limited_by == limited_by
     assert result.dlcc_kg == min(result.error.capacity_kg, result.torque.capacity_kg)
     assert result.binding is (result.error if limited_by.startswith("error") else result.torque)
@@ -109,7 +112,7 @@ def test_non_monotonic_pass_fail_is_flagged(constraint):
         return True
 
     rules = (bumpy, always) if constraint == "error" else (always, bumpy)
-    result = search_capacity(Fake(*rules), SPEC, 0.01)
+    result = search_capacity(Fake(*rules), SPEC, PAPER)
     assert result.non_monotonic is True
     assert len(result.non_monotonic_notes) == 1
     assert result.non_monotonic_notes[0].startswith(f"{constraint} bound")
@@ -119,13 +122,12 @@ def test_non_monotonic_pass_fail_is_flagged(constraint):
     assert bound.capacity_kg == 0.299 and bound.first_failure_kg == 0.3
     assert result.dlcc_kg == 0.299 and result.limited_by == constraint
     # A larger payload that passes again is among the recorded evaluations.
-    passes = {"error": "passes_error", "torque": "passes_torque"}[constraint]
-    assert any(e.payload_kg > 0.3 and getattr(e, passes) for e in result.evaluations)
+    assert any(e.payload_kg > 0.3 and e.passes(constraint) for e in result.evaluations)
 
 
 def test_zero_capacity_when_even_the_unloaded_arm_fails():
     fake = Fake(lambda p: False, lambda p: True)
-    result = search_capacity(fake, SPEC, 0.01)
+    result = search_capacity(fake, SPEC, PAPER)
     assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "error"
     assert result.error.status == "zero" and result.error.capacity_kg == 0.0
     assert result.error.first_failure_kg == 0.0
@@ -135,7 +137,7 @@ def test_zero_capacity_when_even_the_unloaded_arm_fails():
 
 def test_failing_first_scan_point_bisects_between_zero_and_start():
     fake = Fake(lambda p: p <= 0.0423, lambda p: True)
-    result = search_capacity(fake, SPEC, 0.01)
+    result = search_capacity(fake, SPEC, PAPER)
     # 0.1 kg fails the error bound, so payload 0 is tried (after the scan for the torque bound)
     # and [0, 0.1] is bisected.
     order = payloads(result)
@@ -149,16 +151,16 @@ def test_failing_first_scan_point_bisects_between_zero_and_start():
 
 def test_start_at_zero():
     spec = replace(SPEC, start_kg=0.0)
-    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345), spec, 0.01)
+    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345), spec, PAPER)
     assert payloads(result)[0] == 0.0
     assert result.error.capacity_kg == 0.456 and result.torque.capacity_kg == 1.234
-    zero = search_capacity(Fake(lambda p: True, lambda p: False), spec, 0.01)
+    zero = search_capacity(Fake(lambda p: True, lambda p: False), spec, PAPER)
     assert zero.status == "zero" and zero.dlcc_kg == 0.0 and zero.limited_by == "torque"
     assert payloads(zero).count(0.0) == 1
 
 
 def test_passing_unloaded_but_failing_one_step_up_is_found_not_zero():
-    result = search_capacity(Fake(lambda p: p < 0.0005, lambda p: True), SPEC, 0.01)
+    result = search_capacity(Fake(lambda p: p < 0.0005, lambda p: True), SPEC, PAPER)
     assert result.dlcc_kg == 0.0 and result.error.status == "found"
     assert result.error.first_failure_kg == 0.001 and result.status == "found"
 
@@ -166,7 +168,7 @@ def test_passing_unloaded_but_failing_one_step_up_is_found_not_zero():
 @pytest.mark.parametrize("ceiling", [2.0, 1.95])
 def test_above_the_ceiling(ceiling):
     spec = replace(SPEC, ceiling_kg=ceiling)
-    result = search_capacity(Fake(lambda p: True, lambda p: True), spec, 0.01)
+    result = search_capacity(Fake(lambda p: True, lambda p: True), spec, PAPER)
     assert result.status == "above-ceiling" and result.limited_by is None
     assert result.dlcc_kg == ceiling == result.ceiling_kg
     assert result.error.status == result.torque.status == "above-ceiling"
@@ -176,7 +178,7 @@ def test_above_the_ceiling(ceiling):
 
 
 def test_one_constraint_above_the_ceiling():
-    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: True), SPEC, 0.01)
+    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: True), SPEC, PAPER)
     assert result.status == "found" and result.limited_by == "error"
     assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
     assert result.dlcc_kg == 0.456
@@ -186,21 +188,21 @@ def test_one_constraint_above_the_ceiling():
 
 def test_divergence_fails_both_constraints():
     fake = Fake(lambda p: True, lambda p: True, status=lambda p: "diverged" if p >= 0.8 else "ok")
-    result = search_capacity(fake, SPEC, 0.01)
+    result = search_capacity(fake, SPEC, PAPER)
     assert result.error.capacity_kg == result.torque.capacity_kg == 0.799
     assert result.limited_by == "error and torque" and result.dlcc_kg == 0.799
     diverged = [e for e in result.as_dict()["evaluations"] if e["status"] == "diverged"]
     assert diverged and all(e["payload_kg"] >= 0.8 for e in diverged)
     assert all(not e["passes_error"] and not e["passes_torque"] for e in diverged)
     unloaded = search_capacity(Fake(lambda p: True, lambda p: True, status=lambda p: "diverged"),
-                               SPEC, 0.01)
+                               SPEC, PAPER)
     assert unloaded.status == "zero" and unloaded.dlcc_kg == 0.0
     assert unloaded.limited_by == "error and torque"
 
 
 def test_interrupted_search_keeps_finished_evaluations():
     fake = Fake(lambda p: p <= 0.4567, lambda p: True, interrupt_on_call=4)
-    result = search_capacity(fake, SPEC, 0.01, "toy")
+    result = search_capacity(fake, SPEC, PAPER, "toy")
     assert result.status == "interrupted" and result.dlcc_kg is None
     assert payloads(result) == [0.1, 0.2, 0.3]
     assert result.error.status == result.torque.status == "interrupted"
@@ -210,7 +212,7 @@ def test_interrupted_search_keeps_finished_evaluations():
 
 def test_progress_counts_the_recorded_evaluations():
     seen = []
-    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345), SPEC, 0.01,
+    result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: p <= 1.2345), SPEC, PAPER,
                              progress=lambda done, total: seen.append((done, total)))
     assert [done for done, _ in seen] == list(range(1, len(result.evaluations) + 1))
     assert all(total >= done for done, total in seen)
@@ -228,9 +230,9 @@ def test_speculative_workers_give_the_serial_result(k_error, k_torque, start, st
     def rules():
         return Fake(lambda p: p <= (k_error + 0.5) * 0.01, lambda p: p <= (k_torque + 0.5) * 0.01)
 
-    serial = search_capacity(rules(), spec, 0.01)
+    serial = search_capacity(rules(), spec, PAPER)
     parallel_fake = rules()
-    parallel = search_capacity(parallel_fake, spec, 0.01, workers=workers)
+    parallel = search_capacity(parallel_fake, spec, PAPER, workers=workers)
     assert parallel == serial
     for bound, k in ((serial.error, k_error), (serial.torque, k_torque)):
         if k >= 250:
@@ -275,8 +277,8 @@ def assert_constraint_consistent(scenario, result, constraint):
     res = result.resolution_kg
     at = evaluate(scenario, None, bound.capacity_kg)
     above = evaluate(scenario, None, round(bound.capacity_kg + res, 12))
-    assert getattr(at, f"passes_{constraint}")
-    assert not getattr(above, f"passes_{constraint}")
+    assert at.passes(constraint)
+    assert not above.passes(constraint)
     assert bound.first_failure_kg == pytest.approx(bound.capacity_kg + res, abs=1e-12)
     # A fresh simulation reproduces the recorded one exactly.
     assert recorded(result, bound.capacity_kg) == at
@@ -287,14 +289,14 @@ def test_paper_ptp_dlcc_holds_and_one_step_more_fails(ptp):
     scenario, result = ptp
     assert result.status == "found" and 0.0 < result.dlcc_kg < result.ceiling_kg
     at = evaluate(scenario, None, result.dlcc_kg)
-    assert at.passes_error and at.passes_torque
+    assert at.passes("error") and at.passes("torque")
     above = evaluate(scenario, None, round(result.dlcc_kg + 0.005, 12))
-    assert not (above.passes_error and above.passes_torque)
+    assert not (above.passes("error") and above.passes("torque"))
     assert result.limited_by == "error"
     assert_constraint_consistent(scenario, result, "error")
     # The torque bound holds up to the ceiling on the paper's motors.
     assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
-    assert recorded(result, 5.0).passes_torque
+    assert recorded(result, 5.0).passes("torque")
     assert result.dlcc_kg == min(result.error.capacity_kg, result.torque.capacity_kg)
     assert not result.non_monotonic
 
@@ -321,9 +323,9 @@ def test_torque_bound_binds_on_weakened_motors(ptp, weak_ptp):
     assert result.torque.capacity_kg < result.error.capacity_kg
     assert result.dlcc_kg == result.torque.capacity_kg
     at = evaluate(scenario, None, result.dlcc_kg)
-    assert at.passes_error and at.passes_torque and not at.saturated
+    assert at.passes("error") and at.passes("torque") and not at.saturated
     above = evaluate(scenario, None, round(result.dlcc_kg + 0.01, 12))
-    assert above.saturated and not above.passes_torque
+    assert above.saturated and not above.passes("torque")
     assert_constraint_consistent(scenario, result, "torque")
     assert_constraint_consistent(scenario, result, "error")
     d = result.as_dict()
@@ -347,8 +349,8 @@ def test_zero_capacity_under_a_tiny_error_bound():
     assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "error"
     assert result.error.status == "zero"
     unloaded = recorded(result, 0.0)
-    assert not unloaded.passes_error and unloaded.max_error_m > 1e-9
-    assert unloaded.passes_torque
+    assert not unloaded.passes("error") and unloaded.max_error_m > 1e-9
+    assert unloaded.passes("torque")
 
 
 def test_zero_capacity_when_the_motors_saturate_unloaded():

@@ -13,7 +13,9 @@ import pytest
 
 import dlcc.capacity_search as capacity_module
 from dlcc.cli import main
+from dlcc.constraints import Check
 from dlcc.evaluation import Evaluation
+from dlcc.outcomes import RunStatus
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 EVALUATION_KEYS = {"payload_kg", "max_error_m", "max_torque_ratio", "saturated", "status"}
@@ -152,14 +154,16 @@ def test_interrupted_capacity_keeps_finished_simulations(monkeypatch, ptp_coarse
                                                          capsys):
     calls = []
 
-    def fake_evaluate(scenario, gains, payload_kg):
+    def fake_evaluate(scenario, gains, payload_kg, constraints=None):
         calls.append(payload_kg)
         if len(calls) == 4:
             raise KeyboardInterrupt
         return Evaluation(payload_kg=payload_kg, max_error_m=0.001, max_error_time_s=1.0,
                           max_torque_ratio=0.5, max_torque_ratio_joint=2,
                           max_torque_ratio_time_s=0.5, worst_error_joint=2, saturated=False,
-                          status="ok", passes_error=True, passes_torque=True)
+                          status=RunStatus.OK,
+                          checks=(("error", Check(0.001, True, 2, 1.0)),
+                                  ("torque", Check(0.5, True, 2, 0.5))))
 
     monkeypatch.setattr(capacity_module, "evaluate", fake_evaluate)
     assert main(["capacity", str(ptp_coarse), "--out", str(tmp_path)]) == 130

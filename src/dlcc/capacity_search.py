@@ -1,7 +1,9 @@
 """Dynamic load carrying capacity (DLCC): the heaviest payload meeting both constraints.
 
-Constraints over the whole motion: (a) the Cartesian error of Eq. 24 stays within the bound;
-(b) every joint's commanded torque stays within its speed-dependent motor bounds (Eqs. 22-23).
+Constraints over the whole motion (dlcc.constraints; the paper's two by default): (a) the
+Cartesian error of Eq. 24 stays within the bound; (b) every joint's commanded torque stays
+within its speed-dependent motor bounds (Eqs. 22-23). The search knows constraints only by their
+name, bound and checks, so further ones need no change here.
 
 Search (as the paper, then refined): payloads live on a grid of `resolution_kg`. Starting at
 `start_kg`, the payload is raised by `step_kg` until a constraint fails, then by doubling steps
@@ -21,26 +23,25 @@ and recorded, in the serial order, so every executor gives the identical result.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from functools import partial
 
+from dlcc.constraints import Constraint, ErrorBound, paper_constraints
 from dlcc.controller import Gains
 from dlcc.evaluation import Evaluation, evaluate
 from dlcc.executors import make_executor
+from dlcc.outcomes import SearchStatus
 from dlcc.scenario import CapacitySpec, Scenario, load_scenario
-
-CONSTRAINTS = ("error", "torque")
-FOUND, ZERO, ABOVE_CEILING, INTERRUPTED = "found", "zero", "above-ceiling", "interrupted"
 
 
 @dataclass(frozen=True)
 class ConstraintCapacity:
     """Capacity under one constraint (kg) and where it binds."""
 
-    constraint: str
+    constraint: str  # its name
     capacity_kg: float | None  # None when interrupted before it was known
-    status: str  # found | zero | above-ceiling | interrupted
+    status: SearchStatus
     first_failure_kg: float | None
     joint: int | None  # 1-based joint where it binds at first_failure_kg
     time_s: float | None  # when it binds at first_failure_kg
@@ -51,21 +52,37 @@ class CapacityResult:
     scenario: str
     dlcc_kg: float | None
     limited_by: str | None  # "error", "torque", "error and torque"; None above the ceiling
-    status: str  # found | zero | above-ceiling | interrupted
-    error: ConstraintCapacity
-    torque: ConstraintCapacity
-    error_bound_m: float
+    status: SearchStatus
+    constraints: tuple[ConstraintCapacity, ...]  # one per constraint, in the search's order
+    error_bound_m: float | None  # the error constraint's bound (m), if it has one
     resolution_kg: float
     ceiling_kg: float
     non_monotonic: bool
     non_monotonic_notes: list[str]
     evaluations: list[Evaluation] = field(default_factory=list)
 
+    def capacity_under(self, name: str) -> ConstraintCapacity:
+        """The capacity under the constraint called `name` ("error", "torque", ...)."""
+        for part in self.constraints:
+            if part.constraint == name:
+                return part
+        raise KeyError(f"no constraint {name!r} in this search "
+                       f"({', '.join(p.constraint for p in self.constraints)})")
+
+    @property
+    def error(self) -> ConstraintCapacity:
+        return self.capacity_under(ErrorBound.name)
+
+    @property
+    def torque(self) -> ConstraintCapacity:
+        return self.capacity_under("torque")
+
     @property
     def binding(self) -> ConstraintCapacity | None:
+        """The constraint that sets the DLCC (the first one, if several tie)."""
         if self.limited_by is None:
             return None
-        return self.error if self.limited_by.startswith("error") else self.torque
+        return self.capacity_under(self.limited_by.split(" and ")[0])
 
     def plot(self):
         """Figure of max error and torque ratio against payload, DLCC marked (dlcc.plots)."""
@@ -80,10 +97,8 @@ class CapacityResult:
             "dlcc_kg": self.dlcc_kg,
             "limited_by": self.limited_by,
             "status": self.status,
-            "capacity_error_kg": self.error.capacity_kg,
-            "capacity_torque_kg": self.torque.capacity_kg,
-            "capacity_error_status": self.error.status,
-            "capacity_torque_status": self.torque.status,
+            **{f"capacity_{p.constraint}_kg": p.capacity_kg for p in self.constraints},
+            **{f"capacity_{p.constraint}_status": p.status for p in self.constraints},
             "binding_joint": binding.joint if binding else None,
             "binding_time_s": binding.time_s if binding else None,
             "binding_payload_kg": binding.first_failure_kg if binding else None,
@@ -96,18 +111,14 @@ class CapacityResult:
         }
 
 
-def _passes(evaluation: Evaluation, constraint: str) -> bool:
-    return evaluation.passes_error if constraint == "error" else evaluation.passes_torque
-
-
 class _Search:
     """Bookkeeping of one search on the integer payload grid k * resolution."""
 
     def __init__(self, evaluate_many: Callable[[list[float]], list[Evaluation]],
                  spec: CapacitySpec, workers: int, progress: Callable | None,
-                 error_bound_m: float):
+                 constraints: Sequence[Constraint]):
         self.evaluate_many = evaluate_many
-        self.error_bound_m = error_bound_m
+        self.constraints = {c.name: c for c in constraints}
         self.resolution = spec.resolution_kg
         self.workers = max(1, workers)
         self.progress = progress
@@ -145,25 +156,25 @@ class _Search:
         simulations instead of a long scan.
         """
         bracket: dict[str, tuple[int | None, int | None]] = {}
-        last_pass: dict[str, int | None] = {c: None for c in CONSTRAINTS}
+        last_pass: dict[str, int | None] = {c: None for c in self.constraints}
         k, step = self.k_start, self.k_step
         while True:
             if k not in self.cache:
                 self.compute(self._ahead(k, step, doubling=bool(bracket)))
             result = self.visit(k)
-            for c in CONSTRAINTS:
+            for c in self.constraints:
                 if c in bracket:
                     continue
-                if _passes(result, c):
+                if result.passes(c):
                     last_pass[c] = k
                 else:
                     bracket[c] = (last_pass[c], k)
-            if len(bracket) == len(CONSTRAINTS) or k >= self.k_ceiling:
+            if len(bracket) == len(self.constraints) or k >= self.k_ceiling:
                 break
             if bracket:
                 step *= 2
             k = min(k + step, self.k_ceiling)
-        for c in CONSTRAINTS:
+        for c in self.constraints:
             bracket.setdefault(c, (last_pass[c], None))
         return bracket
 
@@ -194,7 +205,7 @@ class _Search:
                 share = max(1, self.workers // len(pending))
                 self.compute([k for other in pending
                               for k in self._predicted_path(other, *intervals[other], share)])
-            lo, hi = (mid, hi) if _passes(self.visit(mid), c) else (lo, mid)
+            lo, hi = (mid, hi) if self.visit(mid).passes(c) else (lo, mid)
             intervals[c] = (lo, hi)
             if hi - lo <= 1:
                 pending.remove(c)  # the next constraint in turn slides into this place
@@ -204,9 +215,8 @@ class _Search:
 
     def _predicted_path(self, c: str, lo: int, hi: int, count: int) -> list[int]:
         """The next `count` bisection points of [lo, hi] if the linear prediction holds."""
-        metric = (lambda e: e.max_error_m) if c == "error" else (lambda e: e.max_torque_ratio)
-        bound = self.error_bound_m if c == "error" else 1.0
-        low, high = metric(self.cache[lo]), metric(self.cache[hi])
+        bound = self.constraints[c].bound
+        low, high = self.cache[lo].check(c).value, self.cache[hi].check(c).value
         crossing = 0.5 * (lo + hi)
         if math.isfinite(low) and math.isfinite(high) and high > low:
             crossing = lo + (hi - lo) * (bound - low) / (high - low)
@@ -221,54 +231,54 @@ class _Search:
 def search_capacity(
     evaluate_many: Callable[[list[float]], list[Evaluation]],
     spec: CapacitySpec,
-    error_bound_m: float,
+    constraints: Sequence[Constraint],
     scenario_name: str = "",
     workers: int = 1,
     progress: Callable | None = None,
 ) -> CapacityResult:
-    """Run the DLCC search with a batch evaluator (payloads in kg -> Evaluations)."""
-    search = _Search(evaluate_many, spec, workers, progress, error_bound_m)
+    """Run the DLCC search with a batch evaluator (payloads in kg -> Evaluations checked
+    against `constraints`): the capacity under each, and the DLCC, the smallest of them."""
+    search = _Search(evaluate_many, spec, workers, progress, constraints)
     try:
         bracket = search.scan()
         intervals, outcome = {}, {}
         for c, (last_pass, first_fail) in bracket.items():
             if first_fail is None:
-                outcome[c] = (ABOVE_CEILING, search.k_ceiling, None)
+                outcome[c] = (SearchStatus.ABOVE_CEILING, search.k_ceiling, None)
             elif last_pass is None:
-                if first_fail == 0 or not _passes(search.visit(0), c):
-                    outcome[c] = (ZERO, 0, 0)  # fails unloaded
+                if first_fail == 0 or not search.visit(0).passes(c):
+                    outcome[c] = (SearchStatus.ZERO, 0, 0)  # fails unloaded
                 else:
                     intervals[c] = (0, first_fail)
             else:
                 intervals[c] = (last_pass, first_fail)
         for c, (lo, hi) in search.bisect(intervals).items():
-            outcome[c] = (FOUND, lo, hi)
+            outcome[c] = (SearchStatus.FOUND, lo, hi)
     except KeyboardInterrupt:
-        return _interrupted(search, spec, error_bound_m, scenario_name)
-    per = {c: _constraint(search, c, *outcome[c]) for c in CONSTRAINTS}
-    return _result(search, spec, error_bound_m, scenario_name, per)
+        return _interrupted(search, spec, scenario_name)
+    per = tuple(_constraint(search, c, *outcome[c]) for c in search.constraints)
+    return _result(search, spec, scenario_name, per)
 
 
-def _constraint(search: _Search, c: str, status: str, k_capacity: int,
+def _constraint(search: _Search, c: str, status: SearchStatus, k_capacity: int,
                 k_fail: int | None) -> ConstraintCapacity:
     joint = time_s = None
     if k_fail is not None:
-        failing = search.cache[k_fail]
-        joint = failing.worst_error_joint if c == "error" else failing.max_torque_ratio_joint
-        time_s = failing.max_error_time_s if c == "error" else failing.max_torque_ratio_time_s
+        failing = search.cache[k_fail].check(c)
+        joint, time_s = failing.joint, failing.time_s
     return ConstraintCapacity(
         constraint=c, capacity_kg=search.payload(k_capacity), status=status,
         first_failure_kg=None if k_fail is None else search.payload(k_fail),
         joint=joint, time_s=time_s)
 
 
-def _non_monotonic(evaluations: list[Evaluation]) -> list[str]:
+def _non_monotonic(evaluations: list[Evaluation], names: Iterable[str]) -> list[str]:
     notes = []
     ordered = sorted(evaluations, key=lambda e: e.payload_kg)
-    for c in CONSTRAINTS:
+    for c in names:
         failed_at = None
         for e in ordered:
-            if not _passes(e, c):
+            if not e.passes(c):
                 failed_at = failed_at if failed_at is not None else e.payload_kg
             elif failed_at is not None:
                 notes.append(f"{c} bound: {e.payload_kg:g} kg passes although {failed_at:g} kg "
@@ -277,50 +287,61 @@ def _non_monotonic(evaluations: list[Evaluation]) -> list[str]:
     return notes
 
 
-def _result(search: _Search, spec: CapacitySpec, error_bound_m: float, name: str,
-            per: dict[str, ConstraintCapacity]) -> CapacityResult:
+def _error_bound(search: _Search) -> float | None:
+    error = search.constraints.get(ErrorBound.name)
+    return None if error is None else error.bound
+
+
+def _result(search: _Search, spec: CapacitySpec, name: str,
+            per: tuple[ConstraintCapacity, ...]) -> CapacityResult:
     evaluations = [search.cache[k] for k in search.visited]
-    error, torque = per["error"], per["torque"]
-    if error.status == ABOVE_CEILING and torque.status == ABOVE_CEILING:
-        limited_by, status = None, ABOVE_CEILING
+    candidates = [c for c in per if c.status != SearchStatus.ABOVE_CEILING]
+    if not candidates:
+        limited_by, status = None, SearchStatus.ABOVE_CEILING
     else:
-        candidates = [c for c in (error, torque) if c.status != ABOVE_CEILING]
         smallest = min(c.capacity_kg for c in candidates)
         limited_by = " and ".join(c.constraint for c in candidates if c.capacity_kg == smallest)
-        status = ZERO if smallest == 0.0 and any(c.status == ZERO for c in candidates) else FOUND
-    notes = _non_monotonic(evaluations)
+        status = (SearchStatus.ZERO if smallest == 0.0 and any(
+            c.status == SearchStatus.ZERO for c in candidates) else SearchStatus.FOUND)
+    notes = _non_monotonic(evaluations, search.constraints)
     return CapacityResult(
-        scenario=name, dlcc_kg=min(error.capacity_kg, torque.capacity_kg),
-        limited_by=limited_by, status=status, error=error, torque=torque,
-        error_bound_m=error_bound_m, resolution_kg=spec.resolution_kg,
+        scenario=name, dlcc_kg=min(c.capacity_kg for c in per),
+        limited_by=limited_by, status=status, constraints=per,
+        error_bound_m=_error_bound(search), resolution_kg=spec.resolution_kg,
         ceiling_kg=search.payload(search.k_ceiling), non_monotonic=bool(notes),
         non_monotonic_notes=notes, evaluations=evaluations)
 
 
-def _interrupted(search: _Search, spec: CapacitySpec, error_bound_m: float,
-                 name: str) -> CapacityResult:
-    unknown = {c: ConstraintCapacity(c, None, INTERRUPTED, None, None, None)
-               for c in CONSTRAINTS}
+def _interrupted(search: _Search, spec: CapacitySpec, name: str) -> CapacityResult:
+    unknown = tuple(ConstraintCapacity(c, None, SearchStatus.INTERRUPTED, None, None, None)
+                    for c in search.constraints)
     evaluations = [search.cache[k] for k in search.visited]
     return CapacityResult(
-        scenario=name, dlcc_kg=None, limited_by=None, status=INTERRUPTED,
-        error=unknown["error"], torque=unknown["torque"], error_bound_m=error_bound_m,
+        scenario=name, dlcc_kg=None, limited_by=None, status=SearchStatus.INTERRUPTED,
+        constraints=unknown, error_bound_m=_error_bound(search),
         resolution_kg=spec.resolution_kg, ceiling_kg=search.payload(search.k_ceiling),
         non_monotonic=False, non_monotonic_notes=[], evaluations=evaluations)
 
 
 def scenario_capacity(scenario: Scenario, gains: Gains | None, executor,
-                      progress: Callable | None = None) -> CapacityResult:
-    """DLCC of a scenario (optionally with other gains) on a given executor."""
-    task = partial(evaluate, scenario, gains)
+                      progress: Callable | None = None,
+                      constraints: Sequence[Constraint] | None = None) -> CapacityResult:
+    """DLCC of a scenario (optionally with other gains or constraints) on a given executor."""
+    constraints = tuple(constraints or paper_constraints(scenario.error_bound_m))
+    task = partial(evaluate, scenario, gains, constraints=constraints)
     return search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,
-                           scenario.error_bound_m, scenario.name, executor.workers, progress)
+                           constraints, scenario.name, executor.workers, progress)
 
 
 def capacity(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
-             progress: Callable | None = None, executor: str = "processes") -> CapacityResult:
-    """DLCC of a scenario (name, path or Scenario) on local processes or threads, or Dask."""
+             progress: Callable | None = None, executor: str = "processes",
+             constraints: Sequence[Constraint] | None = None) -> CapacityResult:
+    """DLCC of a scenario (name, path or Scenario) on local processes or threads, or Dask.
+
+    `constraints` default to the paper's two (the scenario's error bound and the motor
+    bounds); see dlcc.constraints for adding others.
+    """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     with make_executor(workers, scheduler, executor) as pool:
-        return scenario_capacity(scenario, None, pool, progress)
+        return scenario_capacity(scenario, None, pool, progress, constraints)

@@ -18,6 +18,7 @@ import numpy as np
 
 from dlcc.errors import InputError, KernelUnavailable, UnreachableError
 from dlcc.executors import EXECUTORS
+from dlcc.outcomes import RunStatus, SearchStatus
 
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
@@ -139,7 +140,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
               " s (dlcc's plant does not enforce joint limits; the MuJoCo plant does, as a soft "
               "constraint)")
     print(f"  outputs in {out}/")
-    if result.status != "ok":
+    if result.status != RunStatus.OK:
         print(f"dlcc: {result.message}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0
@@ -172,17 +173,18 @@ def run_capacity(scenario, out: str | None, workers: int, scheduler: str | None,
     _record_overrides(folder / "capacity.json", scenario)
     print(f"{result.scenario}: dynamic load carrying capacity (error bound "
           f"{1e3 * result.error_bound_m:g} mm, resolution {1e3 * result.resolution_kg:g} g)")
-    if result.status == "interrupted":
+    if result.status == SearchStatus.INTERRUPTED:
         print(f"  interrupted after {len(result.evaluations)} simulations; kept in {folder}/")
         return EXIT_INTERRUPTED
-    for part in (result.error, result.torque):
+    for part in result.constraints:
         where = ""
         if part.first_failure_kg is not None:
             joint = (f"largest joint-angle error on joint {part.joint}"
-                     if part.constraint == "error" else f"joint {part.joint} beyond its bound")
+                     if part.constraint == "error" else f"joint {part.joint} beyond its bound"
+                     if part.constraint == "torque" else f"binding on joint {part.joint}")
             where = (f"; fails at {part.first_failure_kg:g} kg at t = {part.time_s:.3f} s, "
                      f"{joint}")
-        bound = ">=" if part.status == "above-ceiling" else "="
+        bound = ">=" if part.status == SearchStatus.ABOVE_CEILING else "="
         print(f"  capacity under the {part.constraint} bound {bound} {part.capacity_kg:.3f} kg "
               f"({part.status}{where})")
     if result.limited_by is None:
@@ -281,7 +283,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
           f"{1e3 * result.experiment.summary()['final_distance_to_goal_m']:.3f} mm")
     _print_comparison(result.comparison.summary)
     print(f"  outputs in {result.out}/ (simulation/, experiment/, measured.csv, compare/)")
-    if result.experiment.status != "ok":
+    if result.experiment.status != RunStatus.OK:
         print(f"dlcc: {result.experiment.message}", file=sys.stderr)
         return EXIT_DIVERGED
     return 0

@@ -24,10 +24,8 @@ import numpy as np
 from dlcc.controller import Gains, fl_torque
 from dlcc.dynamics import RigidBodyModel
 from dlcc.motors import MotorLimits
+from dlcc.outcomes import RunStatus
 from dlcc.sensors import Sensors
-
-STATUS_OK = "ok"
-STATUS_DIVERGED = "diverged"
 
 
 @dataclass(frozen=True)
@@ -88,7 +86,7 @@ class Trace:
     qd: np.ndarray
     tau_command: np.ndarray
     tau_applied: np.ndarray
-    status: str = STATUS_OK
+    status: RunStatus = RunStatus.OK
     message: str = ""
     samples: int = 0  # rows filled (all of them unless the run diverged)
     tool_position: np.ndarray | None = None  # (N, 3) m, where the loop logged it
@@ -127,7 +125,7 @@ def run_fixed_step(
     pending: deque[np.ndarray] = deque()
     ref_q, ref_qd, ref_qdd = reference.q, reference.qd, reference.qdd
     command = None
-    status, message, filled = STATUS_OK, "", steps + 1
+    status, message, filled = RunStatus.OK, "", steps + 1
     for i in range(steps + 1):
         if i % control_every == 0:
             q_meas, qd_meas = sensors.measure(rng, q, qd) if measuring else (q, qd)
@@ -148,7 +146,7 @@ def run_fixed_step(
         q, qd, applied_log[i] = plant.step(command, dt)
         # NaN fails the comparison too; a non-finite q always drags qd along within a step.
         if not (np.abs(qd) <= speed_limit).all():
-            status = STATUS_DIVERGED
+            status = RunStatus.DIVERGED
             message = divergence_message(float(t[i + 1]), qd, speed_limit)
             filled = i + 1
             break
@@ -200,5 +198,5 @@ def run_adaptive(
     applied = limits.saturate(cmd, qd_log)
     diverged = solution.status == 1 or not solution.success
     return Trace(t=t[:filled], q=q_log, qd=qd_log, tau_command=cmd, tau_applied=applied,
-                 status=STATUS_DIVERGED if diverged else STATUS_OK,
+                 status=RunStatus.DIVERGED if diverged else RunStatus.OK,
                  message=solution.message if diverged else "", samples=filled)

@@ -1,4 +1,4 @@
-"""One payload evaluated against the two DLCC constraints, as a small picklable record.
+"""One payload evaluated against the DLCC constraints, as a small picklable record.
 
 Workers (local processes or Dask) receive a Scenario and payloads, prepare the scenario once
 per process (cached) and return Evaluations, so every executor computes exactly the same
@@ -10,18 +10,22 @@ from __future__ import annotations
 import hashlib
 import pickle
 import threading
-from dataclasses import asdict, dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, fields
 
 import numpy as np
 
+from dlcc.constraints import Check, Constraint, paper_constraints
 from dlcc.controller import Gains
+from dlcc.outcomes import RunStatus
 from dlcc.runner import Prepared, prepare, run
 from dlcc.scenario import Scenario
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Outcome of one simulation at payload_kg (kg) against the error and torque bounds."""
+    """Outcome of one simulation at payload_kg (kg): its headline metrics and the verdict of
+    every constraint of the search (`checks`, by constraint name)."""
 
     payload_kg: float
     max_error_m: float
@@ -31,12 +35,23 @@ class Evaluation:
     max_torque_ratio_time_s: float
     worst_error_joint: int  # 1-based joint with the largest joint error
     saturated: bool
-    status: str
-    passes_error: bool
-    passes_torque: bool
+    status: RunStatus
+    checks: tuple[tuple[str, Check], ...]
+
+    def check(self, name: str) -> Check:
+        """The verdict of the constraint called `name`."""
+        for key, verdict in self.checks:
+            if key == name:
+                return verdict
+        raise KeyError(f"no constraint {name!r} was checked")
+
+    def passes(self, name: str) -> bool:
+        return self.check(name).passes
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        """Flat record: the metrics, then passes_<constraint> for each constraint."""
+        flat = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "checks"}
+        return {**flat, **{f"passes_{name}": verdict.passes for name, verdict in self.checks}}
 
 
 # Per thread: a Prepared holds Pinocchio workspaces, which must not be shared between threads.
@@ -63,8 +78,11 @@ def prepared_for(scenario: Scenario) -> Prepared:
     return cache[key]
 
 
-def evaluate(scenario: Scenario, gains: Gains | None, payload_kg: float) -> Evaluation:
-    """Simulate the scenario at payload_kg and test both DLCC constraints."""
+def evaluate(scenario: Scenario, gains: Gains | None, payload_kg: float,
+             constraints: Sequence[Constraint] | None = None) -> Evaluation:
+    """Simulate the scenario at payload_kg (kg) and check the constraints (default: the
+    paper's error and torque bounds)."""
+    constraints = constraints or paper_constraints(scenario.error_bound_m)
     result = run(prepared_for(scenario), payload_kg=payload_kg, gains=gains)
     m = result.metrics
     return Evaluation(
@@ -77,6 +95,5 @@ def evaluate(scenario: Scenario, gains: Gains | None, payload_kg: float) -> Eval
         worst_error_joint=int(np.argmax(m.max_joint_error_rad)) + 1,
         saturated=m.saturated,
         status=result.status,
-        passes_error=result.within_error_bound,
-        passes_torque=result.within_torque_bound,
+        checks=tuple((c.name, c.check(result)) for c in constraints),
     )

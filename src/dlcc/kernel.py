@@ -18,11 +18,12 @@ from types import ModuleType
 
 import numpy as np
 
-from dlcc.closedloop import STATUS_DIVERGED, STATUS_OK, Reference, Trace, divergence_message
+from dlcc.closedloop import Reference, Trace, divergence_message
 from dlcc.controller import Gains
 from dlcc.dynamics import RigidBodyModel
 from dlcc.errors import KernelUnavailable
 from dlcc.motors import MotorLimits
+from dlcc.outcomes import RunStatus
 from dlcc.sensors import Sensors
 
 _MODULE: ModuleType | None = None
@@ -87,9 +88,9 @@ def run_compiled(
         _vector(limits.slope, dof), _vector(speed_limit, dof), float(sensors.encoder_resolution),
         position_noise, velocity_noise, progress)
     filled = int(out["samples"])
-    status, message = STATUS_OK, ""
+    status, message = RunStatus.OK, ""
     if out["diverged"]:
-        status = STATUS_DIVERGED
+        status = RunStatus.DIVERGED
         message = divergence_message(float(t[filled]), out["diverged_qd"][0], speed_limit)
     return Trace(t=t[:filled], q=out["q"], qd=out["qd"], tau_command=out["tau_command"],
                  tau_applied=out["tau_applied"], status=status, message=message,

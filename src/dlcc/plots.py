@@ -18,6 +18,8 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 
+from dlcc.outcomes import RunStatus  # noqa: E402
+
 JOINTS = 6
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 OFF_SCALE = 1.6  # a torque bound further than this times the data's extent is written, not drawn
@@ -316,7 +318,7 @@ def _place_labels(ax, xy: np.ndarray, texts: list[str], fontsize: float) -> None
 def pareto(result) -> Figure:
     """Max error against max torque ratio over the gain grid, Pareto front and best DLCC."""
     figure, ax = plt.subplots(figsize=(9, 6.5), layout="constrained")
-    points = [p for p in result.points if p.status == "ok"]
+    points = [p for p in result.points if p.status == RunStatus.OK]
     errors = np.array([1e3 * p.max_error_m for p in points])
     ratios = np.array([p.max_torque_ratio for p in points])
     capacity = np.array([np.nan if p.dlcc_kg is None else p.dlcc_kg for p in points])
@@ -338,7 +340,7 @@ def pareto(result) -> Figure:
     ax.plot([p.max_torque_ratio for p in front], [1e3 * p.max_error_m for p in front], "k--",
             lw=1.0, label="Pareto front")
     best = result.best_capacity
-    if best is not None and best.status == "ok":
+    if best is not None and best.status == RunStatus.OK:
         ax.scatter([best.max_torque_ratio], [1e3 * best.max_error_m], marker="*", s=420,
                    facecolors="none", edgecolors="tab:red", linewidths=2.0, zorder=5,
                    label=f"largest DLCC {best.dlcc_kg:.3f} kg (wn {best.natural_frequency:g}, "

@@ -14,6 +14,7 @@ import numpy as np
 
 from dlcc.errors import InputError
 from dlcc.metrics import Metrics
+from dlcc.outcomes import RunStatus
 from dlcc.runner import SimulationResult
 
 _ARRAYS = (("q", "q{}_rad"), ("qd", "qd{}_rad_s"), ("q_d", "q_d{}_rad"), ("qd_d", "qd_d{}_rad_s"),
@@ -62,6 +63,9 @@ def load_run(run_dir: str | Path) -> SimulationResult:
                            *required) if k not in summary]
     if missing:
         raise InputError(summary_path, missing[0], None, "missing: not a dlcc simulate summary")
+    if summary["status"] not in list(RunStatus):
+        raise InputError(summary_path, "status", summary["status"],
+                         f"must be one of {', '.join(RunStatus)}")
     dof = sum(1 for name in header if name.startswith("q") and name.endswith("_rad")
               and name[1:-4].isdigit())
     arrays = {key: columns(*(pattern.format(j + 1) for j in range(dof)))
@@ -72,6 +76,6 @@ def load_run(run_dir: str | Path) -> SimulationResult:
         error_bound_m=summary["error_bound_m"],
         goal_position=np.asarray(summary.get("goal_position_m",
                                              columns("x_d_m", "y_d_m", "z_d_m")[-1])),
-        status=summary["status"], message=summary.get("message", ""),
+        status=RunStatus(summary["status"]), message=summary.get("message", ""),
         t=columns("t_s")[:, 0], tool_position=columns("x_m", "y_m", "z_m"),
         tool_position_desired=columns("x_d_m", "y_d_m", "z_d_m"), metrics=metrics, **arrays)

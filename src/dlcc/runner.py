@@ -18,10 +18,12 @@ from dlcc.closedloop import (
     run_adaptive,
     run_fixed_step,
 )
+from dlcc.constraints import ErrorBound, TorqueBound
 from dlcc.controller import Gains
 from dlcc.errors import InputError, UnreachableError
 from dlcc.metrics import Metrics, compute_metrics
 from dlcc.motors import MotorLimits
+from dlcc.outcomes import RunStatus
 from dlcc.robot import Robot, load_robot
 from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
 from dlcc.trajectory import CartesianCircle, PointToPoint
@@ -56,7 +58,7 @@ class SimulationResult:
     payload_kg: float
     error_bound_m: float
     goal_position: np.ndarray  # (3,) m
-    status: str
+    status: RunStatus
     message: str
     t: np.ndarray
     q: np.ndarray
@@ -73,11 +75,11 @@ class SimulationResult:
 
     @property
     def within_error_bound(self) -> bool:
-        return self.status == "ok" and self.metrics.max_error_m <= self.error_bound_m
+        return ErrorBound(self.error_bound_m).check(self).passes
 
     @property
     def within_torque_bound(self) -> bool:
-        return self.status == "ok" and not self.metrics.saturated
+        return TorqueBound().check(self).passes
 
     def plot(self, kind: str = "tracking_error"):
         """A matplotlib Figure of the run: tracking_error, path_3d, joint_torques or

@@ -17,6 +17,7 @@ from dlcc.capacity_search import scenario_capacity
 from dlcc.controller import Gains
 from dlcc.evaluation import evaluate
 from dlcc.executors import SerialExecutor, make_executor
+from dlcc.outcomes import RunStatus
 from dlcc.scenario import Scenario, load_scenario
 
 
@@ -29,7 +30,7 @@ class TradeoffPoint:
     max_error_m: float
     max_torque_ratio: float
     saturated: bool
-    status: str
+    status: RunStatus
     dlcc_kg: float | None
     limited_by: str | None
     pareto: bool = False
@@ -111,7 +112,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
                     progress(len(points), len(grid))
         except KeyboardInterrupt:
             interrupted = True
-    ok = [p for p in points if p.status == "ok"]
+    ok = [p for p in points if p.status == RunStatus.OK]
     flags = dict(zip(map(id, ok), pareto_flags([p.max_error_m for p in ok],
                                                [p.max_torque_ratio for p in ok]), strict=True))
     points = [TradeoffPoint(**{**p.as_dict(), "pareto": flags.get(id(p), False)})

@@ -1,0 +1,80 @@
+"""The constraints of a capacity search: what one simulation must satisfy, and where it binds.
+
+A constraint turns a simulation result into a `Check`: the constrained value, whether it passes,
+and the joint and time where it binds. The DLCC of the paper uses two (Sec. 3.1):
+
+- `ErrorBound`: the Cartesian tracking error of Eq. 24 stays within a bound (m) over the whole
+  motion; it binds at the time of the largest error, on the joint with the largest angle error;
+- `TorqueBound`: every commanded torque stays within its speed-dependent motor bounds
+  (Eqs. 22-23), i.e. the largest torque use is at most 1; it binds on that joint at that time.
+
+A run that did not finish (diverged) fails every constraint. Further constraints (a final-error
+or a joint-speed bound, say) are further classes with `name`, `bound` and `check`; the search
+needs nothing else. They must be picklable (module-level) to run on processes or Dask.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, ClassVar, Protocol
+
+import numpy as np
+
+from dlcc.outcomes import RunStatus
+
+if TYPE_CHECKING:
+    from dlcc.runner import SimulationResult
+
+
+@dataclass(frozen=True)
+class Check:
+    """One constraint's verdict on one simulation."""
+
+    value: float  # the constrained quantity (in the constraint's unit)
+    passes: bool
+    joint: int  # 1-based joint where it binds
+    time_s: float  # when it binds
+
+
+class Constraint(Protocol):
+    name: str  # short name, used in outputs ("error", "torque", ...)
+    bound: float  # the largest passing value
+
+    def check(self, result: SimulationResult) -> Check: ...
+
+
+@dataclass(frozen=True)
+class ErrorBound:
+    """Eq. 24 tracking error within bound_m (m) over the whole motion."""
+
+    bound_m: float
+    name: ClassVar[str] = "error"
+
+    @property
+    def bound(self) -> float:
+        return self.bound_m
+
+    def check(self, result: SimulationResult) -> Check:
+        m = result.metrics
+        return Check(value=m.max_error_m,
+                     passes=result.status == RunStatus.OK and m.max_error_m <= self.bound_m,
+                     joint=int(np.argmax(m.max_joint_error_rad)) + 1, time_s=m.max_error_time_s)
+
+
+@dataclass(frozen=True)
+class TorqueBound:
+    """Commanded torques within the motors' speed-dependent bounds (torque use <= 1)."""
+
+    name: ClassVar[str] = "torque"
+    bound: ClassVar[float] = 1.0
+
+    def check(self, result: SimulationResult) -> Check:
+        m = result.metrics
+        return Check(value=m.max_torque_ratio,
+                     passes=result.status == RunStatus.OK and not m.saturated,
+                     joint=m.max_torque_ratio_joint, time_s=m.max_torque_ratio_time_s)
+
+
+def paper_constraints(error_bound_m: float) -> tuple[ErrorBound, TorqueBound]:
+    """The paper's two DLCC constraints with an error bound (m)."""
+    return ErrorBound(error_bound_m), TorqueBound()
