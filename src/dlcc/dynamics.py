@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from dlcc.model import Link, RobotDescription
+from dlcc.model import Link, RobotDescription, build_urdf_model
 
 TOOL_FRAME = "dlcc_tool"
 
@@ -61,7 +61,7 @@ def _build_dh_model(robot: RobotDescription) -> tuple[pin.Model, pin.SE3, int]:
 def build_pinocchio_model(robot: RobotDescription) -> tuple[pin.Model, int]:
     """The Pinocchio model of `robot` with its payload, and the id of the tool frame."""
     if robot.urdf_path is not None:
-        model = pin.buildModelFromUrdf(str(robot.urdf_path))
+        model = build_urdf_model(robot)
         parent_frame = model.frames[model.getFrameId(robot.tool_parent)]
         last_joint = parent_frame.parentJoint
         last_frame = parent_frame.placement

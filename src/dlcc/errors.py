@@ -11,10 +11,13 @@ class InputError(ValueError):
         self.field = field
         self.value = value
         self.rule = rule
-        shown = repr(value)
-        if len(shown) > 120:
-            shown = shown[:117] + "..."
-        super().__init__(f"{self.source}: field '{field}' = {shown}: {rule}")
+        super().__init__(f"{_clip(self.source, 200)}: field '{_clip(field, 200)}' = "
+                         f"{_clip(repr(value), 120)}: {rule}")
+
+
+def _clip(text: str, length: int) -> str:
+    """text shortened to length characters (a 5000-character name stays readable)."""
+    return text if len(text) <= length else text[:length - 3] + "..."
 
 
 class UnreachableError(ValueError):

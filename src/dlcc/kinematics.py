@@ -76,7 +76,9 @@ def solve_ik(
     position = np.asarray(position, dtype=float).reshape(3)
     rotation = None if orientation is None else np.asarray(orientation, dtype=float).reshape(3, 3)
     lo, hi = model.description.q_min, model.description.q_max
-    seed = 0.5 * (lo + hi) if q_seed is None else np.asarray(q_seed, dtype=float)
+    bounded = np.isfinite(lo) & np.isfinite(hi)  # continuous joints have no range: start at 0
+    middle = 0.5 * (np.where(bounded, lo, 0.0) + np.where(bounded, hi, 0.0))
+    seed = middle if q_seed is None else np.asarray(q_seed, dtype=float)
     q, ok = _solve_from(model, seed, position, rotation, max_iterations)
     if ok:
         return q

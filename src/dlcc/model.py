@@ -12,7 +12,13 @@ Descriptions are immutable: a payload gives a new description (never mutate a ro
 
 from __future__ import annotations
 
+import os
+import re
+import sys
+import tempfile
 import warnings
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -20,9 +26,21 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.schema import Table, check_array, read_toml
+from dlcc.schema import (
+    MAX_URDF_BYTES,
+    Table,
+    check_array,
+    check_number,
+    parse_decimal,
+    path_exists,
+    read_text,
+    read_toml,
+)
 
 ROBOT_SUFFIX = ".toml"
+MAX_JOINTS = 16  # dlcc's algorithms are dense in the joint count; 6R arms are the target
+MAX_INERTIA = 1e12  # kg m^2: far above any arm, far below float overflow in the dynamics
+URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 
 @dataclass(frozen=True)
@@ -74,6 +92,8 @@ class RobotDescription:
     urdf_path: Path | None = None
     tool_parent: str | None = None  # URDF only: the frame the tool is attached to
     file: str = "<memory>"
+    urdf_xml: str | None = None  # URDF only: the checked document, continuous joints revolute
+    urdf_armature: np.ndarray | None = None  # URDF only: reflected rotor inertia, kg m^2
 
     @property
     def dof(self) -> int:
@@ -94,15 +114,15 @@ def bundled_robots() -> dict[str, str]:
 def resolve_robot_path(name_or_path: str | Path) -> Path:
     """Path of a bundled robot by name, or of a robot file given by path."""
     candidate = Path(name_or_path)
-    if candidate.suffix in (".toml", ".urdf") or candidate.exists():
-        if not candidate.exists():
-            raise InputError(candidate, "<file>", str(candidate), "file does not exist")
-        return candidate
-    entry = resources.files("dlcc.robots") / f"{name_or_path}{ROBOT_SUFFIX}"
-    if not entry.is_file():
+    if str(name_or_path) == "":
+        raise InputError("robot", "name", "", "must name a bundled robot or a .toml/.urdf file")
+    if candidate.suffix in (".toml", ".urdf") or path_exists(candidate):
+        return candidate  # read_toml / read_text say what is wrong with it, if anything
+    if str(name_or_path) not in bundled_robots():
         known = ", ".join(bundled_robots())
         raise InputError("robot", "name", str(name_or_path), f"not a bundled robot ({known}) "
                          "nor an existing .toml/.urdf file")
+    entry = resources.files("dlcc.robots") / f"{name_or_path}{ROBOT_SUFFIX}"
     with resources.as_file(entry) as path:
         return Path(path)
 
@@ -125,6 +145,7 @@ def parse_description(data: dict, source: str | Path) -> RobotDescription:
     link_tables = root.subs("links")
     if not link_tables:
         raise root.error("links", [], "needs at least one [[links]] row")
+    check_joint_count(source, "links", len(link_tables))
     links, q_min, q_max, qd_max = [], [], [], []
     for row in link_tables:
         links.append(_parse_link(row))
@@ -148,6 +169,13 @@ def parse_description(data: dict, source: str | Path) -> RobotDescription:
     )
 
 
+def check_joint_count(source: str | Path, field_name: str, count: int) -> None:
+    """Refuse robots with more than MAX_JOINTS joints."""
+    if count > MAX_JOINTS:
+        raise InputError(source, field_name, count,
+                         f"{count} joints: dlcc handles arms of at most {MAX_JOINTS} joints")
+
+
 def _parse_link(row: Table) -> Link:
     mass = row.number("mass", minimum=0.0)
     inertia = row.array("inertia", (3, 3))
@@ -163,6 +191,9 @@ def _parse_link(row: Table) -> Link:
 def check_inertia(source: str, field_name: str, inertia: np.ndarray) -> None:
     """Reject an inertia tensor that is not symmetric or not positive semi-definite."""
     scale = max(1.0, float(np.max(np.abs(inertia))))
+    if scale > MAX_INERTIA:
+        raise InputError(source, field_name, inertia.tolist(),
+                         f"inertia entries must be at most {MAX_INERTIA:g} kg m^2 in size")
     if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12 * scale):
         raise InputError(source, field_name, inertia.tolist(), "inertia tensor must be symmetric")
     if np.min(np.linalg.eigvalsh(inertia)) < -1e-12 * scale:
@@ -178,25 +209,55 @@ def breaks_triangle_inequality(inertia: np.ndarray) -> bool:
 
 def _warn_triangle(links: list[Link], source: str | Path) -> None:
     for index, link in enumerate(links):
-        if breaks_triangle_inequality(link.inertia):
-            warnings.warn(
-                f"{source}: links[{index}] (joint {index + 1}) has an inertia tensor that breaks "
-                "the triangle inequality (physically impossible, as in some published "
-                "identified parameter sets); loaded as given",
-                stacklevel=3,
-            )
+        _warn_if_impossible(link.inertia, source,
+                            f"links[{index}] (joint {index + 1}) has an inertia tensor")
+
+
+def _warn_if_impossible(inertia: np.ndarray, source: str | Path, what: str) -> None:
+    if breaks_triangle_inequality(inertia):
+        warnings.warn(
+            f"{source}: {what} that breaks the triangle inequality (physically impossible, "
+            "as in some published identified parameter sets); loaded as given",
+            stacklevel=4,
+        )
+
+
+def _joint_values(table: Table, key: str, dof: int, positive: bool = True) -> np.ndarray:
+    """One number per joint, every one > 0 (positive) or >= 0."""
+    values = table.array(key, (-1,))
+    if len(values) != dof:
+        raise table.error(key, values.tolist(), f"must have one value per joint ({dof})")
+    if np.any(values <= 0) if positive else np.any(values < 0):
+        raise table.error(key, values.tolist(),
+                          "every value must be > 0" if positive else "every value must be >= 0")
+    return values
 
 
 def _parse_motors(table: Table, dof: int) -> Motors:
-    stall = table.array("stall_torque", (-1,))
-    speed = table.array("no_load_speed", (-1,))
-    for key, values in (("stall_torque", stall), ("no_load_speed", speed)):
-        if len(values) != dof:
-            raise table.error(key, values.tolist(), f"must have one value per joint ({dof})")
-        if np.any(values <= 0):
-            raise table.error(key, values.tolist(), "every value must be > 0")
+    stall = _joint_values(table, "stall_torque", dof)
+    speed = _joint_values(table, "no_load_speed", dof)
     table.finish()
     return Motors(stall_torque=stall, no_load_speed=speed)
+
+
+def _parse_drive_inertia(table: Table, dof: int) -> np.ndarray:
+    """Reflected rotor inertia per joint (kg m^2): `armature`, or rotor_inertia * gear_ratio^2."""
+    given = [key for key in ("armature", "rotor_inertia", "gear_ratio") if table.has(key)]
+    if "armature" in given and len(given) > 1:
+        raise table.error("armature", table.data["armature"],
+                          f"give either armature or rotor_inertia with gear_ratio, not both "
+                          f"(found {', '.join(given)})")
+    if len(given) == 1 and given[0] != "armature":
+        raise table.error(given[0], table.data[given[0]],
+                          "rotor_inertia (kg m^2, motor side) and gear_ratio go together: "
+                          "armature = rotor_inertia * gear_ratio^2")
+    if "armature" in given:
+        return _joint_values(table, "armature", dof, positive=False)
+    if given:
+        rotor = _joint_values(table, "rotor_inertia", dof, positive=False)
+        gear = _joint_values(table, "gear_ratio", dof)
+        return check_array(table.source, table.name("rotor_inertia"), rotor * gear**2, (dof,))
+    return np.zeros(dof)
 
 
 def _parse_tool(table: Table | None) -> np.ndarray:
@@ -223,15 +284,26 @@ def rpy_to_matrix(rpy: np.ndarray) -> np.ndarray:
 
 def _load_urdf_description(path: Path) -> RobotDescription:
     """A URDF arm: kinematics and inertias from the URDF, motors from `<stem>.motors.toml`."""
-    import pinocchio as pin  # the URDF parser; the model itself is built in dlcc.dynamics
-
+    document, moving, unbounded = _check_urdf(read_text(path, MAX_URDF_BYTES), path)
+    model = _urdf_model(document, path)
+    joints = [str(name) for name in model.names[1:]]
+    if model.nq != model.nv or len(joints) != len(moving):
+        raise InputError(path, "joints", joints,
+                         "only revolute, continuous and prismatic 1-DoF joints are supported")
     motor_path = path.with_name(path.stem + ".motors.toml")
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-    except (RuntimeError, ValueError) as exc:
-        raise InputError(path, "<file>", str(path), f"URDF not readable ({exc})") from None
+    if not path_exists(motor_path):
+        raise InputError(motor_path, "<file>", str(motor_path),
+                         f"missing: the motor table of {path.name} must sit beside it, named "
+                         f"{motor_path.name}, for example:\n{motors_template(path, joints)}")
+    q_min = np.array(model.lowerPositionLimit, dtype=float)
+    q_max = np.array(model.upperPositionLimit, dtype=float)
+    for name in unbounded:
+        index = model.joints[model.getJointId(name)].idx_q
+        q_min[index], q_max[index] = -np.inf, np.inf
     root = Table(read_toml(motor_path), motor_path)
-    motors = _parse_motors(root.sub("motors"), model.nv)
+    motor_table = root.sub("motors")
+    armature = _parse_drive_inertia(motor_table, model.nv)
+    motors = _parse_motors(motor_table, model.nv)
     tool_parent = root.string("tool_frame", model.frames[-1].name)
     if not model.existFrame(tool_parent):
         raise root.error("tool_frame", tool_parent, "no frame of that name in the URDF")
@@ -239,14 +311,183 @@ def _load_urdf_description(path: Path) -> RobotDescription:
     tool = _parse_tool(root.sub("tool", required=False))
     description = root.string("description", f"URDF robot {path.name}")
     root.finish()
-    if model.nq != model.nv:
-        raise InputError(path, "joints", model.nq, "only revolute/prismatic 1-DoF joints supported")
     return RobotDescription(
         name=path.stem, description=description, source=str(path), links=(),
-        q_min=np.array(model.lowerPositionLimit), q_max=np.array(model.upperPositionLimit),
-        qd_max=np.array(model.velocityLimit), motors=motors, gravity=gravity, tool=tool,
-        urdf_path=path, tool_parent=tool_parent, file=str(path),
+        q_min=q_min, q_max=q_max, qd_max=np.array(model.velocityLimit), motors=motors,
+        gravity=gravity, tool=tool, urdf_path=path, tool_parent=tool_parent, file=str(path),
+        urdf_xml=document, urdf_armature=armature,
     )
+
+
+def motors_template(path: Path, joints: list[str]) -> str:
+    """A commented `<stem>.motors.toml` for the URDF at path with these moving joints."""
+    each = f"one value per joint, in the order {', '.join(joints)}"
+    return "\n".join([
+        f"    # {path.stem}.motors.toml, beside {path.name}",
+        f'    description = "..."             # optional, default "URDF robot {path.name}"',
+        "    tool_frame = \"...\"              # optional: URDF frame carrying the tool "
+        "(default: the last)",
+        "    gravity = [0.0, 0.0, -9.81]     # optional, m/s^2 in the base frame",
+        "    [motors]",
+        f"    stall_torque = [...]            # Us in N m, {each}",
+        f"    no_load_speed = [...]           # ws in rad/s, {each}",
+        "    armature = [...]                # optional: reflected rotor inertia, kg m^2",
+        "    # or rotor_inertia = [...] (kg m^2) with gear_ratio = [...]:",
+        "    #    armature = rotor_inertia * gear_ratio^2",
+        "    [tool]                          # optional: tool frame in tool_frame",
+        "    translation = [0.0, 0.0, 0.0]   # m",
+        "    rpy = [0.0, 0.0, 0.0]           # rad",
+    ])
+
+
+def _attribute_numbers(source: Path, where: str, element: ET.Element | None, attribute: str,
+                       count: int, default: list[float] | None = None) -> np.ndarray:
+    """`count` plain decimals from a URDF attribute ("0 0 1"), or the default if absent."""
+    text = None if element is None else element.get(attribute)
+    field_name = f"{where} {attribute}"
+    if text is None:
+        if default is None:
+            raise InputError(source, field_name, None, "is required")
+        return np.array(default, dtype=float)
+    parts = re.split(r"[ \t\r\n]+", text.strip(" \t\r\n"))
+    if len(parts) != count:
+        raise InputError(source, field_name, text, f"must have {count} numbers")
+    return np.array([parse_decimal(source, field_name, part) for part in parts])
+
+
+def _check_urdf_link(source: Path, link: ET.Element) -> None:
+    where = f"link '{link.get('name')}' inertial"
+    inertial = link.find("inertial")
+    if inertial is None:
+        return  # a massless link
+    origin = inertial.find("origin")
+    _attribute_numbers(source, f"{where} origin", origin, "xyz", 3, [0.0, 0.0, 0.0])
+    _attribute_numbers(source, f"{where} origin", origin, "rpy", 3, [0.0, 0.0, 0.0])
+    mass_element = inertial.find("mass")
+    if mass_element is None:
+        raise InputError(source, f"{where} mass", None, "is required")
+    mass = float(_attribute_numbers(source, f"{where} mass", mass_element, "value", 1)[0])
+    check_number(str(source), f"{where} mass value", mass, minimum=0.0)
+    element = inertial.find("inertia")
+    if element is None:
+        raise InputError(source, f"{where} inertia", None, "is required")
+    i = {key: float(_attribute_numbers(source, f"{where} inertia", element, key, 1)[0])
+         for key in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    tensor = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
+                       [i["ixz"], i["iyz"], i["izz"]]])
+    check_inertia(str(source), f"{where} inertia", tensor)
+    _warn_if_impossible(tensor, source, f"link '{link.get('name')}' has an inertia tensor")
+
+
+def _check_urdf_joint(source: Path, joint: ET.Element) -> str:
+    """Check one URDF joint; make a continuous joint revolute; return its (checked) type."""
+    name = joint.get("name")
+    where = f"joint '{name}'"
+    if not name:
+        raise InputError(source, "joint name", name, "every joint needs a name")
+    kind = joint.get("type")
+    if kind not in URDF_JOINT_TYPES:
+        raise InputError(source, f"{where} type", kind,
+                         f"dlcc takes {', '.join(URDF_JOINT_TYPES)} joints")
+    origin = joint.find("origin")
+    _attribute_numbers(source, f"{where} origin", origin, "xyz", 3, [0.0, 0.0, 0.0])
+    _attribute_numbers(source, f"{where} origin", origin, "rpy", 3, [0.0, 0.0, 0.0])
+    if kind == "fixed":
+        return kind
+    axis = _attribute_numbers(source, f"{where} axis", joint.find("axis"), "xyz", 3,
+                              [1.0, 0.0, 0.0])
+    if not np.linalg.norm(axis) > 0.0:
+        raise InputError(source, f"{where} axis xyz", axis.tolist(), "joint axis must be non-zero")
+    limit = joint.find("limit")
+    if limit is None:
+        raise InputError(source, f"{where} limit", None,
+                         "a moving joint needs <limit effort=... velocity=...> (and lower < "
+                         "upper unless it is continuous)")
+    velocity = float(_attribute_numbers(source, f"{where} limit", limit, "velocity", 1)[0])
+    check_number(str(source), f"{where} limit velocity", velocity, exclusive_minimum=0.0)
+    effort = float(_attribute_numbers(source, f"{where} limit", limit, "effort", 1)[0])
+    check_number(str(source), f"{where} limit effort", effort, minimum=0.0)
+    if kind == "continuous":
+        # Pinocchio makes a continuous joint a (cos, sin) unit-circle joint with nq = 2; dlcc
+        # wants q in R^n, so it becomes revolute here and its limits +-inf in the model.
+        joint.set("type", "revolute")
+        limit.set("lower", "-1")
+        limit.set("upper", "1")
+        return kind
+    lower = float(_attribute_numbers(source, f"{where} limit", limit, "lower", 1, [0.0])[0])
+    upper = float(_attribute_numbers(source, f"{where} limit", limit, "upper", 1, [0.0])[0])
+    if not lower < upper:
+        raise InputError(source, f"{where} limit lower", lower,
+                         f"lower joint limit must be < upper limit {upper}")
+    return kind
+
+
+def _check_urdf(text: str, source: Path) -> tuple[str, list[str], list[str]]:
+    """Validate a URDF's values; returns (document with continuous joints made revolute,
+    moving joint names, continuous joint names)."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise InputError(source, "<file>", str(source), f"not valid XML ({exc})") from None
+    if root.tag != "robot":
+        raise InputError(source, "<root>", root.tag, "a URDF's root element must be <robot>")
+    for link in root.findall("link"):
+        _check_urdf_link(source, link)
+    moving, unbounded = [], []
+    for joint in root.findall("joint"):
+        kind = _check_urdf_joint(source, joint)
+        if kind != "fixed":
+            moving.append(joint.get("name"))
+        if kind == "continuous":
+            unbounded.append(joint.get("name"))
+    if not moving:
+        raise InputError(source, "joints", 0, "needs at least one moving joint")
+    check_joint_count(source, "joints", len(moving))
+    return ET.tostring(root, encoding="unicode"), moving, unbounded
+
+
+@contextmanager
+def _stderr_captured(lines: list[str]):
+    """Collect what C++ code writes to file descriptor 2 (urdfdom's error lines)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            capture.seek(0)
+            lines.extend(capture.read().decode("utf-8", "replace").splitlines())
+
+
+def _urdf_model(document: str, source: Path):
+    """Pinocchio model of a checked URDF document; any urdfdom complaint refuses it."""
+    import pinocchio as pin  # the URDF parser; the model itself is built in dlcc.dynamics
+
+    complaints: list[str] = []
+    try:
+        with _stderr_captured(complaints):
+            model = pin.buildModelFromXML(document)
+    except (RuntimeError, ValueError) as exc:
+        raise InputError(source, "<file>", str(source), f"URDF not readable ({exc})") from None
+    errors = [line.strip() for line in complaints if line.strip()]
+    if errors:
+        raise InputError(source, "<file>", str(source),
+                         f"URDF parser reported: {' '.join(errors)[:400]}")
+    return model
+
+
+def build_urdf_model(robot: RobotDescription):
+    """The Pinocchio model of a URDF robot: its checked document, limits and rotor inertia."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromXML(robot.urdf_xml)
+    model.lowerPositionLimit = np.array(robot.q_min, dtype=float)
+    model.upperPositionLimit = np.array(robot.q_max, dtype=float)
+    model.armature = np.array(robot.urdf_armature, dtype=float)
+    return model
 
 
 def make_payload(mass_kg: float, com: np.ndarray | None = None,

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.dynamics import RigidBodyModel
+from dlcc.errors import InputError
 from dlcc.kinematics import solve_ik
 from dlcc.model import RobotDescription, load_description, make_payload, with_payload
 
@@ -36,4 +37,28 @@ def load_robot(name_or_path: str | Path | RobotDescription, payload_kg: float = 
     description = (name_or_path if isinstance(name_or_path, RobotDescription)
                    else load_description(name_or_path))
     payload = make_payload(payload_kg, payload_com, payload_inertia)
-    return Robot(with_payload(description, payload))
+    robot = Robot(with_payload(description, payload))
+    check_dynamics(robot)
+    return robot
+
+
+def check_dynamics(robot: Robot) -> None:
+    """Refuse a robot whose M(q) or G(q) at a probe configuration is non-finite or M(q) not
+    positive definite (overflowing lengths or masses, a joint that moves nothing)."""
+    description = robot.description
+    q = np.clip(np.zeros(robot.dof), description.q_min, description.q_max)
+    with np.errstate(all="ignore"):
+        mass, gravity = robot.mass_matrix(q), robot.gravity(q)
+        tool = robot.tool_position(q)
+    where = f"at the probe configuration q = {np.round(q, 4).tolist()} rad"
+    if not (np.all(np.isfinite(mass)) and np.all(np.isfinite(gravity))
+            and np.all(np.isfinite(tool))):
+        raise InputError(description.file, "<robot>", description.name,
+                         f"M(q), G(q) or the tool position is not finite {where} (lengths, "
+                         "masses or inertias too large)")
+    try:
+        np.linalg.cholesky(mass)
+    except np.linalg.LinAlgError:
+        raise InputError(description.file, "<robot>", description.name,
+                         f"M(q) is not positive definite {where}: some joint moves no mass "
+                         "and has no armature") from None

@@ -1,12 +1,18 @@
-"""Validation helpers for the TOML data files (robots, scenarios).
+"""Validation helpers for every file dlcc reads (robots, scenarios, URDFs, CSVs, run folders).
 
-Every check raises :class:`dlcc.errors.InputError` naming the file, the field, the
-value and the rule, so a typo or a wrong number never passes silently.
+Every check raises :class:`dlcc.errors.InputError` naming the file, the field, the value and
+the rule, so a typo or a wrong number never passes silently. Files are opened only when they
+are regular files below a size cap, and read as strict UTF-8; TOML number fields take TOML
+numbers only (no strings, no booleans); text numbers (CSV cells, URDF attributes) are plain
+ASCII decimals.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -15,16 +21,81 @@ import numpy as np
 
 from dlcc.errors import InputError
 
+MAX_TOML_BYTES = 1 << 20  # 1 MiB: a robot or scenario file is a few KiB
+MAX_JSON_BYTES = 16 << 20  # a run's summary.json
+MAX_URDF_BYTES = 16 << 20
+MAX_CSV_BYTES = 256 << 20  # a measured joint log: about 3 million rows
 
-def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, turning syntax errors into an InputError."""
+# A plain decimal: ASCII digits, optional sign, point and exponent (no "_", no "nan"/"inf",
+# no non-ASCII digits or spaces, which Python's float() would all accept).
+DECIMAL = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def path_exists(path: str | Path) -> bool:
+    """True if path names an existing file system entry (False for unusable names)."""
     try:
-        with open(path, "rb") as handle:
-            return tomllib.load(handle)
+        return Path(path).exists()
+    except (OSError, ValueError):  # a name too long, or with a NUL byte
+        return False
+
+
+def read_bytes(path: str | Path, max_bytes: int) -> bytes:
+    """The content of a regular file of at most max_bytes bytes, or an InputError."""
+    path = Path(path)
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it.
+        handle = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except FileNotFoundError:
         raise InputError(path, "<file>", str(path), "file does not exist") from None
+    except (OSError, ValueError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        raise InputError(path, "<file>", str(path), f"cannot be opened ({reason})") from None
+    with os.fdopen(handle, "rb") as stream:
+        info = os.fstat(stream.fileno())
+        if stat.S_ISDIR(info.st_mode):
+            raise InputError(path, "<file>", str(path), "is a directory, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise InputError(path, "<file>", str(path),
+                             "not a regular file (devices, FIFOs and sockets are not read)")
+        data = stream.read(max_bytes + 1)
+    if len(data) > max_bytes:
+        raise InputError(path, "<file>", str(path),
+                         f"larger than the {max_bytes} bytes allowed for this kind of file")
+    return data
+
+
+def read_text(path: str | Path, max_bytes: int) -> str:
+    """A regular file's content as strict UTF-8 text (at most max_bytes bytes)."""
+    data = read_bytes(path, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise InputError(path, f"line {line}", data[exc.start:exc.end],
+                         "not valid UTF-8 text") from None
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file, turning syntax errors into an InputError."""
+    text = read_text(path, MAX_TOML_BYTES)
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(path, "<file>", str(path), f"not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(path, "<file>", str(path), "arrays or tables nested too deeply") from None
+
+
+def parse_decimal(source: str | Path, field: str, text: str) -> float:
+    """A finite number written as a plain ASCII decimal (surrounding spaces allowed)."""
+    stripped = text.strip(" \t\r\n")
+    if not DECIMAL.fullmatch(stripped):
+        raise InputError(source, field, text, "must be a plain decimal number (ASCII digits, "
+                         "optional sign, decimal point and exponent)")
+    value = float(stripped)
+    if not math.isfinite(value):
+        raise InputError(source, field, text, "must be finite")
+    return value
 
 
 class Table:
@@ -117,6 +188,12 @@ class Table:
             )
 
 
+def is_number(value: Any) -> bool:
+    """True for a real number (TOML int or float, or a numpy scalar); False for a bool."""
+    return (not isinstance(value, bool | np.bool_)
+            and isinstance(value, int | float | np.integer | np.floating))
+
+
 def check_number(
     source: str,
     field: str,
@@ -126,9 +203,12 @@ def check_number(
     maximum: float | None = None,
 ) -> float:
     """Return value as a finite float within the given bounds, or raise InputError."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if not is_number(value):
         raise InputError(source, field, value, "must be a number")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        value = math.copysign(math.inf, value)
     if not math.isfinite(value):
         raise InputError(source, field, value, "must be finite")
     if minimum is not None and value < minimum:
@@ -140,17 +220,39 @@ def check_number(
     return value
 
 
+def _shape_error(source: str, field: str, value: Any, shape: tuple[int, ...]) -> InputError:
+    wanted = " x ".join("N" if s == -1 else str(s) for s in shape)
+    return InputError(source, field, value, f"must have {wanted} numbers")
+
+
+def _check_nested(source: str, field: str, value: Any, item: Any,
+                  shape: tuple[int, ...]) -> None:
+    """Walk nested lists exactly len(shape) deep: every leaf a number, every length as asked."""
+    if not shape:
+        if not is_number(item):
+            raise InputError(source, field, value,
+                             f"must be an array of numbers ({item!r} is not a number)")
+        return
+    if not isinstance(item, list | tuple) or shape[0] not in (-1, len(item)):
+        raise _shape_error(source, field, value, shape)
+    for element in item:
+        _check_nested(source, field, value, element, shape[1:])
+
+
 def check_array(source: str, field: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Return value as a finite float array of the given shape (-1 = any length)."""
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "iuf":
+            raise InputError(source, field, value, "must be an array of numbers")
+        if value.ndim != len(shape) or any(
+                want not in (-1, got) for want, got in zip(shape, value.shape, strict=True)):
+            raise _shape_error(source, field, value, shape)
+    else:
+        _check_nested(source, field, value, value, shape)
     try:
         array = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(source, field, value, "must be an array of numbers") from None
-    if isinstance(value, str) or array.ndim != len(shape) or any(
-        want not in (-1, got) for want, got in zip(shape, array.shape, strict=True)
-    ):
-        wanted = " x ".join("N" if s == -1 else str(s) for s in shape)
-        raise InputError(source, field, value, f"must have {wanted} numbers")
+    except OverflowError:  # an integer beyond the float range
+        raise InputError(source, field, value, "must be finite numbers") from None
     if not np.all(np.isfinite(array)):
         raise InputError(source, field, value, "must be finite numbers")
     return array
