@@ -16,13 +16,21 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.schema import Table, read_toml
+from dlcc.schema import Table, path_exists, read_toml
 from dlcc.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "nominal")
 INTEGRATORS = ("rk4", "adaptive")
 PLANTS = ("dlcc", "mujoco")
 TRAJECTORIES = ("point-to-point", "circle")
+# Every sample costs about 350 bytes of arrays and 1 KB of timeseries.csv: 1e6 steps (1000 s
+# at 1 ms) is about 0.35 GB in memory, refused before anything is allocated.
+MAX_STEPS = 1_000_000
+MAX_MOTION_S = 1e6  # s: longest motion (PTP duration, circle period, ramp)
+MAX_NAME_LENGTH = 200
+MAX_TRADEOFF_POINTS = 1000
+MIN_RESOLUTION_KG = 1e-6
+MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
 
 
 @dataclass(frozen=True)
@@ -139,14 +147,16 @@ def bundled_scenarios() -> dict[str, str]:
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario by bundled name or path."""
     candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" or candidate.exists():
-        path = candidate
+    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
+        path = candidate  # read_toml says what is wrong with it, if anything
     else:
-        entry = resources.files("dlcc.scenarios") / f"{name_or_path}.toml"
-        if not entry.is_file():
+        names = [e.name[:-5] for e in resources.files("dlcc.scenarios").iterdir()
+                 if e.name.endswith(".toml")]
+        if str(name_or_path) not in names:
             raise InputError("scenario", "name", str(name_or_path),
-                             f"not a bundled scenario ({', '.join(bundled_scenarios())}) "
+                             f"not a bundled scenario ({', '.join(sorted(names))}) "
                              "nor an existing .toml file")
+        entry = resources.files("dlcc.scenarios") / f"{name_or_path}.toml"
         with resources.as_file(entry) as resolved:
             path = Path(resolved)
     return parse_scenario(read_toml(path), path)
@@ -156,18 +166,26 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
     """Validate a scenario table (as read from TOML)."""
     root = Table(data, source)
     robot = root.string("robot", "seed6r")
+    if not robot:
+        raise root.error("robot", robot, "must name a bundled robot or a .toml/.urdf file")
     local = Path(source).parent / robot
-    if robot.endswith((".toml", ".urdf")) and local.exists():
+    if robot.endswith((".toml", ".urdf")) and path_exists(local):
         robot = str(local)
     duration = root.number("duration", exclusive_minimum=0.0)
-    step = root.number("step", 0.001, exclusive_minimum=0.0)
-    control_period = root.number("control_period", step, exclusive_minimum=0.0)
+    step = root.number("step", 0.001, exclusive_minimum=0.0, maximum=duration)
+    steps = math.ceil(duration / step - 1e-9)
+    if steps > MAX_STEPS:
+        raise root.error("step", step, f"duration {duration:g} s / step {step:g} s = {steps:.4g} "
+                         f"steps; at most {MAX_STEPS} steps (about 0.35 GB) are simulated: "
+                         "use a longer step or a shorter duration")
+    control_period = root.number("control_period", step, exclusive_minimum=0.0,
+                                 maximum=duration)
     ratio = control_period / step
     if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
         raise root.error("control_period", control_period,
                          f"must be a whole multiple of step = {step} s")
     scenario = Scenario(
-        name=root.string("name"),
+        name=_name(root),
         description=root.string("description", ""),
         robot=robot,
         payload_kg=root.number("payload_kg", 0.0, minimum=0.0),
@@ -177,10 +195,11 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         integrator=root.string("integrator", "rk4", INTEGRATORS),
         error_bound_m=root.number("error_bound_m", 0.010, exclusive_minimum=0.0),
         controller=_controller(root.sub("controller")),
-        trajectory=_trajectory(root.sub("trajectory")),
+        trajectory=_trajectory(root.sub("trajectory"), step),
         plant=_plant(root.sub("plant", required=False)),
         sensors=_sensors(root.sub("sensors", required=False)),
-        control_delay_samples=root.integer("control_delay_samples", 0, minimum=0),
+        control_delay_samples=root.integer("control_delay_samples", 0, minimum=0,
+                                           maximum=steps // int(round(ratio))),
         initial_joint_offset=(root.array("initial_joint_offset", (6,))
                               if root.has("initial_joint_offset") else None),
         speed_limit_factor=root.number("speed_limit_factor", 3.0, exclusive_minimum=0.0),
@@ -190,6 +209,13 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
     )
     root.finish()
     return scenario
+
+
+def _name(root: Table) -> str:
+    name = root.string("name")
+    if not name or len(name) > MAX_NAME_LENGTH or not name.isprintable():
+        raise root.error("name", name, f"must be 1 to {MAX_NAME_LENGTH} printable characters")
+    return name
 
 
 def _per_joint(table: Table, key: str, default=..., positive: bool = True) -> np.ndarray:
@@ -204,6 +230,16 @@ def _per_joint(table: Table, key: str, default=..., positive: bool = True) -> np
     return array
 
 
+def _frequency_gains(table: Table, wn: np.ndarray, zeta) -> tuple[np.ndarray, np.ndarray]:
+    """Kp = wn^2 (1/s^2) and Kd = 2 zeta wn (1/s), refused if they overflow."""
+    with np.errstate(over="ignore"):
+        kp, kd = wn**2, 2.0 * zeta * wn
+    if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))):
+        raise table.error("natural_frequency", wn.tolist(),
+                          "the gains Kp = wn^2, Kd = 2 zeta wn overflow: too large")
+    return kp, kd
+
+
 def _controller(table: Table) -> ControllerSpec:
     has_frequency = table.has("natural_frequency")
     has_gains = table.has("kp") or table.has("kd")
@@ -213,7 +249,13 @@ def _controller(table: Table) -> ControllerSpec:
     if has_frequency:
         wn = _per_joint(table, "natural_frequency", positive=False)
         zeta = _per_joint(table, "damping_ratio", 1.0, positive=False)
-        kp, kd = wn**2, 2.0 * zeta * wn
+        for key, values in (("natural_frequency", wn), ("damping_ratio", zeta)):
+            if np.any(values <= 0):  # wn = -15, zeta = -1 would give Kp 225, Kd 30
+                joint = int(np.flatnonzero(values <= 0)[0])
+                raise table.error(key, values.tolist(), f"joint {joint + 1}: must be > 0 "
+                                  "(s^2 + 2 zeta wn s + wn^2 = 0 must have both roots in the "
+                                  "open left half plane with wn > 0 and zeta > 0)")
+        kp, kd = _frequency_gains(table, wn, zeta)
     else:
         kp = _per_joint(table, "kp", positive=False)
         kd = _per_joint(table, "kd", positive=False)
@@ -242,12 +284,12 @@ def _endpoint(table: Table, key: str) -> Endpoint:
     return point
 
 
-def _trajectory(table: Table) -> PointToPointSpec | CircleSpec:
+def _trajectory(table: Table, step: float) -> PointToPointSpec | CircleSpec:
     kind = table.string("type", choices=TRAJECTORIES)
     if kind == "point-to-point":
         spec = PointToPointSpec(
             start=_endpoint(table, "start"), goal=_endpoint(table, "goal"),
-            duration=table.number("duration", exclusive_minimum=0.0),
+            duration=table.number("duration", minimum=step, maximum=MAX_MOTION_S),
             profile=table.string("profile", "quintic", ("quintic", "cubic", "trapezoidal")),
             blend=table.number("blend", 0.25, exclusive_minimum=0.0, maximum=0.5),
         )
@@ -259,10 +301,10 @@ def _trajectory(table: Table) -> PointToPointSpec | CircleSpec:
             centre=table.array("centre", (3,)),
             radius=table.number("radius", exclusive_minimum=0.0),
             normal=normal,
-            period=table.number("period", exclusive_minimum=0.0),
+            period=table.number("period", minimum=step, maximum=MAX_MOTION_S),
             orientation_q=table.array("orientation_q", (6,)),
             start_angle=table.number("start_angle", 0.0),
-            ramp_time=table.number("ramp_time", 0.0, minimum=0.0),
+            ramp_time=table.number("ramp_time", 0.0, minimum=0.0, maximum=MAX_MOTION_S),
             singularity_condition=table.number("singularity_condition", 1e3,
                                                exclusive_minimum=1.0),
         )
@@ -306,10 +348,15 @@ def _capacity(table: Table | None) -> CapacitySpec:
         start_kg=table.number("start_kg", 0.1, minimum=0.0),
         step_kg=table.number("step_kg", 0.1, exclusive_minimum=0.0),
         ceiling_kg=table.number("ceiling_kg", 5.0, exclusive_minimum=0.0),
-        resolution_kg=table.number("resolution_kg", 0.001, exclusive_minimum=0.0),
+        resolution_kg=table.number("resolution_kg", 0.001, minimum=MIN_RESOLUTION_KG),
     )
     if spec.start_kg > spec.ceiling_kg:
         raise table.error("start_kg", spec.start_kg, f"must be <= ceiling_kg = {spec.ceiling_kg}")
+    coarse = spec.ceiling_kg / spec.step_kg
+    if coarse > MAX_COARSE_STEPS:
+        raise table.error("step_kg", spec.step_kg,
+                          f"ceiling_kg / step_kg = {coarse:.4g} coarse steps; at most "
+                          f"{MAX_COARSE_STEPS}")
     table.finish()
     return spec
 
@@ -323,6 +370,11 @@ def _tradeoff(table: Table | None) -> TradeoffSpec:
         if len(array) == 0 or np.any(array <= 0):
             raise table.error(key, array.tolist(), "needs one or more values, all > 0")
         values[key] = tuple(float(v) for v in array)
+    points = len(values["natural_frequency"]) * len(values["damping_ratio"])
+    if points > MAX_TRADEOFF_POINTS:
+        raise table.error("natural_frequency", points,
+                          f"{points} gain points; at most {MAX_TRADEOFF_POINTS}")
+    _frequency_gains(table, np.array(values["natural_frequency"]), max(values["damping_ratio"]))
     spec = TradeoffSpec(capacity=table.boolean("capacity", True), **values)
     table.finish()
     return spec

@@ -165,12 +165,15 @@ class Table:
         value = self.raw(key, default)
         return check_number(self.source, self.name(key), value, minimum, exclusive_minimum, maximum)
 
-    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
+    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None,
+                maximum: int | None = None) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise self.error(key, value, "must be a whole number")
         if minimum is not None and value < minimum:
             raise self.error(key, value, f"must be >= {minimum}")
+        if maximum is not None and value > maximum:
+            raise self.error(key, value, f"must be <= {maximum}")
         return value
 
     def array(self, key: str, shape: tuple[int, ...], default: Any = ...) -> np.ndarray:
