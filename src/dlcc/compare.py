@@ -11,15 +11,24 @@ Cartesian differences (max, RMS, final) are reported.
 from __future__ import annotations
 
 import csv
+import io
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from dlcc.errors import InputError
+from dlcc.output import MANIFEST
 from dlcc.robot import Robot, load_robot
+from dlcc.schema import (
+    MAX_CSV_BYTES,
+    MAX_JSON_BYTES,
+    check_array,
+    check_number,
+    parse_decimal,
+    read_text,
+)
 
 TIME_COLUMN = "t_s"
 JOINT_COLUMNS = tuple(f"q{j}_rad" for j in range(1, 7))
@@ -36,44 +45,39 @@ class JointLog:
 def load_joint_log(path: str | Path) -> JointLog:
     """Read a measured (or simulated) joint-angle CSV; errors name the line and column."""
     path = Path(path)
+    rows = csv.reader(io.StringIO(read_text(path, MAX_CSV_BYTES), newline=""))
     try:
-        handle = open(path, newline="")
-    except OSError as exc:
-        raise InputError(path, "<file>", str(path), f"cannot be read ({exc.strerror})") from None
-    with handle:
-        rows = csv.reader(handle)
-        header = next(rows, None)
-        if header is None:
-            raise InputError(path, "line 1", "", "empty file: needs a header line naming "
-                             f"{TIME_COLUMN}, {', '.join(JOINT_COLUMNS)}")
-        header = [name.strip() for name in header]
-        missing = [c for c in (TIME_COLUMN, *JOINT_COLUMNS) if c not in header]
-        if missing:
-            raise InputError(path, "line 1 (header)", ",".join(header),
-                             f"missing column {missing[0]} (needs {TIME_COLUMN}, "
-                             f"{', '.join(JOINT_COLUMNS)})")
-        wanted = [header.index(c) for c in (TIME_COLUMN, *JOINT_COLUMNS)]
-        values = []
-        for line, row in enumerate(rows, start=2):
-            if not row or all(not cell.strip() for cell in row):
-                continue
-            if len(row) != len(header):
-                raise InputError(path, f"line {line}", ",".join(row),
-                                 f"has {len(row)} cells, the header has {len(header)}")
-            record = []
-            for index in wanted:
-                try:
-                    number = float(row[index])
-                except ValueError:
-                    number = math.nan
-                if not math.isfinite(number):
-                    raise InputError(path, f"line {line}, column {header[index]}", row[index],
-                                     "must be a finite number")
-                record.append(number)
-            if values and record[0] <= values[-1][0]:
-                raise InputError(path, f"line {line}, column {TIME_COLUMN}", record[0],
-                                 f"time must increase (previous row: {values[-1][0]})")
-            values.append(record)
+        return _parse_joint_log(path, rows)
+    except csv.Error as exc:
+        raise InputError(path, f"line {rows.line_num}", "", f"not valid CSV ({exc})") from None
+
+
+def _parse_joint_log(path: Path, rows) -> JointLog:
+    header = next(rows, None)
+    if header is None:
+        raise InputError(path, "line 1", "", "empty file: needs a header line naming "
+                         f"{TIME_COLUMN}, {', '.join(JOINT_COLUMNS)}")
+    header = [name.strip() for name in header]
+    missing = [c for c in (TIME_COLUMN, *JOINT_COLUMNS) if c not in header]
+    if missing:
+        raise InputError(path, "line 1 (header)", ",".join(header),
+                         f"missing column {missing[0]} (needs {TIME_COLUMN}, "
+                         f"{', '.join(JOINT_COLUMNS)})")
+    wanted = [header.index(c) for c in (TIME_COLUMN, *JOINT_COLUMNS)]
+    values = []
+    for row in rows:
+        line = rows.line_num
+        if not row or all(not cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            raise InputError(path, f"line {line}", ",".join(row),
+                             f"has {len(row)} cells, the header has {len(header)}")
+        record = [parse_decimal(path, f"line {line}, column {header[index]}", row[index])
+                  for index in wanted]
+        if values and record[0] <= values[-1][0]:
+            raise InputError(path, f"line {line}, column {TIME_COLUMN}", record[0],
+                             f"time must increase (previous row: {values[-1][0]})")
+        values.append(record)
     if len(values) < 2:
         raise InputError(path, "rows", len(values), "needs at least two data rows")
     data = np.array(values)
@@ -135,21 +139,33 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
 def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     """Compare a `dlcc simulate` output folder with a measured joint-angle CSV."""
     run_dir = Path(run_dir)
+    if not (run_dir / MANIFEST).is_file():
+        raise InputError(run_dir, "<folder>", str(run_dir),
+                         f"not a complete dlcc run folder (no {MANIFEST}, which dlcc simulate "
+                         "writes when it has written everything)")
     summary_path = run_dir / "summary.json"
     try:
-        run_summary = json.loads(summary_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        run_summary = json.loads(read_text(summary_path, MAX_JSON_BYTES))
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise InputError(summary_path, "<file>", str(summary_path),
-                         f"not a dlcc run folder (summary.json unreadable: {exc})") from None
+                         f"not valid JSON ({exc})") from None
+    if not isinstance(run_summary, dict):
+        raise InputError(summary_path, "<root>", run_summary, "must be a JSON object")
     for key in ("robot", "payload_kg"):
         if key not in run_summary:
             raise InputError(summary_path, key, None, "missing: not a dlcc simulate summary")
-    robot = load_robot(run_summary["robot"], payload_kg=run_summary["payload_kg"])
+    if not isinstance(run_summary["robot"], str) or not run_summary["robot"]:
+        raise InputError(summary_path, "robot", run_summary["robot"],
+                         "must be a robot name or file (a string)")
+    payload_kg = check_number(str(summary_path), "payload_kg", run_summary["payload_kg"],
+                              minimum=0.0)
+    target = run_summary.get("goal_position_m")
+    if target is not None:
+        target = check_array(str(summary_path), "goal_position_m", target, (3,))
+    robot = load_robot(run_summary["robot"], payload_kg=payload_kg)
     simulated = load_joint_log(run_dir / "timeseries.csv")
     measured = load_joint_log(measured_path)
-    target = run_summary.get("goal_position_m")
-    comparison = compare_logs(robot, simulated, measured,
-                              None if target is None else np.asarray(target))
+    comparison = compare_logs(robot, simulated, measured, target)
     comparison.summary.update({"run_dir": str(run_dir), "measured": str(measured_path),
                                "robot": run_summary["robot"],
                                "payload_kg": run_summary["payload_kg"]})

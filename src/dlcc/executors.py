@@ -6,12 +6,23 @@ managers. The function and items must be picklable for the process and Dask exec
 
 from __future__ import annotations
 
+import asyncio
 import multiprocessing
+import os
+import re
 import signal
+import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 
 from dlcc.errors import InputError
+from dlcc.schema import check_number, parse_decimal
+
+CONNECT_TIMEOUT_ENV = "DLCC_CONNECT_TIMEOUT_S"
+DEFAULT_CONNECT_TIMEOUT_S = 10.0
+MAX_CONNECT_TIMEOUT_S = 3600.0
+_ADDRESS = re.compile(r"(?:tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
+                      r"(?::([0-9]{1,5}))?")
 
 
 class SerialExecutor:
@@ -54,15 +65,74 @@ class ProcessExecutor:
         self.pool.shutdown(wait=True, cancel_futures=True)
 
 
-class DaskExecutor:
-    """Tasks on a dask.distributed cluster given by its scheduler address (tcp://host:port)."""
+def check_scheduler_address(address: str) -> str:
+    """A Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT, or an InputError."""
+    match = _ADDRESS.fullmatch(address) if isinstance(address, str) else None
+    if match is None or (match.group(2) is not None and not 0 < int(match.group(2)) < 65536):
+        raise InputError("command line", "--scheduler", address,
+                         "must be a Dask scheduler address tcp://HOST:PORT or tls://HOST:PORT "
+                         "(HOST a name, an IPv4 address or [IPv6]; PORT 1-65535)")
+    return address
 
-    def __init__(self, scheduler: str):
+
+def connect_timeout_s() -> float:
+    """Seconds to wait for a Dask scheduler: $DLCC_CONNECT_TIMEOUT_S, default 10 s."""
+    text = os.environ.get(CONNECT_TIMEOUT_ENV)
+    if text is None:
+        return DEFAULT_CONNECT_TIMEOUT_S
+    return check_number("environment", CONNECT_TIMEOUT_ENV,
+                        parse_decimal("environment", CONNECT_TIMEOUT_ENV, text),
+                        exclusive_minimum=0.0, maximum=MAX_CONNECT_TIMEOUT_S)
+
+
+def _handshake(address: str, timeout_s: float) -> None:
+    """Connect to the scheduler and read its handshake, all within timeout_s.
+
+    distributed bounds the TCP connect but not the handshake read that follows it, so a port
+    that accepts and never answers would hang Client() for ever; this probe is bounded in a
+    thread of its own.
+    """
+    from distributed.comm import connect
+
+    async def probe() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout_s), timeout_s)
+        await comm.close()
+
+    failure: list[BaseException] = []
+
+    def target() -> None:
+        try:
+            asyncio.run(probe())
+        except BaseException as exc:  # reported to the caller below
+            failure.append(exc)
+
+    thread = threading.Thread(target=target, name="dlcc-scheduler-probe", daemon=True)
+    thread.start()
+    thread.join(timeout_s + 1.0)
+    if thread.is_alive() or (failure and isinstance(failure[0], asyncio.TimeoutError)):
+        raise InputError("command line", "--scheduler", address,
+                         f"no answer from a Dask scheduler within {timeout_s:g} s "
+                         f"(${CONNECT_TIMEOUT_ENV} sets the wait)")
+    if failure:
+        raise InputError("command line", "--scheduler", address,
+                         f"cannot connect to the Dask scheduler ({failure[0]})")
+
+
+class DaskExecutor:
+    """Tasks on a dask.distributed cluster given by its scheduler address (tcp://host:port).
+
+    Connecting waits at most timeout_s (default: connect_timeout_s()).
+    """
+
+    def __init__(self, scheduler: str, timeout_s: float | None = None):
         from distributed import Client
 
+        address = check_scheduler_address(scheduler)
+        timeout = connect_timeout_s() if timeout_s is None else timeout_s
+        _handshake(address, timeout)
         try:
-            self.client = Client(scheduler, timeout=30)
-        except OSError as exc:  # unreachable: a message (CLI exit 2), not a traceback
+            self.client = Client(address, timeout=timeout)
+        except Exception as exc:  # unreachable after all: a message (exit 2), not a traceback
             raise InputError("command line", "--scheduler", scheduler,
                              f"cannot connect to the Dask scheduler ({exc})") from None
         self.workers = max(1, sum(self.client.nthreads().values()))

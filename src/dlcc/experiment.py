@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.compare import Comparison, compare_run
-from dlcc.output import write_comparison, write_joint_log, write_simulation
+from dlcc.output import staged_folder, write_comparison, write_joint_log, write_simulation
 from dlcc.runner import SimulationResult, simulate
 from dlcc.scenario import PlantSpec, Scenario, load_scenario
 from dlcc.sensors import Sensors
@@ -36,14 +36,17 @@ def run_experiment(scenario: Scenario | str, out: str | Path) -> ExperimentResul
     out = Path(out)
     ideal = replace(scenario, plant=PlantSpec(), sensors=Sensors(), control_delay_samples=0)
     simulation = simulate(ideal)
-    write_simulation(simulation, out / "simulation")
     experiment = simulate(scenario)
-    write_simulation(experiment, out / "experiment")
     encoder = replace(scenario.sensors, velocity_noise=0.0, seed=scenario.sensors.seed + 1)
     measured_q, _ = encoder.measure(np.random.default_rng(encoder.seed), experiment.q,
                                     experiment.qd)
-    measured = write_joint_log(out / "measured.csv", experiment.t, measured_q)
-    comparison = compare_run(out / "simulation", measured)
-    write_comparison(comparison, out / "compare")
+    with staged_folder(out) as stage:  # the four parts appear together or not at all
+        write_simulation(simulation, stage / "simulation")
+        write_simulation(experiment, stage / "experiment")
+        measured = write_joint_log(stage / "measured.csv", experiment.t, measured_q)
+        comparison = compare_run(stage / "simulation", measured)
+        comparison.summary.update({"run_dir": str(out / "simulation"),
+                                   "measured": str(out / "measured.csv")})
+        write_comparison(comparison, stage / "compare")
     return ExperimentResult(simulation=simulation, experiment=experiment,
                             comparison=comparison, out=out)

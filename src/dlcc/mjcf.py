@@ -19,8 +19,6 @@ a MuJoCo plant built from it has the published dynamics.
 
 from __future__ import annotations
 
-import os
-import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -238,17 +236,9 @@ def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
 
 def write_mjcf(export: MjcfExport, path: str | Path) -> Path:
     """Write the MJCF document to `path` atomically (temp file in the same folder, then rename)."""
-    target = Path(path)
-    handle, temp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                    dir=target.parent)
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(export.xml)
-        os.replace(temp, target)
-    except BaseException:
-        Path(temp).unlink(missing_ok=True)
-        raise
-    return target
+    from dlcc.output import atomic_write
+
+    return atomic_write(Path(path), lambda temp: temp.write_text(export.xml, encoding="utf-8"))
 
 
 def compile_exact(robot: RigidBodyModel, friction: JointFriction | None = None, *,

@@ -1,7 +1,12 @@
-"""Result files written atomically: a temporary file in the target folder, then os.replace.
+"""Result files and folders written as a unit, so an interrupted run never leaves a mix.
 
-An interrupted run therefore leaves either the previous file or the complete new one, never a
-half-written file.
+A result folder is written into a hidden staging folder beside it (``.NAME.dlcc-tmp-PID-...``),
+finished with ``dlcc-manifest.json`` (the files it holds), then renamed into place; an earlier
+dlcc folder of that name is swapped out and removed. Single files go through a temporary file
+in the target folder and os.replace. Leftovers of killed runs (those names with the id of a
+process that no longer runs) are removed by the next run writing there. Files and folders get
+the permissions the umask allows. A folder that exists and was not written by dlcc (no
+manifest) is never overwritten.
 """
 
 from __future__ import annotations
@@ -9,26 +14,157 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
-from collections.abc import Callable, Sequence
+import re
+import secrets
+import shutil
+import signal
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
+
+from dlcc.errors import InputError
+
+MANIFEST = "dlcc-manifest.json"
+TEMP_TAG = ".dlcc-tmp-"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_stale(folder: Path, name: str) -> None:
+    """Remove `.name.dlcc-tmp-PID-*` leftovers in folder whose process no longer runs."""
+    prefix = f".{name}{TEMP_TAG}"
+    try:
+        entries = list(Path(folder).iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        if not entry.name.startswith(prefix):
+            continue
+        pid = entry.name[len(prefix):].split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            if entry.is_dir() and not entry.is_symlink():
+                shutil.rmtree(entry, ignore_errors=True)
+            else:
+                entry.unlink(missing_ok=True)
+
+
+def _temp_path(path: Path, suffix: str = "") -> Path:
+    return path.parent / f".{path.name}{TEMP_TAG}{os.getpid()}-{secrets.token_hex(4)}{suffix}"
+
+
+def _cannot_write(path: Path, exc: OSError) -> InputError:
+    return InputError(path, "<output>", str(path), f"cannot be written ({exc.strerror or exc})")
+
+
+def _make_parent(folder: Path) -> None:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _cannot_write(folder, exc) from None
 
 
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     """Call write(temp_path) then move the temporary file onto path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix, dir=path.parent)
-    os.close(handle)
+    if path.is_dir():
+        raise InputError(path, "<output>", str(path), "is a folder; name a file to write")
+    _make_parent(path.parent)
+    remove_stale(path.parent, path.name)
+    temp = _temp_path(path, path.suffix)
     try:
-        write(Path(temp))
+        os.close(os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))  # umask applies
+        write(temp)
         os.replace(temp, path)
+    except OSError as exc:
+        temp.unlink(missing_ok=True)
+        raise _cannot_write(path, exc) from None
     except BaseException:
-        Path(temp).unlink(missing_ok=True)
+        temp.unlink(missing_ok=True)
         raise
     return path
+
+
+def result_folder_name(name: str) -> str:
+    """A scenario name made a safe single folder name (no separators, no leading dot)."""
+    safe = re.sub(r"[^A-Za-z0-9._-]+", "_", name).lstrip(".")[:100]
+    return safe or "run"
+
+
+def check_output_folder(out: Path, source: str = "command line", field: str = "--out") -> None:
+    """Refuse an --out that is a file, or an existing folder dlcc did not write."""
+    out = Path(out)
+    try:
+        if out.is_symlink():
+            raise InputError(source, field, str(out), "is a symbolic link; give a folder")
+        if out.exists() and not out.is_dir():
+            raise InputError(source, field, str(out),
+                             "is an existing file; give a folder (dlcc writes several files)")
+        if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+            raise InputError(source, field, str(out),
+                             f"is an existing folder not written by dlcc (no {MANIFEST}); "
+                             "refusing to overwrite it: give a new or empty folder")
+    except OSError as exc:
+        raise _cannot_write(out, exc) from None
+
+
+@contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """Hold Ctrl-C back for the two renames that swap a finished folder into place."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+@contextmanager
+def staged_folder(out: Path) -> Iterator[Path]:
+    """Yield a staging folder; on success it replaces out as a whole (with a manifest)."""
+    out = Path(out)
+    check_output_folder(out)
+    _make_parent(out.parent)
+    remove_stale(out.parent, out.name)
+    stage = _temp_path(out)
+    try:
+        os.mkdir(stage)  # mode 0777 minus the umask (tempfile.mkdtemp would force 0700)
+    except OSError as exc:
+        raise _cannot_write(out, exc) from None
+    try:
+        yield stage
+        files = sorted(entry.name for entry in stage.iterdir())
+        (stage / MANIFEST).write_text(json.dumps({"complete": True, "files": files}) + "\n")
+        with _interrupts_deferred():
+            check_output_folder(out)
+            if out.exists():
+                old = _temp_path(out, "-old")
+                os.rename(out, old)
+                os.rename(stage, out)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.rename(stage, out)
+    except OSError as exc:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise _cannot_write(out, exc) from None
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
 
 
 def _jsonable(value):
@@ -50,7 +186,7 @@ def _jsonable(value):
 def write_json(path: Path, data: dict) -> Path:
     """JSON file (non-finite floats as null / "inf")."""
     text = json.dumps(_jsonable(data), indent=2) + "\n"
-    return atomic_write(path, lambda temp: temp.write_text(text))
+    return atomic_write(path, lambda temp: temp.write_text(text, encoding="utf-8"))
 
 
 def write_csv(path: Path, header: Sequence[str], columns: np.ndarray) -> Path:
@@ -86,15 +222,15 @@ def write_simulation(result, out: Path) -> list[Path]:
     """summary.json, timeseries.csv and the four figures of a simulation into folder out."""
     from dlcc import plots
 
-    out = Path(out)
-    written = [write_json(out / "summary.json", result.summary()),
-               write_csv(out / "timeseries.csv", *timeseries_table(result))]
-    for name, make in (("joint_angles.png", plots.joint_angles),
-                       ("joint_torques.png", plots.joint_torques),
-                       ("path_3d.png", plots.path_3d),
-                       ("tracking_error.png", plots.tracking_error)):
-        written.append(_figure(out / name, make, result))
-    return written
+    with staged_folder(out) as stage:
+        written = [write_json(stage / "summary.json", result.summary()),
+                   write_csv(stage / "timeseries.csv", *timeseries_table(result))]
+        for name, make in (("joint_angles.png", plots.joint_angles),
+                           ("joint_torques.png", plots.joint_torques),
+                           ("path_3d.png", plots.path_3d),
+                           ("tracking_error.png", plots.tracking_error)):
+            written.append(_figure(stage / name, make, result))
+    return [Path(out) / path.name for path in written]
 
 
 def _figure(path: Path, make, result) -> Path:
@@ -111,11 +247,11 @@ def write_capacity(result, out: Path) -> list[Path]:
     """capacity.json and capacity.png of a DLCC search into folder out."""
     from dlcc import plots
 
-    out = Path(out)
-    written = [write_json(out / "capacity.json", result.as_dict())]
-    if result.evaluations:
-        written.append(_figure(out / "capacity.png", plots.capacity_curve, result))
-    return written
+    with staged_folder(out) as stage:
+        written = [write_json(stage / "capacity.json", result.as_dict())]
+        if result.evaluations:
+            written.append(_figure(stage / "capacity.png", plots.capacity_curve, result))
+    return [Path(out) / path.name for path in written]
 
 
 TRADEOFF_COLUMNS = ("natural_frequency", "damping_ratio", "kp", "kd", "max_error_m",
@@ -126,27 +262,29 @@ def write_tradeoff(result, out: Path) -> list[Path]:
     """tradeoff.json, tradeoff.csv and tradeoff.png (Pareto figure) into folder out."""
     from dlcc import plots
 
-    out = Path(out)
     rows = np.array([[np.nan if getattr(p, c) is None else float(getattr(p, c))
                       for c in TRADEOFF_COLUMNS] for p in result.points]).reshape(
                           -1, len(TRADEOFF_COLUMNS))
     header = ["natural_frequency_rad_s", "damping_ratio", "kp_1_s2", "kd_1_s", "max_error_m",
               "max_torque_ratio", "saturated", "dlcc_kg", "pareto"]
-    written = [write_json(out / "tradeoff.json", result.as_dict()),
-               write_csv(out / "tradeoff.csv", header, rows)]
-    if result.points:
-        written.append(_figure(out / "tradeoff.png", plots.pareto, result))
-    return written
+    with staged_folder(out) as stage:
+        written = [write_json(stage / "tradeoff.json", result.as_dict()),
+                   write_csv(stage / "tradeoff.csv", header, rows)]
+        if result.points:
+            written.append(_figure(stage / "tradeoff.png", plots.pareto, result))
+    return [Path(out) / path.name for path in written]
 
 
 def write_comparison(comparison, out: Path) -> list[Path]:
     """compare.json and the two comparison figures into folder out."""
     from dlcc import plots
 
-    out = Path(out)
-    return [write_json(out / "compare.json", comparison.summary),
-            _figure(out / "compare_joint_angles.png", plots.compare_joint_angles, comparison),
-            _figure(out / "compare_path_3d.png", plots.compare_path, comparison)]
+    with staged_folder(out) as stage:
+        written = [
+            write_json(stage / "compare.json", comparison.summary),
+            _figure(stage / "compare_joint_angles.png", plots.compare_joint_angles, comparison),
+            _figure(stage / "compare_path_3d.png", plots.compare_path, comparison)]
+    return [Path(out) / path.name for path in written]
 
 
 def write_joint_log(path: Path, t: np.ndarray, q: np.ndarray) -> Path:
