@@ -130,14 +130,9 @@ def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, ca
 
 
 def test_unreachable_scheduler_exits_2(monkeypatch, tmp_path, capsys):
-    distributed = pytest.importorskip("distributed")
-
-    def refuse(address, timeout):
-        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
-
-    monkeypatch.setattr(distributed, "Client", refuse)
+    monkeypatch.setenv("DLCC_CONNECT_TIMEOUT_S", "5")  # restored after: --connect-timeout sets it
     status = main(["capacity", "paper-ptp", "--scheduler", "tcp://127.0.0.1:1",
-                   "--out", str(tmp_path)])
+                   "--connect-timeout", "2", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert status == 2 and "--scheduler" in err and "cannot connect" in err
     assert "Traceback" not in err

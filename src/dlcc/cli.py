@@ -1,17 +1,18 @@
 """The dlcc command line: argument parsing and output files only.
 
 Exit status: 0 success; 2 bad input (the message names file, field, value and rule);
-3 a simulation diverged; 130 interrupted.
+3 a simulation diverged; 130 interrupted (Ctrl-C at any moment: one line, no traceback).
+Heavy modules are imported inside the commands, so an early Ctrl-C is caught too.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 import warnings
 from pathlib import Path
-
-import numpy as np
 
 from dlcc.errors import InputError, UnreachableError
 
@@ -43,6 +44,8 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 def print_ik_table() -> None:
     """The paper's FK/IK table beside dlcc's values for seed6r."""
+    import numpy as np
+
     from dlcc.robot import load_robot
 
     robot = load_robot("seed6r")
@@ -80,16 +83,27 @@ class _Progress:
             self.bar.close()
 
 
+def _scenario_and_folder(args: argparse.Namespace):
+    """The validated scenario and its checked output folder (before any long run)."""
+    from dlcc.output import check_output_folder, result_folder_name
+    from dlcc.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(scenario.name)
+    check_output_folder(out)
+    return scenario, out
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from dlcc.output import write_simulation
     from dlcc.runner import simulate
 
+    scenario, out = _scenario_and_folder(args)
     progress = _Progress(f"simulate {args.scenario}", unit="step")
     try:
-        result = simulate(args.scenario, progress=progress)
+        result = simulate(scenario, progress=progress)
     finally:
         progress.close()
-    out = Path(args.out or f"dlcc-out/{result.scenario}")
     write_simulation(result, out)
     m = result.metrics
     print(f"{result.scenario}: status {result.status}, payload {result.payload_kg:g} kg")
@@ -106,24 +120,28 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _check_workers(args: argparse.Namespace) -> None:
+    from dlcc.executors import CONNECT_TIMEOUT_ENV, check_scheduler_address
+
     if args.workers < 1:
         raise InputError("command line", "--workers", args.workers, "must be >= 1")
-    if args.scheduler and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
-        raise InputError("command line", "--scheduler", args.scheduler,
-                         "must be a Dask scheduler address such as tcp://host:8786")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    if args.connect_timeout is not None:
+        os.environ[CONNECT_TIMEOUT_ENV] = args.connect_timeout  # read (and checked) on connect
 
 
-def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | None) -> int:
+def run_capacity(args: argparse.Namespace) -> int:
     """DLCC search with outputs; returns the exit status."""
     from dlcc.capacity_search import capacity
     from dlcc.output import write_capacity
 
-    progress = _Progress(f"DLCC {scenario}")
+    scenario, folder = _scenario_and_folder(args)
+    progress = _Progress(f"DLCC {args.scenario}")
     try:
-        result = capacity(scenario, workers=workers, scheduler=scheduler, progress=progress)
+        result = capacity(scenario, workers=args.workers, scheduler=args.scheduler,
+                          progress=progress)
     finally:
         progress.close()
-    folder = Path(out or f"dlcc-out/{result.scenario}")
     write_capacity(result, folder)
     print(f"{result.scenario}: dynamic load carrying capacity (error bound "
           f"{1e3 * result.error_bound_m:g} mm, resolution {1e3 * result.resolution_kg:g} g)")
@@ -150,7 +168,7 @@ def run_capacity(scenario: str, out: str | None, workers: int, scheduler: str | 
 
 def _cmd_capacity(args: argparse.Namespace) -> int:
     _check_workers(args)
-    return run_capacity(args.scenario, args.out, args.workers, args.scheduler)
+    return run_capacity(args)
 
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
@@ -158,22 +176,27 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
     from dlcc.tradeoff import tradeoff
 
     _check_workers(args)
+    scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"trade-off {args.scenario}")
     try:
-        result = tradeoff(args.scenario, workers=args.workers, scheduler=args.scheduler,
+        result = tradeoff(scenario, workers=args.workers, scheduler=args.scheduler,
                           progress=progress)
     finally:
         progress.close()
-    folder = Path(args.out or f"dlcc-out/{result.scenario}")
     write_tradeoff(result, folder)
-    print(f"{result.scenario}: {len(result.points)} gain points at payload "
+    grid = len(scenario.tradeoff.natural_frequency) * len(scenario.tradeoff.damping_ratio)
+    print(f"{result.scenario}: {len(result.points)} of {grid} gain points at payload "
           f"{result.payload_kg:g} kg")
+    if result.interrupted:
+        print(f"  interrupted after {len(result.points)} of {grid} gain points; the finished "
+              f"ones are kept in {folder}/")
     for p in result.pareto_front:
         print(f"  Pareto: wn {p.natural_frequency:g} rad/s, zeta {p.damping_ratio:g}: max error "
               f"{1e3 * p.max_error_m:.2f} mm, max torque ratio {p.max_torque_ratio:.3f}")
     if result.best_capacity is not None:
         b = result.best_capacity
-        print(f"  largest DLCC {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
+        among = " among the finished points" if result.interrupted else ""
+        print(f"  largest DLCC{among} {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
               f"{b.damping_ratio:g} ({b.limited_by or 'ceiling'})")
     print(f"  outputs in {folder}/")
     return EXIT_INTERRUPTED if result.interrupted else 0
@@ -192,6 +215,8 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 
 
 def _print_comparison(summary: dict) -> None:
+    import numpy as np
+
     joint = summary["joint_difference_rad"]
     cartesian = summary["cartesian_difference_m"]
     print(f"  joint difference max {np.array2string(np.array(joint['max']), precision=4)} rad")
@@ -206,10 +231,11 @@ def _print_comparison(summary: dict) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from dlcc.compare import compare_run
-    from dlcc.output import write_comparison
+    from dlcc.output import check_output_folder, write_comparison
 
-    comparison = compare_run(args.run_dir, args.measured)
     out = Path(args.out or Path(args.run_dir) / "compare")
+    check_output_folder(out)
+    comparison = compare_run(args.run_dir, args.measured)
     write_comparison(comparison, out)
     print(f"{args.measured} against the simulation in {args.run_dir}:")
     _print_comparison(comparison.summary)
@@ -220,7 +246,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from dlcc.experiment import run_experiment
 
-    result = run_experiment(args.scenario, args.out or f"dlcc-out/{args.scenario}")
+    scenario, out = _scenario_and_folder(args)
+    result = run_experiment(scenario, out)
     print(f"{result.experiment.scenario}: ideal simulation vs realistic plant "
           f"({result.experiment.t[-1]:.2f} s)")
     print(f"  experiment status {result.experiment.status}; final distance to goal "
@@ -236,7 +263,8 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     print_ik_table()
     print()
-    return run_capacity("paper-ptp", args.out, 1, None)
+    return run_capacity(argparse.Namespace(scenario="paper-ptp", out=args.out, workers=1,
+                                           scheduler=None))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -258,6 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
         sub.add_argument("--workers", type=int, default=1, help="local worker processes")
         sub.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        sub.add_argument("--connect-timeout", metavar="SECONDS",
+                         help="longest wait for the Dask scheduler (default 10 s, or "
+                         "$DLCC_CONNECT_TIMEOUT_S)")
         sub.set_defaults(run=run)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
@@ -284,17 +315,28 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"dlcc: warning: {message}", file=sys.stderr)
 
 
+def _interrupted_on_exit(signum, frame) -> None:
+    """Ctrl-C after the command finished (interpreter shut-down): leave quietly."""
+    os._exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    warnings.showwarning = _show_warning
     try:
+        args = build_parser().parse_args(argv)
+        warnings.showwarning = _show_warning
         return args.run(args)
     except (InputError, UnreachableError) as exc:
+        print(f"dlcc: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a file system or network failure outside dlcc's own checks
         print(f"dlcc: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("dlcc: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    finally:
+        if argv is None:  # the console script, not a caller in Python: exit cleanly on Ctrl-C
+            signal.signal(signal.SIGINT, _interrupted_on_exit)
 
 
 if __name__ == "__main__":

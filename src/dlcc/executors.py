@@ -11,6 +11,7 @@ import multiprocessing
 import os
 import re
 import signal
+import socket
 import threading
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -94,6 +95,13 @@ def _handshake(address: str, timeout_s: float) -> None:
     """
     from distributed.comm import connect
 
+    host, port = _ADDRESS.fullmatch(address).groups()
+    try:  # a refused port fails at once (distributed would retry until the timeout)
+        socket.create_connection((host.strip("[]"), int(port or 8786)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise InputError("command line", "--scheduler", address,
+                         f"cannot connect to the Dask scheduler ({exc.strerror or exc})") from None
+
     async def probe() -> None:
         comm = await asyncio.wait_for(connect(address, timeout=timeout_s), timeout_s)
         await comm.close()
@@ -111,8 +119,8 @@ def _handshake(address: str, timeout_s: float) -> None:
     thread.join(timeout_s + 1.0)
     if thread.is_alive() or (failure and isinstance(failure[0], asyncio.TimeoutError)):
         raise InputError("command line", "--scheduler", address,
-                         f"no answer from a Dask scheduler within {timeout_s:g} s "
-                         f"(${CONNECT_TIMEOUT_ENV} sets the wait)")
+                         f"cannot connect: no answer from a Dask scheduler within "
+                         f"{timeout_s:g} s (${CONNECT_TIMEOUT_ENV} sets the wait)")
     if failure:
         raise InputError("command line", "--scheduler", address,
                          f"cannot connect to the Dask scheduler ({failure[0]})")
