@@ -502,3 +502,167 @@ def test_urdf_without_motor_file_is_rejected(tmp_path):
     with pytest.raises(InputError) as info:
         dlcc.load_robot(tmp_path / "arm.urdf")
     assert "arm.motors.toml" in str(info.value)
+    assert "must sit beside" in info.value.rule
+    # the template names the joints in order and is TOML once its placeholders are filled in
+    template = info.value.rule.split("\n", 1)[1]
+    assert "joint1, joint2" in template
+    filled = "\n".join(line.strip() for line in template.splitlines()).replace(
+        '"..."', '"link2"').replace("[...]", "[1.0, 1.0]")
+    (tmp_path / "arm.motors.toml").write_text(filled)
+    assert dlcc.load_robot(tmp_path / "arm.urdf").dof == 2
+
+
+URDF_TEXT = (DATA / "twolink.urdf").read_text()
+MOTORS_TEXT = (DATA / "twolink.motors.toml").read_text()
+
+
+def write_urdf(folder: Path, urdf: str = URDF_TEXT, motors: str = MOTORS_TEXT,
+               stem: str = "arm") -> Path:
+    (folder / f"{stem}.motors.toml").write_text(motors)
+    path = folder / f"{stem}.urdf"
+    path.write_text(urdf)
+    return path
+
+
+def edited_once(text: str, old: str, new: str) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+@pytest.mark.parametrize(("old", "new", "field", "rule"), [
+    ('ixx="0.001"', 'ixx="nan"', "link 'link1' inertial inertia ixx", "plain decimal"),
+    ('ixx="0.001"', 'ixx="abc"', "link 'link1' inertial inertia ixx", "plain decimal"),
+    ('ixx="0.001" ', "", "link 'link1' inertial inertia ixx", "is required"),
+    ('<mass value="2.0"/>', '<mass value="-2.0"/>', "link 'link2' inertial mass value", ">= 0"),
+    ('lower="-2.0" upper="2.0"', 'lower="2.0" upper="-2.0"', "joint 'joint2' limit lower",
+     "must be < upper"),
+    ('iyy="0.07"', 'iyy="-0.07"', "link 'link1' inertial inertia", "positive semi-definite"),
+    ('iyy="0.07"', 'iyy="1e308"', "link 'link1' inertial inertia", "at most"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>', "joint 'joint1' axis xyz", "non-zero"),
+    ('<axis xyz="0 0 1"/>', '<axis xyz="0 0"/>', "joint 'joint1' axis xyz", "3 numbers"),
+    ('type="revolute"', 'type="floating"', "joint 'joint1' type", "revolute, continuous"),
+    ('type="revolute"', 'type="planar"', "joint 'joint1' type", "revolute, continuous"),
+    ('velocity="3.0"', 'velocity="0"', "joint 'joint1' limit velocity", "> 0"),
+    ('<origin xyz="0.5 0 0" rpy="0 0 0"/>', '<origin xyz="0.5 0 \uff10" rpy="0 0 0"/>',
+     "joint 'joint2' origin xyz", "plain decimal"),
+], ids=["nan", "abc", "missing", "negative-mass", "inverted-limits", "not-psd", "huge-inertia",
+        "zero-axis", "short-axis", "floating", "planar", "zero-speed", "fullwidth-digit"])
+def test_bad_urdf_values_are_refused_naming_the_element(tmp_path, old, new, field, rule):
+    path = write_urdf(tmp_path, edited_once(URDF_TEXT, old, new))
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(path)
+    assert info.value.source == str(path)
+    assert info.value.field == field and rule in info.value.rule
+
+
+def test_urdf_parser_complaints_refuse_the_file(tmp_path):
+    # a joint whose child link does not exist: urdfdom prints an error line
+    path = write_urdf(tmp_path, edited_once(URDF_TEXT, '<child link="link2"/>',
+                                            '<child link="nowhere"/>'))
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(path)
+    assert info.value.source == str(path) and info.value.field == "<file>"
+
+
+def test_urdf_that_is_not_xml_or_not_utf8_is_refused(tmp_path):
+    path = write_urdf(tmp_path, URDF_TEXT[:200])
+    with pytest.raises(InputError, match="not valid XML"):
+        dlcc.load_robot(path)
+    path.write_bytes(URDF_TEXT.encode().replace(b"twolink", b"two\xfflink", 1))
+    with pytest.raises(InputError, match="UTF-8"):
+        dlcc.load_robot(path)
+
+
+@pytest.mark.parametrize("design", ["armature", "rotor_inertia"])
+def test_urdf_armature_adds_exactly_to_the_mass_matrix_diagonal(tmp_path, twolink, design):
+    armature = np.array([0.5, 0.125])
+    gear = math.sqrt(25000.0)  # 2e-5 * 25000 = 0.5, 5e-6 * 25000 = 0.125
+    extra = ("armature = [0.5, 0.125]" if design == "armature"
+             else f"rotor_inertia = [2e-5, 5e-6]\ngear_ratio = [{gear!r}, {gear!r}]")
+    path = write_urdf(tmp_path, motors=edited_once(
+        MOTORS_TEXT, "no_load_speed = [3.0, 4.0]", "no_load_speed = [3.0, 4.0]\n" + extra))
+    robot = dlcc.load_robot(path)
+    np.testing.assert_allclose(robot.model.armature, armature, rtol=1e-12)
+    for q in ([0.0, 0.0], [0.3, -1.2], [2.0, 1.5]):
+        q = np.array(q)
+        difference = robot.mass_matrix(q) - twolink.mass_matrix(q)
+        np.testing.assert_allclose(difference, np.diag(armature), rtol=1e-12, atol=1e-14)
+    # plant and controller alike: payload variants keep it, and the MuJoCo export carries it
+    np.testing.assert_allclose(robot.with_payload(1.0).model.armature, armature, rtol=1e-12)
+    import xml.etree.ElementTree as ET
+
+    from dlcc.mjcf import export_mjcf
+
+    joints = ET.fromstring(export_mjcf(robot).xml).iter("joint")
+    np.testing.assert_allclose([float(j.get("armature")) for j in joints], armature, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("extra", "field", "rule"), [
+    ("armature = [0.5, 0.1]\nrotor_inertia = [1e-5, 1e-5]\ngear_ratio = [100.0, 100.0]",
+     "motors.armature", "not both"),
+    ("rotor_inertia = [1e-5, 1e-5]", "motors.rotor_inertia", "go together"),
+    ("gear_ratio = [100.0, 100.0]", "motors.gear_ratio", "go together"),
+    ("armature = [0.5]", "motors.armature", "one value per joint"),
+    ("armature = [0.5, -0.1]", "motors.armature", ">= 0"),
+    ("armature = [\"0.5\", 0.1]", "motors.armature", "numbers"),
+    ("rotor_inertia = [1e-5, 1e-5]\ngear_ratio = [100.0, 0.0]", "motors.gear_ratio", "> 0"),
+])
+def test_urdf_armature_is_validated(tmp_path, extra, field, rule):
+    path = write_urdf(tmp_path, motors=edited_once(
+        MOTORS_TEXT, "no_load_speed = [3.0, 4.0]", "no_load_speed = [3.0, 4.0]\n" + extra))
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(path)
+    assert info.value.field == field and rule in info.value.rule
+    assert info.value.source == str(tmp_path / "arm.motors.toml")
+
+
+def test_continuous_joint_is_revolute_without_position_limits(tmp_path, twolink):
+    urdf = edited_once(URDF_TEXT, 'type="revolute"', 'type="continuous"')
+    urdf = edited_once(urdf, 'lower="-2.5" upper="2.5" ', "")
+    robot = dlcc.load_robot(write_urdf(tmp_path, urdf))
+    desc = robot.description
+    assert desc.dof == 2 and robot.model.nq == 2
+    np.testing.assert_array_equal(desc.q_min, [-np.inf, -2.0])
+    np.testing.assert_array_equal(desc.q_max, [np.inf, 2.0])
+    q = np.array([7.0, 0.4])  # beyond 2 pi: no limit, same dynamics as the revolute arm
+    np.testing.assert_allclose(robot.mass_matrix(q), twolink.mass_matrix(q), atol=1e-14)
+    np.testing.assert_allclose(robot.gravity(q), twolink.gravity(q), atol=1e-14)
+    target = robot.tool_position(np.array([0.7, 0.4]))
+    solved = robot.ik(target)  # default seed: 0 on the unlimited joint
+    np.testing.assert_allclose(robot.tool_position(solved), target, atol=1e-6)
+    from dlcc.mjcf import export_mjcf
+
+    joints = [line for line in export_mjcf(robot).xml.splitlines() if "<joint " in line]
+    assert 'limited="false"' in joints[0] and 'limited="true"' in joints[1]
+
+
+def test_too_many_joints_are_refused_stating_the_bound(tmp_path):
+    data = seed_data()
+    data["links"] = data["links"] * 67  # 402 joints
+    with pytest.raises(InputError) as info:
+        parse_description(data, "big.toml")
+    assert info.value.field == "links" and "at most 16 joints" in info.value.rule
+
+
+@pytest.mark.parametrize(("key", "value"), [("a", 1e154), ("d", 1e154)])
+def test_overflowing_dynamics_are_refused_at_load(key, value):
+    data = seed_data()
+    data["links"][1][key] = value
+    with pytest.raises(InputError) as info:
+        dlcc.load_robot(parse_description(data, "long.toml"))
+    assert info.value.source == "long.toml" and "not finite" in info.value.rule
+
+
+@pytest.mark.parametrize(("path", "value", "field"), [
+    (("gravity",), ["0", "0", "-9.81"], "gravity"),
+    (("links", 0, "com"), ["\uff11", 0.0, 0.0], "links[0].com"),
+    (("links", 0, "mass"), "1.5", "links[0].mass"),
+    (("links", 0, "mass"), True, "links[0].mass"),
+    (("motors", "stall_torque"), [True] * 6, "motors.stall_torque"),
+])
+def test_robot_numbers_must_be_toml_numbers(path, value, field):
+    data = seed_data()
+    set_path(data, path, value)
+    with pytest.raises(InputError) as info:
+        parse_description(data, "typed.toml")
+    assert info.value.field == field and info.value.source == "typed.toml"

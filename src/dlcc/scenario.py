@@ -173,11 +173,12 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         robot = str(local)
     duration = root.number("duration", exclusive_minimum=0.0)
     step = root.number("step", 0.001, exclusive_minimum=0.0, maximum=duration)
-    steps = math.ceil(duration / step - 1e-9)
-    if steps > MAX_STEPS:
-        raise root.error("step", step, f"duration {duration:g} s / step {step:g} s = {steps:.4g} "
+    if duration / step > MAX_STEPS:  # checked as a float: 1e-320 s steps overflow an integer
+        raise root.error("step", step, f"duration {duration:g} s / step {step:g} s = "
+                         f"{duration / step:.4g} "
                          f"steps; at most {MAX_STEPS} steps (about 0.35 GB) are simulated: "
                          "use a longer step or a shorter duration")
+    steps = math.ceil(duration / step - 1e-9)
     control_period = root.number("control_period", step, exclusive_minimum=0.0,
                                  maximum=duration)
     ratio = control_period / step

@@ -50,13 +50,13 @@ def read_bytes(path: str | Path, max_bytes: int) -> bytes:
     except (OSError, ValueError) as exc:
         reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         raise InputError(path, "<file>", str(path), f"cannot be opened ({reason})") from None
+    info = os.fstat(handle)
+    if not stat.S_ISREG(info.st_mode):
+        os.close(handle)
+        raise InputError(path, "<file>", str(path), "is a directory, not a file"
+                         if stat.S_ISDIR(info.st_mode) else
+                         "not a regular file (devices, FIFOs and sockets are not read)")
     with os.fdopen(handle, "rb") as stream:
-        info = os.fstat(stream.fileno())
-        if stat.S_ISDIR(info.st_mode):
-            raise InputError(path, "<file>", str(path), "is a directory, not a file")
-        if not stat.S_ISREG(info.st_mode):
-            raise InputError(path, "<file>", str(path),
-                             "not a regular file (devices, FIFOs and sockets are not read)")
         data = stream.read(max_bytes + 1)
     if len(data) > max_bytes:
         raise InputError(path, "<file>", str(path),

@@ -1,0 +1,102 @@
+"""Typed reading of input files: regular files only, size caps, strict UTF-8, typed numbers."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+from dlcc.errors import InputError
+from dlcc.schema import (
+    MAX_TOML_BYTES,
+    check_array,
+    check_number,
+    parse_decimal,
+    read_bytes,
+    read_toml,
+)
+
+
+def refused(function, *args) -> InputError:
+    with pytest.raises(InputError) as caught:
+        function(*args)
+    return caught.value
+
+
+def test_directory_is_refused(tmp_path):
+    error = refused(read_toml, tmp_path)
+    assert error.source == str(tmp_path) and "directory" in error.rule
+
+
+def test_fifo_is_refused_without_waiting_for_a_writer(tmp_path):
+    fifo = tmp_path / "robot.toml"
+    os.mkfifo(fifo)
+    assert "not a regular file" in refused(read_toml, fifo).rule
+
+
+def test_device_is_refused_instead_of_read_until_memory_runs_out():
+    assert "not a regular file" in refused(read_toml, "/dev/zero").rule
+
+
+@pytest.mark.parametrize("name", ["a" * 5000, "bad\0name.toml"], ids=["too-long", "nul"])
+def test_unusable_file_names_are_refused(name):
+    assert "cannot be opened" in refused(read_toml, name).rule
+
+
+def test_missing_file_is_refused(tmp_path):
+    assert refused(read_toml, tmp_path / "none.toml").rule == "file does not exist"
+
+
+def test_size_cap(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_bytes(b"# " + b"x" * MAX_TOML_BYTES + b"\n")
+    assert f"{MAX_TOML_BYTES} bytes" in refused(read_toml, path).rule
+    assert read_bytes(path, MAX_TOML_BYTES + 10) == path.read_bytes()
+
+
+def test_invalid_utf8_names_the_line(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_bytes(b'name = "x"\n\n\xff\xfe = 1\n')
+    error = refused(read_toml, path)
+    assert error.field == "line 3" and "UTF-8" in error.rule and error.source == str(path)
+
+
+def test_nesting_3000_deep_is_refused(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("x = " + "[" * 3000 + "]" * 3000 + "\n")
+    assert "nested too deeply" in refused(read_toml, path).rule
+
+
+@pytest.mark.parametrize("value", [
+    ["0", "0", "-9.81"], [True, False, True], ["\uff11", 0.0, 0.0], ["1e3", 0.0, 0.0],
+    [1.0, None, 2.0], [1.0, [2.0], 3.0], "1 2 3",
+])
+def test_arrays_take_numbers_only(value):
+    error = refused(check_array, "f.toml", "gravity", value, (3,))
+    assert error.source == "f.toml" and error.field == "gravity" and error.value == value
+
+
+@pytest.mark.parametrize("value", ["1", True, None, [1.0]])
+def test_numbers_take_numbers_only(value):
+    assert refused(check_number, "f.toml", "mass", value).rule == "must be a number"
+
+
+def test_numbers_and_arrays_accept_ints_floats_and_numpy():
+    assert check_number("f", "x", 3) == 3.0 and check_number("f", "x", np.float32(0.5)) == 0.5
+    np.testing.assert_array_equal(check_array("f", "x", [[1, 2.5], [3, 4]], (2, 2)),
+                                  [[1, 2.5], [3, 4]])
+    np.testing.assert_array_equal(check_array("f", "x", np.arange(3), (-1,)), [0, 1, 2])
+
+
+@pytest.mark.parametrize("text", ["1_0", "\xa01", "1\u2009", "\u0661", "\u0661.\u0665",
+                                  "nan", "inf", "-infinity", "0x10", "1,5", "", "1e999"])
+def test_text_numbers_are_plain_ascii_decimals(text):
+    error = refused(parse_decimal, "m.csv", "line 2, column t_s", text)
+    assert error.value == text and error.field == "line 2, column t_s"
+
+
+@pytest.mark.parametrize(("text", "value"), [("1", 1.0), (" -2.5 ", -2.5), (".5", 0.5),
+                                             ("5.", 5.0), ("+1E-3", 1e-3), ("7e2", 700.0)])
+def test_plain_decimals_are_read(text, value):
+    assert parse_decimal("m.csv", "c", text) == value
