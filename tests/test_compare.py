@@ -107,3 +107,73 @@ def test_cli_compare_writes_json_and_figures_and_rejects_bad_file(tmp_path, caps
     assert main(["compare", str(run_dir), str(bad)]) == 2
     err = capsys.readouterr().err
     assert "line 3" in err and "q2_rad" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("cell", ["1_0", "\xa01", "1\u2009", "\u0661", "\u0661\u0662", "0x1",
+                                  "infinity", "1e400"])
+def test_cells_must_be_plain_ascii_decimals(tmp_path, cell):
+    path = write(tmp_path / "m.csv", [HEADER, "0,0,0,0,0,0,0", f"0.1,0,{cell},0,0,0,0"])
+    with pytest.raises(InputError) as caught:
+        load_joint_log(path)
+    assert caught.value.field == "line 3, column q2_rad" and caught.value.value == cell
+    assert caught.value.source == str(path)
+
+
+def test_oversized_field_and_invalid_utf8_are_refused(tmp_path):
+    path = write(tmp_path / "m.csv", [HEADER, "0,0,0,0,0,0,0", "0.1,0," + "1" * 200_000
+                                      + ",0,0,0,0"])
+    with pytest.raises(InputError) as caught:
+        load_joint_log(path)
+    assert caught.value.field == "line 3" and "not valid CSV" in caught.value.rule
+    path.write_bytes(f"{HEADER}\n0,0,0,0,0,0,0\n0.1,\xff,0,0,0,0,0\n".encode("latin-1"))
+    with pytest.raises(InputError, match="UTF-8") as caught:
+        load_joint_log(path)
+    assert caught.value.field == "line 3"
+
+
+def fake_run(folder, summary: dict, complete: bool = True):
+    """A run folder as dlcc simulate leaves it: summary.json, timeseries.csv, manifest."""
+    from dlcc.output import MANIFEST
+
+    folder.mkdir()
+    (folder / "summary.json").write_text(json.dumps(summary))
+    write(folder / "timeseries.csv", [HEADER, "0,0,0,0,0,0,0", "1,0.1,0,0,0,0,0"])
+    if complete:
+        (folder / MANIFEST).write_text('{"complete": true}\n')
+    return folder
+
+
+@pytest.mark.parametrize(("summary", "field"), [
+    ({"robot": 5, "payload_kg": 0.0}, "robot"),
+    ({"robot": "seed6r", "payload_kg": "1"}, "payload_kg"),
+    ({"robot": "seed6r", "payload_kg": -1.0}, "payload_kg"),
+    ({"robot": "seed6r", "payload_kg": True}, "payload_kg"),
+    ({"robot": "seed6r", "payload_kg": 0.0, "goal_position_m": ["a", 0, 0]},
+     "goal_position_m"),
+    ({"payload_kg": 0.0}, "robot"),
+    ([1, 2], "<root>"),
+])
+def test_run_summary_types_are_checked_naming_summary_json(tmp_path, summary, field):
+    from dlcc.compare import compare_run
+
+    run = fake_run(tmp_path / "run", summary)
+    with pytest.raises(InputError) as caught:
+        compare_run(run, run / "timeseries.csv")
+    assert caught.value.source == str(run / "summary.json") and caught.value.field == field
+
+
+def test_incomplete_run_folder_is_refused(tmp_path):
+    from dlcc.compare import compare_run
+
+    run = fake_run(tmp_path / "run", {"robot": "seed6r", "payload_kg": 0.0}, complete=False)
+    with pytest.raises(InputError, match="not a complete dlcc run folder"):
+        compare_run(run, run / "timeseries.csv")
+    good = fake_run(tmp_path / "good", {"robot": "seed6r", "payload_kg": 0.0})
+    assert compare_run(good, good / "timeseries.csv").summary["samples"] == 2
+
+
+def test_cli_compare_with_a_device_exits_2(tmp_path, capsys):
+    run = fake_run(tmp_path / "run", {"robot": "seed6r", "payload_kg": 0.0})
+    assert main(["compare", str(run), "/dev/zero", "--out", str(tmp_path / "cmp")]) == 2
+    err = capsys.readouterr().err
+    assert "/dev/zero" in err and "not a regular file" in err and "Traceback" not in err

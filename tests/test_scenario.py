@@ -188,3 +188,60 @@ def test_paper_ptp_values():
     np.testing.assert_allclose(scenario.controller.kd, 30.0)
     assert scenario.duration == 4.5 and scenario.trajectory.duration == 4.5
     np.testing.assert_allclose(scenario.trajectory.goal.position, [0.5253, -0.3212, 0.3092])
+
+
+@pytest.mark.parametrize(("path", "value", "field", "rule"), [
+    (("duration",), 1e9, "step", "at most 1000000 steps"),
+    (("duration",), 2**63 - 1, "step", "at most 1000000 steps"),
+    (("duration",), 1e4, "step", "at most 1000000 steps"),
+    (("step",), 5e-7, "step", "at most 1000000 steps"),  # paper-ptp at 1e-6: 4.5e6 steps
+    (("step",), 1e-320, "step", "at most 1000000 steps"),
+    (("step",), 1e200, "step", "<= 1.0"),
+    (("duration",), 1e-320, "step", "<= 1e-320"),
+    (("control_period",), 2.0, "control_period", "<= 1.0"),
+    (("control_delay_samples",), 2**62, "control_delay_samples", "<= 1000"),
+    (("trajectory", "duration"), 1e200, "trajectory.duration", "<= 1000000"),
+    (("trajectory", "duration"), 1e-9, "trajectory.duration", ">= 0.001"),
+    (("trajectory",), {**CIRCLE, "period": 1e-300}, "trajectory.period", ">= 0.001"),
+    (("controller",), {"natural_frequency": 1e200}, "controller.natural_frequency", "overflow"),
+    (("controller",), {"natural_frequency": -15.0, "damping_ratio": -1.0},
+     "controller.natural_frequency", "must be > 0"),
+    (("controller",), {"natural_frequency": 15.0, "damping_ratio": -1.0},
+     "controller.damping_ratio", "must be > 0"),
+    (("controller",), {"kp": ["1e3"] * 6, "kd": 10.0}, "controller.kp", "numbers"),
+    (("capacity",), {"resolution_kg": 1e-320}, "capacity.resolution_kg", ">= 1e-06"),
+    (("capacity",), {"step_kg": 1e-300}, "capacity.step_kg", "coarse steps"),
+    (("tradeoff",), {"natural_frequency": [1e200]}, "tradeoff.natural_frequency", "overflow"),
+    (("tradeoff",), {"natural_frequency": [1.0] * 2000}, "tradeoff.natural_frequency",
+     "at most 1000"),
+    (("trajectory", "goal", "seed"), [True, False, True, False, True, False],
+     "trajectory.goal.seed", "numbers"),
+    (("trajectory", "start", "q"), ["\uff11", 0, 0, 0, 0, 0], "trajectory.start.q", "numbers"),
+    (("sensors",), {"seed": 1.5}, "sensors.seed", "whole number"),
+    (("name",), "a\0b", "name", "printable"),
+    (("name",), "x" * 5000, "name", "1 to 200"),
+    (("name",), "", "name", "1 to 200"),
+    (("robot",), "", "robot", "must name"),
+], ids=lambda v: v if isinstance(v, str) and len(v) < 40 else None)
+def test_extreme_values_are_refused_with_the_bound(path, value, field, rule):
+    error = rejected(edited(path, value))
+    assert error.field == field and rule in error.rule
+    assert error.source == "case.toml"
+
+
+def test_a_path_name_is_a_valid_scenario_name_but_not_a_path(tmp_path):
+    """The name is kept; the CLI makes its folder name safe (tests/test_output.py)."""
+    scenario = parse_scenario(edited(("name",), "../../../escaped"), "case.toml")
+    assert scenario.name == "../../../escaped"
+
+
+@pytest.mark.parametrize("name", ["", "a" * 5000, "no\0such", "paper-ptp/../x"])
+def test_unusable_scenario_names_are_refused(name):
+    with pytest.raises(InputError) as caught:
+        load_scenario(name)
+    assert "not a bundled scenario" in caught.value.rule or caught.value.field == "<file>"
+
+
+def test_directory_as_scenario_is_refused(tmp_path):
+    with pytest.raises(InputError, match="is a directory"):
+        load_scenario(tmp_path)
