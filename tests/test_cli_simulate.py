@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -139,3 +140,133 @@ def test_atomic_write_success_replaces(tmp_path):
     assert atomic_write(target, lambda temp: temp.write_text("new")) == target
     assert target.read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt"]
+
+
+# -- hardened input handling (issue 12) -------------------------------------------------------
+SHORT = """name = "{name}"
+duration = 0.2
+[controller]
+natural_frequency = 15.0
+[trajectory]
+type = "point-to-point"
+duration = 0.2
+start = {{ q = [0.0, -0.3, 0.3, 0.0, -1.0, 0.0] }}
+goal = {{ q = [0.1, -0.2, 0.4, 0.1, -0.9, 0.1] }}
+"""
+
+
+def short_scenario(folder: Path, name: str = "short") -> Path:
+    path = folder / "short.toml"
+    path.write_text(SHORT.format(name=name))
+    return path
+
+
+def test_ctrl_c_while_writing_leaves_no_partial_folder(tmp_path, monkeypatch, capsys):
+    from dlcc import plots
+
+    def interrupted(result):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "path_3d", interrupted)
+    out = tmp_path / "run"
+    assert main(["simulate", str(short_scenario(tmp_path)), "--out", str(out)]) == 130
+    assert capsys.readouterr().err == "dlcc: interrupted\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]  # no summary.json alone
+
+
+def test_default_folder_is_named_safely_from_the_scenario_name(tmp_path, monkeypatch):
+    work = tmp_path / "a" / "b" / "c"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    path = short_scenario(tmp_path, name="../../../escaped")
+    assert main(["simulate", str(path)]) == 0
+    assert [p.name for p in (work / "dlcc-out").iterdir()] == ["_.._.._escaped"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "short.toml"]
+
+
+@pytest.mark.parametrize("case", ["out-is-file", "out-is-foreign-folder"])
+def test_bad_out_is_refused_before_the_run(tmp_path, capsys, case):
+    out = tmp_path / "out"
+    if case == "out-is-file":
+        out.write_text("keep")
+    else:
+        out.mkdir()
+        (out / "mine.txt").write_text("keep")
+    assert main(["simulate", "paper-ptp", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and str(out) in err and "Traceback" not in err
+    assert (out.read_text() if out.is_file() else (out / "mine.txt").read_text()) == "keep"
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["simulate", "{tmp}"], "is a directory"),
+    (["simulate", "a" * 5000], "not a bundled scenario"),
+    (["simulate", "{tmp}/missing.toml"], "does not exist"),
+    (["export-mjcf", "seed6r", "{tmp}"], "is a folder"),
+    (["export-mjcf", "", "{tmp}/x.xml"], "must name a bundled robot"),
+    (["export-mjcf", "/dev/zero", "{tmp}/x.xml"], "not a regular file"),
+    (["export-mjcf", "{tmp}/fifo.toml", "{tmp}/x.xml"], "not a regular file"),
+    (["export-mjcf", "seed6r", "{tmp}/x.xml", "--payload-kg", "nan"], "finite"),
+], ids=["scenario-dir", "long-name", "missing", "mjcf-onto-dir", "empty-robot", "device",
+        "fifo", "nan-payload"])
+def test_bad_paths_exit_2_with_one_line(tmp_path, capsys, argv, words):
+    os.mkfifo(tmp_path / "fifo.toml")
+    assert main([a.replace("{tmp}", str(tmp_path)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err and err.count("\n") == 1
+
+
+def test_export_mjcf_into_a_missing_folder_creates_it(tmp_path):
+    target = tmp_path / "new" / "dir" / "seed6r.xml"
+    assert main(["export-mjcf", "seed6r", str(target)]) == 0
+    assert target.read_text().startswith("<!--")
+
+
+@pytest.mark.parametrize("delay_s", [0.3, 0.8, 1.5, 2.5])
+def test_sigint_exits_130_with_one_line(tmp_path, delay_s):
+    """A real Ctrl-C while the command imports, loads, simulates or writes."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = Path(sys.executable).parent / "dlcc"  # the console script of this environment
+    process = subprocess.Popen([script, "simulate", "paper-ptp", "--out", str(tmp_path / "run")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(delay_s)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err.decode()
+    assert err == b"dlcc: interrupted\n"
+    assert not (tmp_path / "run").exists()
+    assert [p.name for p in tmp_path.iterdir()] == []  # no staging folder left either
+
+
+@pytest.mark.parametrize("calls", [1, 30, 300, 3000, 30_000, 300_000])
+def test_interrupt_at_the_nth_python_call_exits_130_with_one_line(tmp_path, capsys, calls):
+    """Deterministic 'any moment': KeyboardInterrupt raised at the n-th Python function call
+    of `dlcc simulate` (argument parsing, loading, simulating, writing)."""
+    import sys
+
+    count = [0]
+
+    def tracer(frame, event, arg):
+        if event == "call" and frame.f_code is not main.__code__:
+            count[0] += 1
+            if count[0] == calls:
+                raise KeyboardInterrupt
+        return None
+
+    out = tmp_path / "run"
+    argv = ["simulate", str(short_scenario(tmp_path)), "--out", str(out)]
+    sys.settrace(tracer)
+    try:
+        status = main(argv)
+    finally:
+        sys.settrace(None)
+    err = capsys.readouterr().err
+    if count[0] < calls:  # the command finished first: a complete run
+        assert status == 0 and (out / "dlcc-manifest.json").is_file()
+    else:
+        assert status == 130 and err == "dlcc: interrupted\n"
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]

@@ -122,3 +122,75 @@ def test_errors_in_tasks_reach_the_caller(kind, cluster):
     with executor, pytest.raises(ValueError, match="math domain error"):
         executor.map(math.sqrt, [1.0, 4.0, -1.0, 9.0])
 
+
+
+@pytest.mark.parametrize("address", ["tcp://", "tcp://[::1", "inproc://x", "tcp://host:99999",
+                                     "tcp://host:0", "localhost:8786", "tcp://a b:1",
+                                     "tcp://host:port", ""])
+def test_malformed_scheduler_addresses_are_refused(address):
+    from dlcc.errors import InputError
+
+    with pytest.raises(InputError) as caught:
+        DaskExecutor(address, timeout_s=1.0)
+    assert caught.value.field == "--scheduler" and caught.value.value == address
+
+
+@pytest.fixture
+def silent_server():
+    """A port on 127.0.0.1 that accepts TCP connections and never says a word."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    accepted = []
+    stop = threading.Event()
+
+    def accept():
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                accepted.append(server.accept()[0])
+            except OSError:
+                continue
+
+    thread = threading.Thread(target=accept, daemon=True)
+    thread.start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}", accepted
+    stop.set()
+    thread.join()
+    for connection in accepted:
+        connection.close()
+    server.close()
+
+
+def test_a_scheduler_that_never_answers_times_out(silent_server, monkeypatch):
+    from dlcc.errors import InputError
+
+    address, accepted = silent_server
+    monkeypatch.setenv("DLCC_CONNECT_TIMEOUT_S", "0.5")  # the configurable bound
+    with pytest.raises(InputError) as caught:
+        DaskExecutor(address)
+    assert "no answer from a Dask scheduler within 0.5 s" in caught.value.rule
+    assert accepted  # it did connect: the wait was for the handshake, and it was bounded
+
+
+def test_a_closed_port_fails_at_once_and_bad_timeouts_are_refused(monkeypatch):
+    import socket
+
+    from dlcc.errors import InputError
+
+    probe = socket.socket()
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()  # nothing listens there now
+    monkeypatch.setenv("DLCC_CONNECT_TIMEOUT_S", "600")  # a refusal must not wait for it
+    with pytest.raises(InputError, match="cannot connect") as caught:
+        DaskExecutor(f"tcp://127.0.0.1:{port}")
+    assert "refused" in caught.value.rule.lower()
+    for bad in ("0", "-1", "abc", "nan", "1e9"):
+        monkeypatch.setenv("DLCC_CONNECT_TIMEOUT_S", bad)
+        with pytest.raises(InputError) as caught:
+            DaskExecutor(f"tcp://127.0.0.1:{port}")
+        assert caught.value.field == "DLCC_CONNECT_TIMEOUT_S"
