@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test fuzz lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,13 @@ demo: $(VENV)/.installed
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest
+
+# The fuzz suite of tests/test_fuzz.py at FUZZ_EXAMPLES examples per loader (9 loaders and CLI
+# entry points; CI runs a few hundred each): prints generated / refused / other / accepted.
+FUZZ_EXAMPLES ?= 11000
+fuzz: $(VENV)/.installed-test
+	DLCC_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) DLCC_FUZZ_REPORT=fuzz-report.txt \
+		$(BIN)/python -m pytest -q -s -p no:randomly tests/test_fuzz.py
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
+from dlcc.model import resolve_robot_path
 from dlcc.output import MANIFEST
 from dlcc.robot import Robot, load_robot
 from dlcc.schema import (
@@ -162,6 +163,10 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     target = run_summary.get("goal_position_m")
     if target is not None:
         target = check_array(str(summary_path), "goal_position_m", target, (3,))
+    try:
+        resolve_robot_path(run_summary["robot"])
+    except InputError as exc:
+        raise InputError(summary_path, "robot", run_summary["robot"], exc.rule) from None
     robot = load_robot(run_summary["robot"], payload_kg=payload_kg)
     simulated = load_joint_log(run_dir / "timeseries.csv")
     measured = load_joint_log(measured_path)

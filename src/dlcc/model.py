@@ -100,6 +100,13 @@ class RobotDescription:
         return len(self.q_min)
 
 
+def bundled_robot_names() -> list[str]:
+    """Names of the robots bundled with dlcc."""
+    return sorted(entry.name[: -len(ROBOT_SUFFIX)]
+                  for entry in resources.files("dlcc.robots").iterdir()
+                  if entry.name.endswith(ROBOT_SUFFIX) and not entry.name.endswith(".motors.toml"))
+
+
 def bundled_robots() -> dict[str, str]:
     """Names of the robots bundled with dlcc, with their one-line descriptions."""
     names = {}
@@ -118,8 +125,8 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
         raise InputError("robot", "name", "", "must name a bundled robot or a .toml/.urdf file")
     if candidate.suffix in (".toml", ".urdf") or path_exists(candidate):
         return candidate  # read_toml / read_text say what is wrong with it, if anything
-    if str(name_or_path) not in bundled_robots():
-        known = ", ".join(bundled_robots())
+    if str(name_or_path) not in bundled_robot_names():
+        known = ", ".join(bundled_robot_names())
         raise InputError("robot", "name", str(name_or_path), f"not a bundled robot ({known}) "
                          "nor an existing .toml/.urdf file")
     entry = resources.files("dlcc.robots") / f"{name_or_path}{ROBOT_SUFFIX}"

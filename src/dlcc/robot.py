@@ -56,9 +56,15 @@ def check_dynamics(robot: Robot) -> None:
         raise InputError(description.file, "<robot>", description.name,
                          f"M(q), G(q) or the tool position is not finite {where} (lengths, "
                          "masses or inertias too large)")
-    try:
-        np.linalg.cholesky(mass)
-    except np.linalg.LinAlgError:
+    with np.errstate(all="ignore"):
+        try:
+            eigenvalues = np.linalg.eigvalsh(mass)
+        except np.linalg.LinAlgError:
+            eigenvalues = np.array([np.nan])
+    if not np.all(np.isfinite(eigenvalues)):
+        raise InputError(description.file, "<robot>", description.name,
+                         f"M(q) overflows {where} (lengths, masses or inertias too large)")
+    if np.min(eigenvalues) <= 0.0:
         raise InputError(description.file, "<robot>", description.name,
                          f"M(q) is not positive definite {where}: some joint moves no mass "
-                         "and has no armature") from None
+                         "and has no armature")

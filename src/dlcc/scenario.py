@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
+from dlcc.model import resolve_robot_path
 from dlcc.schema import Table, path_exists, read_toml
 from dlcc.sensors import Sensors
 
@@ -171,6 +172,10 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
     local = Path(source).parent / robot
     if robot.endswith((".toml", ".urdf")) and path_exists(local):
         robot = str(local)
+    try:
+        resolve_robot_path(robot)
+    except InputError as exc:
+        raise root.error("robot", robot, exc.rule) from None
     duration = root.number("duration", exclusive_minimum=0.0)
     step = root.number("step", 0.001, exclusive_minimum=0.0, maximum=duration)
     if duration / step > MAX_STEPS:  # checked as a float: 1e-320 s steps overflow an integer

@@ -1,0 +1,523 @@
+"""Fuzzing every loader and the CLI entry points (issue 12).
+
+Generated inputs are valid documents with one to three mutations (a value replaced by a
+nasty one, a key deleted or added, an array lengthened or shortened, bytes corrupted). The only
+outcomes allowed are success or dlcc's own InputError naming the file; anything accepted must
+be physically valid (finite, mass >= 0, PSD inertia, ordered limits, positive motors, bounded
+steps), and a mutation that the test itself knows to be invalid (a string or a boolean where a
+TOML number belongs, an unknown key) must be refused.
+
+CI runs a few hundred examples per loader. `make fuzz` runs many more (DLCC_FUZZ_EXAMPLES per
+loader) and prints the counts: generated, refused cleanly, other exceptions, accepted, and the
+slowest case per loader.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import re
+import tempfile
+import time
+import tomllib
+import warnings
+import xml.etree.ElementTree as ET
+from collections import Counter
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from dlcc.cli import main
+from dlcc.compare import compare_run, load_joint_log
+from dlcc.errors import InputError
+from dlcc.model import MAX_JOINTS, load_description
+from dlcc.output import MANIFEST
+from dlcc.robot import load_robot
+from dlcc.scenario import MAX_STEPS, load_scenario
+
+LONG_RUN = int(os.environ.get("DLCC_FUZZ_EXAMPLES", "0"))
+
+
+def examples(ci: int) -> settings:
+    return settings(max_examples=LONG_RUN or ci, deadline=None, database=None,
+                    suppress_health_check=list(HealthCheck))
+
+
+DATA = Path(__file__).parent / "data"
+ROBOT = tomllib.loads((resources.files("dlcc.robots") / "seed6r.toml").read_text())
+URDF = (DATA / "twolink.urdf").read_text()
+MOTORS = tomllib.loads((DATA / "twolink.motors.toml").read_text())
+SCENARIO = {
+    "name": "fuzz", "robot": "seed6r", "payload_kg": 0.5, "duration": 0.05, "step": 0.001,
+    "control_period": 0.001, "integrator": "rk4", "error_bound_m": 0.01,
+    "control_delay_samples": 0, "initial_joint_offset": [0.0] * 6, "speed_limit_factor": 3.0,
+    "controller": {"natural_frequency": 10.0, "damping_ratio": 1.0, "model_payload": "none",
+                   "nominal_payload_kg": 0.0},
+    "trajectory": {"type": "point-to-point", "duration": 0.05, "profile": "quintic",
+                   "start": {"q": [0.0, -0.3, 0.3, 0.0, -1.0, 0.0]},
+                   "goal": {"q": [0.1, -0.2, 0.4, 0.1, -0.9, 0.1]}},
+    "sensors": {"encoder_resolution": 0.0, "position_noise": 0.0, "velocity_noise": 0.0,
+                "seed": 0},
+    "capacity": {"start_kg": 0.1, "step_kg": 0.1, "ceiling_kg": 5.0, "resolution_kg": 0.001},
+    "tradeoff": {"natural_frequency": [5.0, 10.0], "damping_ratio": [1.0], "capacity": False},
+}
+HEADER = ["t_s"] + [f"q{j}_rad" for j in range(1, 7)]
+
+# -- outcome bookkeeping ----------------------------------------------------------------------
+COUNTS: Counter = Counter()
+SLOWEST: dict[str, tuple[float, str]] = {}
+OTHERS: list[str] = []
+
+
+def outcome(loader: str, call, describe: str, *sources: str):
+    """Run call(); count it; return its value or None if refused cleanly naming a source."""
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # triangle-inequality notes
+            value = call()
+    except InputError as error:
+        COUNTS[loader, "refused"] += 1
+        named = [s for s in sources if s in error.source or s in str(error)]
+        assert named, f"{loader}: error names none of {sources}: {error}"
+        assert "\n" not in str(error).split(": ", 1)[0]
+        return None
+    except Exception as error:  # anything else is a bug: counted in long runs, fails in CI
+        COUNTS[loader, "other"] += 1
+        OTHERS.append(f"{loader}: {type(error).__name__}: {error} <- {describe[:300]}")
+        if not LONG_RUN:
+            raise
+        return None
+    finally:
+        COUNTS[loader, "generated"] += 1
+        elapsed = time.perf_counter() - start
+        if elapsed > SLOWEST.get(loader, (0.0, ""))[0]:
+            SLOWEST[loader] = (elapsed, describe[:200])
+    COUNTS[loader, "accepted"] += 1
+    return value
+
+
+@pytest.fixture(scope="module", autouse=True)
+def report():
+    yield
+    if not LONG_RUN:
+        return
+    lines = ["", "fuzz counts (loader: generated / refused cleanly / other exceptions / "
+             "accepted; slowest case)"]
+    for loader in sorted({key[0] for key in COUNTS}):
+        c = {kind: COUNTS[loader, kind] for kind in ("generated", "refused", "other",
+                                                      "accepted")}
+        seconds, case = SLOWEST.get(loader, (0.0, ""))
+        lines.append(f"  {loader}: {c['generated']} / {c['refused']} / {c['other']} / "
+                     f"{c['accepted']}; slowest {1e3 * seconds:.1f} ms: {case}")
+    total = {kind: sum(v for k, v in COUNTS.items() if k[1] == kind)
+             for kind in ("generated", "refused", "other", "accepted")}
+    lines.append(f"  total: {total['generated']} / {total['refused']} / {total['other']} / "
+                 f"{total['accepted']}")
+    lines += [f"  other: {text}" for text in OTHERS[:20]]
+    print("\n".join(lines))
+    path = os.environ.get("DLCC_FUZZ_REPORT")
+    if path:
+        Path(path).write_text("\n".join(lines) + "\n")
+    assert not OTHERS, OTHERS[:5]
+
+
+# -- TOML documents and their mutations -------------------------------------------------------
+class Deep:
+    """An array nested `depth` deep, written out only in the TOML text."""
+
+    def __init__(self, depth: int):
+        self.depth = depth
+
+    def __repr__(self) -> str:
+        return f"Deep({self.depth})"
+
+
+def toml_value(value) -> str:
+    if isinstance(value, Deep):
+        return "[" * value.depth + "]" * value.depth
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf") \
+            if math.isinf(value) else repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{json.dumps(k)} = {toml_value(v)}"
+                                for k, v in value.items()) + " }"
+    raise TypeError(value)
+
+
+def toml_document(data: dict) -> str:
+    return "".join(f"{json.dumps(k)} = {toml_value(v)}\n" for k, v in data.items())
+
+
+NUMBERS = st.sampled_from([0, -0.0, -1, 1, 3, 0.5, 1e-9, 1e-320, 5e-324, 1e9, 1e154, 1e200,
+                           1e308, -1e308, 2**63 - 1, -(2**63), math.nan, math.inf, -math.inf])
+NOT_NUMBERS = st.one_of(
+    st.sampled_from(["", "1", "1.5", "nan", "\uff11", "\u0661", "1_0", "abc", "../../x",
+                     "a" * 300, "\u0000"]),
+    st.booleans(), st.builds(lambda: {"x": 1.0}), st.builds(lambda: [["1"]]))
+DEEP = st.integers(1, 3000).map(Deep)
+NASTY = st.one_of(NUMBERS, NOT_NUMBERS, st.lists(NUMBERS, max_size=8), DEEP,
+                  st.text(max_size=20))
+
+
+def leaf_paths(data, prefix=()) -> list[tuple]:
+    paths = []
+    items = data.items() if isinstance(data, dict) else enumerate(data)
+    for key, value in items:
+        path = prefix + (key,)
+        paths.append(path)
+        if isinstance(value, dict | list):
+            paths += leaf_paths(value, path)
+    return paths
+
+
+def get(data, path):
+    for key in path:
+        data = data[key]
+    return data
+
+
+def is_number(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+@st.composite
+def mutated(draw, base: dict):
+    """(document, list of mutation notes, must_refuse) from 1-3 mutations of base."""
+    data = copy.deepcopy(base)
+    notes, wrong = [], []  # wrong: (path, value) the judge knows to be invalid
+    for _ in range(draw(st.integers(1, 3))):
+        paths = leaf_paths(data)
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        parent, key = get(data, path[:-1]), path[-1]
+        kind = draw(st.sampled_from(["replace", "replace", "replace", "delete", "unknown",
+                                     "resize"]))
+        old = parent[key]
+        if kind == "replace":
+            new = draw(NASTY)
+            parent[key] = new
+            element = isinstance(parent, list)
+            # a number's place takes a TOML number only: strings, booleans and tables
+            # (and, inside an array of numbers, arrays) are always wrong there
+            if is_number(old) and (isinstance(new, str | bool | dict)
+                                   or (element and isinstance(new, list))):
+                wrong.append((path, new))
+        elif kind == "delete" and isinstance(parent, dict):
+            del parent[key]
+        elif kind == "unknown" and isinstance(parent, dict):
+            typo = [1.0]
+            parent[f"{key}_typo"] = typo
+            wrong.append((path[:-1] + (f"{key}_typo",), typo))
+        elif kind == "resize" and isinstance(old, list):
+            parent[key] = old[:-1] if draw(st.booleans()) or not old else old + [old[-1]]
+        notes.append(f"{kind} {'.'.join(map(str, path))}")
+    return data, notes, any(still_there(data, path, value) for path, value in wrong)
+
+
+def still_there(data, path, value) -> bool:
+    """True if a later mutation did not replace or remove this invalid value."""
+    try:
+        return get(data, path) is value
+    except (KeyError, IndexError, TypeError):
+        return False
+
+
+def corrupted_bytes(text: str):
+    """A TOML text with a few bytes replaced, inserted or deleted."""
+    data = bytearray(text.encode())
+
+    @st.composite
+    def strategy(draw):
+        edited = bytearray(data)
+        for _ in range(draw(st.integers(1, 4))):
+            at = draw(st.integers(0, len(edited) - 1))
+            byte = draw(st.sampled_from([0x00, 0xFF, 0xC3, 0x22, 0x5B, 0x5D, 0x3D, 0x0A,
+                                         0x2E, 0x2D, 0x65, 0x31]))
+            action = draw(st.sampled_from(["set", "insert", "delete"]))
+            if action == "set":
+                edited[at] = byte
+            elif action == "insert":
+                edited.insert(at, byte)
+            else:
+                del edited[at]
+        return bytes(edited)
+
+    return strategy()
+
+
+# -- judges of what was accepted --------------------------------------------------------------
+def assert_physical_robot(description) -> None:
+    dof = description.dof
+    assert 1 <= dof <= MAX_JOINTS
+    bounded = np.isfinite(description.q_min) | np.isfinite(description.q_max)
+    assert np.all(description.q_min < description.q_max)
+    assert np.all(np.isfinite(description.q_min[bounded]))
+    assert np.all(np.isfinite(description.qd_max)) and np.all(description.qd_max > 0)
+    for values in (description.motors.stall_torque, description.motors.no_load_speed):
+        assert len(values) == dof and np.all(np.isfinite(values)) and np.all(values > 0)
+    assert np.all(np.isfinite(description.gravity)) and np.all(np.isfinite(description.tool))
+    for link in description.links:
+        assert math.isfinite(link.mass) and link.mass >= 0
+        assert np.all(np.isfinite(link.com)) and np.all(np.isfinite(link.inertia))
+        assert np.allclose(link.inertia, link.inertia.T)
+        assert np.min(np.linalg.eigvalsh(link.inertia)) >= -1e-9 * max(
+            1.0, np.max(np.abs(link.inertia)))
+        assert math.isfinite(link.armature) and link.armature >= 0
+
+
+def assert_physical_model(robot) -> None:
+    model = robot.model
+    for inertia in model.inertias[1:]:
+        assert math.isfinite(inertia.mass) and inertia.mass >= 0
+        tensor = np.asarray(inertia.inertia)
+        assert np.all(np.isfinite(tensor))
+        assert np.min(np.linalg.eigvalsh(tensor)) >= -1e-9 * max(1.0, np.max(np.abs(tensor)))
+    assert np.all(np.asarray(model.armature) >= 0)
+    q = np.clip(np.zeros(robot.dof), robot.description.q_min, robot.description.q_max)
+    mass = robot.mass_matrix(q)
+    assert np.all(np.isfinite(mass)) and np.all(np.linalg.eigvalsh(mass) > 0)
+    assert np.all(np.isfinite(robot.gravity(q)))
+
+
+def assert_sensible_scenario(scenario) -> None:
+    assert scenario.duration > 0 and 0 < scenario.step <= scenario.duration
+    assert scenario.duration / scenario.step <= MAX_STEPS + 1
+    assert scenario.control_every >= 1
+    for gains in (scenario.controller.kp, scenario.controller.kd):
+        assert gains.shape == (6,) and np.all(np.isfinite(gains)) and np.all(gains > 0)
+    assert math.isfinite(scenario.payload_kg) and scenario.payload_kg >= 0
+    assert math.isfinite(scenario.error_bound_m) and scenario.error_bound_m > 0
+    assert scenario.name and scenario.name.isprintable()
+    c = scenario.capacity
+    assert 0 <= c.start_kg <= c.ceiling_kg and c.step_kg > 0 and c.resolution_kg > 0
+    assert math.isfinite(c.ceiling_kg / c.step_kg)
+
+
+def temp_folder() -> Path:
+    return Path(tempfile.mkdtemp(prefix="dlcc-fuzz-"))
+
+
+# -- the loaders ------------------------------------------------------------------------------
+@examples(400)
+@given(case=mutated(ROBOT))
+def test_robot_toml(case):
+    data, notes, must_refuse = case
+    folder = temp_folder()
+    path = folder / "robot.toml"
+    path.write_text(toml_document(data))
+    robot = outcome("robot TOML", lambda: load_robot(path), str(notes), str(path))
+    if robot is not None:
+        assert not must_refuse, f"accepted although invalid: {notes}"
+        assert_physical_robot(robot.description)
+        assert_physical_model(robot)
+
+
+@examples(150)
+@given(raw=corrupted_bytes(toml_document(ROBOT)))
+def test_robot_toml_bytes(raw):
+    path = temp_folder() / "robot.toml"
+    path.write_bytes(raw)
+    robot = outcome("robot TOML bytes", lambda: load_robot(path), repr(raw[:80]), str(path))
+    if robot is not None:
+        assert_physical_robot(robot.description)
+
+
+@examples(400)
+@given(case=mutated(SCENARIO))
+def test_scenario_toml(case):
+    data, notes, must_refuse = case
+    path = temp_folder() / "scenario.toml"
+    path.write_text(toml_document(data))
+    scenario = outcome("scenario TOML", lambda: load_scenario(path), str(notes), str(path))
+    if scenario is not None:
+        assert not must_refuse, f"accepted although invalid: {notes}"
+        assert_sensible_scenario(scenario)
+
+
+URDF_TARGETS = [(f"./{kind}[{i}]{sub}", attribute)
+                for kind, count, subs in (
+                    ("link", 3, [("/inertial/mass", "value")] + [
+                        ("/inertial/inertia", a) for a in ("ixx", "ixy", "ixz", "iyy", "iyz",
+                                                           "izz")] + [
+                        ("/inertial/origin", "xyz"), ("/inertial/origin", "rpy")]),
+                    ("joint", 2, [("", "type"), ("/axis", "xyz"), ("/origin", "xyz"),
+                                  ("/limit", "lower"), ("/limit", "upper"),
+                                  ("/limit", "velocity"), ("/limit", "effort"),
+                                  ("/child", "link")]))
+                for i in range(1, count + 1) for sub, attribute in subs]
+ATTRIBUTE_TEXT = st.one_of(
+    st.sampled_from(["nan", "inf", "abc", "", "1 2", "0 0 0", "-2.0", "1e400", "1e308",
+                     "\uff11", "1_0", " 3 ", "0", "-1e-320", "continuous", "floating",
+                     "fixed", "prismatic", "planar", "link1", "nowhere", "0 0 1", "1 0 0"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr), st.text(max_size=12))
+
+
+@st.composite
+def urdf_case(draw):
+    root = ET.fromstring(URDF)
+    notes = []
+    for _ in range(draw(st.integers(1, 3))):
+        where, attribute = draw(st.sampled_from(URDF_TARGETS))
+        element = root.find(where)
+        if element is None:
+            continue
+        action = draw(st.sampled_from(["set", "set", "set", "remove-attribute",
+                                       "remove-element"]))
+        if action == "set":
+            element.set(attribute, draw(ATTRIBUTE_TEXT))
+        elif action == "remove-attribute":
+            element.attrib.pop(attribute, None)
+        else:
+            for parent in root.iter():
+                if element in list(parent):
+                    parent.remove(element)
+        notes.append(f"{action} {where} {attribute}")
+    motors, motor_notes, must_refuse = draw(st.one_of(
+        st.just((copy.deepcopy(MOTORS), [], False)), mutated(MOTORS)))
+    return ET.tostring(root, encoding="unicode"), motors, notes + motor_notes, must_refuse
+
+
+@examples(400)
+@given(case=urdf_case())
+def test_urdf_with_motors(case):
+    urdf, motors, notes, must_refuse = case
+    folder = temp_folder()
+    (folder / "arm.urdf").write_text(urdf)
+    (folder / "arm.motors.toml").write_text(toml_document(motors))
+    robot = outcome("URDF + motors", lambda: load_robot(folder / "arm.urdf"), str(notes),
+                    str(folder / "arm.urdf"), str(folder / "arm.motors.toml"))
+    if robot is not None:
+        assert not must_refuse, f"accepted although invalid: {notes}"
+        assert_physical_robot(robot.description)
+        assert_physical_model(robot)
+
+
+CELLS = st.one_of(
+    st.floats(-10, 10).map(repr), st.integers(-5, 5).map(str),
+    st.sampled_from(["1_0", "\xa01", "1\u2009", "\u0661", "nan", "inf", "", "abc", "1e999",
+                     " 2 ", '"1"', "1,5", "\u0000", "a" * 200_000]),
+    st.text(max_size=6))
+
+
+@st.composite
+def csv_case(draw):
+    header = list(HEADER)
+    if draw(st.integers(0, 9)) == 0:
+        header[draw(st.integers(0, 6))] = draw(st.sampled_from(["", "t", "q7_rad", "x"]))
+    rows = []
+    t = 0.0
+    for _ in range(draw(st.integers(0, 6))):
+        t += draw(st.sampled_from([0.1, 0.1, 0.1, 0.0, -0.1]))
+        row = [repr(t)] + [repr(0.01 * j) for j in range(6)]
+        if draw(st.booleans()):
+            row[draw(st.integers(0, 6))] = draw(CELLS)
+        if draw(st.integers(0, 9)) == 0:
+            row = row[:draw(st.integers(0, 6))]
+        rows.append(row)
+    text = "\n".join(",".join(r) for r in [header, *rows]) + "\n"
+    if draw(st.integers(0, 9)) == 0:
+        return text.encode("utf-8")[:-3] + b"\xff\xfe\n"
+    return text.encode("utf-8")
+
+
+@examples(400)
+@given(raw=csv_case())
+def test_measured_csv(raw):
+    path = temp_folder() / "measured.csv"
+    path.write_bytes(raw)
+    log = outcome("measured CSV", lambda: load_joint_log(path), repr(raw[:120]), str(path))
+    if log is not None:
+        assert len(log.t) >= 2 and np.all(np.diff(log.t) > 0)
+        assert np.all(np.isfinite(log.t)) and np.all(np.isfinite(log.q))
+        assert log.q.shape == (len(log.t), 6)
+        # every accepted data cell was plain ASCII
+        assert raw.decode("ascii", errors="strict")
+
+
+SUMMARY = {"robot": "seed6r", "payload_kg": 0.0, "goal_position_m": [0.5, 0.0, 0.3]}
+
+
+@examples(200)
+@given(case=mutated(SUMMARY), complete=st.booleans())
+def test_run_folder(case, complete):
+    summary, notes, must_refuse = case
+    run = temp_folder() / "run"
+    run.mkdir()
+    text = json.dumps(summary, default=lambda deep: f"@DEEP{deep.depth}@")
+    (run / "summary.json").write_text(re.sub(r'"@DEEP(\d+)@"',
+                                             lambda m: "[" * int(m[1]) + "]" * int(m[1]), text))
+    lines = [",".join(HEADER), "0,0,0,0,0,0,0", "0.5,0.1,0,0,0,0,0"]
+    (run / "timeseries.csv").write_text("\n".join(lines) + "\n")
+    if complete:
+        (run / MANIFEST).write_text('{"complete": true}\n')
+    comparison = outcome("run folder", lambda: compare_run(run, run / "timeseries.csv"),
+                         str(notes), str(run))
+    if comparison is not None:
+        assert complete and isinstance(summary.get("robot"), str)
+        assert is_number(summary["payload_kg"]) and summary["payload_kg"] >= 0
+        assert comparison.summary["cartesian_difference_m"]["max"] == 0.0
+        del must_refuse  # unknown keys are allowed in a summary (it is dlcc's own output)
+
+
+# -- the CLI entry points ---------------------------------------------------------------------
+@examples(10)
+@given(case=mutated(SCENARIO))
+def test_cli_simulate(case, capsys):
+    data, notes, _ = case
+    folder = temp_folder()
+    path = folder / "scenario.toml"
+    path.write_text(toml_document(data))
+    status = outcome("CLI simulate", lambda: main(["simulate", str(path), "--out",
+                                                   str(folder / "out")]), str(notes))
+    err = capsys.readouterr().err
+    assert status in (0, 2, 3), (status, err)
+    assert "Traceback" not in err
+    if status == 2:
+        assert err.startswith("dlcc: error: ") and str(path) in err or "robot" in err
+    if status == 0:
+        assert (folder / "out" / MANIFEST).is_file()
+
+
+@examples(60)
+@given(case=mutated(ROBOT), payload=st.sampled_from(["0", "1.5", "-1", "nan", "1e308", "x"]))
+def test_cli_export_mjcf(case, payload, capsys):
+    data, notes, _ = case
+    folder = temp_folder()
+    path = folder / "robot.toml"
+    path.write_text(toml_document(data))
+    argv = ["export-mjcf", str(path), str(folder / "robot.xml"), "--payload-kg", payload]
+    try:
+        status = outcome("CLI export-mjcf", lambda: main(argv), str(notes))
+    except SystemExit as exit_:  # argparse refusing "x" for a float option
+        status = exit_.code
+    err = capsys.readouterr().err
+    assert status in (0, 2), (status, err)
+    assert "Traceback" not in err
+    assert (status == 0) == (folder / "robot.xml").is_file()
+
+
+def test_fuzz_runs_every_loader_and_nothing_else_escaped():
+    """Sanity of the harness itself: every loader above was exercised in this module."""
+    if not COUNTS:
+        pytest.skip("run with the whole module")
+    loaders = {key[0] for key in COUNTS}
+    assert {"robot TOML", "scenario TOML", "URDF + motors", "measured CSV",
+            "run folder"} <= loaders
+    assert not OTHERS
+    assert load_description("seed6r").dof == 6
