@@ -24,12 +24,12 @@ test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest
 
-# The fuzz suite of tests/test_fuzz.py at FUZZ_EXAMPLES examples per loader (9 loaders and CLI
-# entry points; CI runs a few hundred each): prints generated / refused / other / accepted.
-FUZZ_EXAMPLES ?= 11000
+# The fuzz suite of tests/test_fuzz.py at FUZZ_EXAMPLES examples per loader (6 loaders and
+# export-mjcf; 300 for CLI simulate; CI runs a few hundred): prints the counts, fuzz-report.txt.
+FUZZ_EXAMPLES ?= 14000
 fuzz: $(VENV)/.installed-test
 	DLCC_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) DLCC_FUZZ_REPORT=fuzz-report.txt \
-		$(BIN)/python -m pytest -q -s -p no:randomly tests/test_fuzz.py
+		$(BIN)/python -m pytest -q -s tests/test_fuzz.py
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_simulate.py

@@ -44,8 +44,10 @@ from dlcc.scenario import MAX_STEPS, load_scenario
 LONG_RUN = int(os.environ.get("DLCC_FUZZ_EXAMPLES", "0"))
 
 
-def examples(ci: int) -> settings:
-    return settings(max_examples=LONG_RUN or ci, deadline=None, database=None,
+def examples(ci: int, long_cap: int | None = None) -> settings:
+    """ci examples, or DLCC_FUZZ_EXAMPLES (at most long_cap) in a long run."""
+    count = min(LONG_RUN, long_cap or LONG_RUN) if LONG_RUN else ci
+    return settings(max_examples=count, deadline=None, database=None,
                     suppress_health_check=list(HealthCheck))
 
 
@@ -309,45 +311,44 @@ def assert_sensible_scenario(scenario) -> None:
     assert math.isfinite(c.ceiling_kg / c.step_kg)
 
 
-def temp_folder() -> Path:
-    return Path(tempfile.mkdtemp(prefix="dlcc-fuzz-"))
-
-
 # -- the loaders ------------------------------------------------------------------------------
 @examples(400)
 @given(case=mutated(ROBOT))
 def test_robot_toml(case):
     data, notes, must_refuse = case
-    folder = temp_folder()
-    path = folder / "robot.toml"
-    path.write_text(toml_document(data))
-    robot = outcome("robot TOML", lambda: load_robot(path), str(notes), str(path))
-    if robot is not None:
-        assert not must_refuse, f"accepted although invalid: {notes}"
-        assert_physical_robot(robot.description)
-        assert_physical_model(robot)
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        folder = Path(temp)
+        path = folder / "robot.toml"
+        path.write_text(toml_document(data))
+        robot = outcome("robot TOML", lambda: load_robot(path), str(notes), str(path))
+        if robot is not None:
+            assert not must_refuse, f"accepted although invalid: {notes}"
+            assert_physical_robot(robot.description)
+            assert_physical_model(robot)
 
 
 @examples(150)
 @given(raw=corrupted_bytes(toml_document(ROBOT)))
 def test_robot_toml_bytes(raw):
-    path = temp_folder() / "robot.toml"
-    path.write_bytes(raw)
-    robot = outcome("robot TOML bytes", lambda: load_robot(path), repr(raw[:80]), str(path))
-    if robot is not None:
-        assert_physical_robot(robot.description)
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        path = Path(temp) / "robot.toml"
+        path.write_bytes(raw)
+        robot = outcome("robot TOML bytes", lambda: load_robot(path), repr(raw[:80]), str(path))
+        if robot is not None:
+            assert_physical_robot(robot.description)
 
 
 @examples(400)
 @given(case=mutated(SCENARIO))
 def test_scenario_toml(case):
     data, notes, must_refuse = case
-    path = temp_folder() / "scenario.toml"
-    path.write_text(toml_document(data))
-    scenario = outcome("scenario TOML", lambda: load_scenario(path), str(notes), str(path))
-    if scenario is not None:
-        assert not must_refuse, f"accepted although invalid: {notes}"
-        assert_sensible_scenario(scenario)
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        path = Path(temp) / "scenario.toml"
+        path.write_text(toml_document(data))
+        scenario = outcome("scenario TOML", lambda: load_scenario(path), str(notes), str(path))
+        if scenario is not None:
+            assert not must_refuse, f"accepted although invalid: {notes}"
+            assert_sensible_scenario(scenario)
 
 
 URDF_TARGETS = [(f"./{kind}[{i}]{sub}", attribute)
@@ -397,15 +398,16 @@ def urdf_case(draw):
 @given(case=urdf_case())
 def test_urdf_with_motors(case):
     urdf, motors, notes, must_refuse = case
-    folder = temp_folder()
-    (folder / "arm.urdf").write_text(urdf)
-    (folder / "arm.motors.toml").write_text(toml_document(motors))
-    robot = outcome("URDF + motors", lambda: load_robot(folder / "arm.urdf"), str(notes),
-                    str(folder / "arm.urdf"), str(folder / "arm.motors.toml"))
-    if robot is not None:
-        assert not must_refuse, f"accepted although invalid: {notes}"
-        assert_physical_robot(robot.description)
-        assert_physical_model(robot)
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        folder = Path(temp)
+        (folder / "arm.urdf").write_text(urdf)
+        (folder / "arm.motors.toml").write_text(toml_document(motors))
+        robot = outcome("URDF + motors", lambda: load_robot(folder / "arm.urdf"), str(notes),
+                        str(folder / "arm.urdf"), str(folder / "arm.motors.toml"))
+        if robot is not None:
+            assert not must_refuse, f"accepted although invalid: {notes}"
+            assert_physical_robot(robot.description)
+            assert_physical_model(robot)
 
 
 CELLS = st.one_of(
@@ -439,15 +441,16 @@ def csv_case(draw):
 @examples(400)
 @given(raw=csv_case())
 def test_measured_csv(raw):
-    path = temp_folder() / "measured.csv"
-    path.write_bytes(raw)
-    log = outcome("measured CSV", lambda: load_joint_log(path), repr(raw[:120]), str(path))
-    if log is not None:
-        assert len(log.t) >= 2 and np.all(np.diff(log.t) > 0)
-        assert np.all(np.isfinite(log.t)) and np.all(np.isfinite(log.q))
-        assert log.q.shape == (len(log.t), 6)
-        # every accepted data cell was plain ASCII
-        assert raw.decode("ascii", errors="strict")
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        path = Path(temp) / "measured.csv"
+        path.write_bytes(raw)
+        log = outcome("measured CSV", lambda: load_joint_log(path), repr(raw[:120]), str(path))
+        if log is not None:
+            assert len(log.t) >= 2 and np.all(np.diff(log.t) > 0)
+            assert np.all(np.isfinite(log.t)) and np.all(np.isfinite(log.q))
+            assert log.q.shape == (len(log.t), 6)
+            # every accepted data cell was plain ASCII
+            assert raw.decode("ascii", errors="strict")
 
 
 SUMMARY = {"robot": "seed6r", "payload_kg": 0.0, "goal_position_m": [0.5, 0.0, 0.3]}
@@ -457,59 +460,62 @@ SUMMARY = {"robot": "seed6r", "payload_kg": 0.0, "goal_position_m": [0.5, 0.0, 0
 @given(case=mutated(SUMMARY), complete=st.booleans())
 def test_run_folder(case, complete):
     summary, notes, must_refuse = case
-    run = temp_folder() / "run"
-    run.mkdir()
-    text = json.dumps(summary, default=lambda deep: f"@DEEP{deep.depth}@")
-    (run / "summary.json").write_text(re.sub(r'"@DEEP(\d+)@"',
-                                             lambda m: "[" * int(m[1]) + "]" * int(m[1]), text))
-    lines = [",".join(HEADER), "0,0,0,0,0,0,0", "0.5,0.1,0,0,0,0,0"]
-    (run / "timeseries.csv").write_text("\n".join(lines) + "\n")
-    if complete:
-        (run / MANIFEST).write_text('{"complete": true}\n')
-    comparison = outcome("run folder", lambda: compare_run(run, run / "timeseries.csv"),
-                         str(notes), str(run))
-    if comparison is not None:
-        assert complete and isinstance(summary.get("robot"), str)
-        assert is_number(summary["payload_kg"]) and summary["payload_kg"] >= 0
-        assert comparison.summary["cartesian_difference_m"]["max"] == 0.0
-        del must_refuse  # unknown keys are allowed in a summary (it is dlcc's own output)
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        run = Path(temp) / "run"
+        run.mkdir()
+        text = json.dumps(summary, default=lambda deep: f"@DEEP{deep.depth}@")
+        (run / "summary.json").write_text(re.sub(r'"@DEEP(\d+)@"',
+                                                 lambda m: "[" * int(m[1]) + "]" * int(m[1]), text))
+        lines = [",".join(HEADER), "0,0,0,0,0,0,0", "0.5,0.1,0,0,0,0,0"]
+        (run / "timeseries.csv").write_text("\n".join(lines) + "\n")
+        if complete:
+            (run / MANIFEST).write_text('{"complete": true}\n')
+        comparison = outcome("run folder", lambda: compare_run(run, run / "timeseries.csv"),
+                             str(notes), str(run))
+        if comparison is not None:
+            assert complete and isinstance(summary.get("robot"), str)
+            assert is_number(summary["payload_kg"]) and summary["payload_kg"] >= 0
+            assert comparison.summary["cartesian_difference_m"]["max"] == 0.0
+            del must_refuse  # unknown keys are allowed in a summary (it is dlcc's own output)
 
 
 # -- the CLI entry points ---------------------------------------------------------------------
-@examples(10)
+@examples(10, long_cap=300)  # a valid case simulates and renders four figures: ~1 s
 @given(case=mutated(SCENARIO))
 def test_cli_simulate(case, capsys):
     data, notes, _ = case
-    folder = temp_folder()
-    path = folder / "scenario.toml"
-    path.write_text(toml_document(data))
-    status = outcome("CLI simulate", lambda: main(["simulate", str(path), "--out",
-                                                   str(folder / "out")]), str(notes))
-    err = capsys.readouterr().err
-    assert status in (0, 2, 3), (status, err)
-    assert "Traceback" not in err
-    if status == 2:
-        assert err.startswith("dlcc: error: ") and str(path) in err or "robot" in err
-    if status == 0:
-        assert (folder / "out" / MANIFEST).is_file()
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        folder = Path(temp)
+        path = folder / "scenario.toml"
+        path.write_text(toml_document(data))
+        status = outcome("CLI simulate", lambda: main(["simulate", str(path), "--out",
+                                                       str(folder / "out")]), str(notes))
+        err = capsys.readouterr().err
+        assert status in (0, 2, 3), (status, err)
+        assert "Traceback" not in err
+        if status == 2:
+            assert err.startswith("dlcc: error: ") and str(path) in err, err
+        if status == 0:
+            assert (folder / "out" / MANIFEST).is_file()
 
 
 @examples(60)
 @given(case=mutated(ROBOT), payload=st.sampled_from(["0", "1.5", "-1", "nan", "1e308", "x"]))
 def test_cli_export_mjcf(case, payload, capsys):
     data, notes, _ = case
-    folder = temp_folder()
-    path = folder / "robot.toml"
-    path.write_text(toml_document(data))
-    argv = ["export-mjcf", str(path), str(folder / "robot.xml"), "--payload-kg", payload]
-    try:
-        status = outcome("CLI export-mjcf", lambda: main(argv), str(notes))
-    except SystemExit as exit_:  # argparse refusing "x" for a float option
-        status = exit_.code
-    err = capsys.readouterr().err
-    assert status in (0, 2), (status, err)
-    assert "Traceback" not in err
-    assert (status == 0) == (folder / "robot.xml").is_file()
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        folder = Path(temp)
+        path = folder / "robot.toml"
+        path.write_text(toml_document(data))
+        argv = ["export-mjcf", str(path), str(folder / "robot.xml"), "--payload-kg", payload]
+        try:
+            status = outcome("CLI export-mjcf", lambda: main(argv), str(notes))
+        except SystemExit as exit_:  # argparse refusing "x" for a float option
+            status = exit_.code
+        err = capsys.readouterr().err
+        assert status in (0, 2), (status, err)
+        assert "Traceback" not in err
+        assert (status == 0) == (folder / "robot.xml").is_file()
 
 
 def test_fuzz_runs_every_loader_and_nothing_else_escaped():
