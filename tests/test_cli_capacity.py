@@ -163,3 +163,25 @@ def test_interrupted_capacity_keeps_finished_simulations(monkeypatch, ptp_coarse
     assert data["status"] == "interrupted" and data["dlcc_kg"] is None
     assert [row["payload_kg"] for row in data["evaluations"]] == [0.1, 0.2, 0.3]
     assert_png(tmp_path / "capacity.png")
+
+
+def test_interrupted_tradeoff_says_so_and_keeps_finished_points(monkeypatch, circle_grid,
+                                                                tmp_path, capsys):
+    import dlcc.tradeoff as tradeoff_module
+
+    real = tradeoff_module.evaluate_gain_point
+    calls = []
+
+    def interrupted_second(scenario, with_capacity, gain_point):
+        calls.append(gain_point)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(scenario, with_capacity, gain_point)
+
+    monkeypatch.setattr(tradeoff_module, "evaluate_gain_point", interrupted_second)
+    assert main(["tradeoff", str(circle_grid), "--out", str(tmp_path / "out")]) == 130
+    printed = capsys.readouterr().out
+    assert "interrupted after 1 of 2 gain points" in printed
+    assert "largest DLCC" not in printed  # capacity = false: no DLCC was searched
+    data = json.loads((tmp_path / "out" / "tradeoff.json").read_text())
+    assert data["interrupted"] is True and len(data["points"]) == 1

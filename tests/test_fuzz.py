@@ -105,6 +105,28 @@ def outcome(loader: str, call, describe: str, *sources: str):
     return value
 
 
+def cli_outcome(loader: str, argv: list[str], describe: str) -> int:
+    """Run the CLI; count exit 2 as refused, 0 and 3 (diverged) as accepted runs."""
+    start = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            status = main(argv)
+    except SystemExit as exit_:  # argparse refusing an option's value: usage and exit 2
+        status = exit_.code
+    except Exception as error:
+        status = None
+        OTHERS.append(f"{loader}: {type(error).__name__}: {error} <- {describe[:300]}")
+        if not LONG_RUN:
+            raise
+    elapsed = time.perf_counter() - start
+    if elapsed > SLOWEST.get(loader, (0.0, ""))[0]:
+        SLOWEST[loader] = (elapsed, describe[:200])
+    COUNTS[loader, "generated"] += 1
+    COUNTS[loader, {2: "refused", 0: "accepted", 3: "accepted"}.get(status, "other")] += 1
+    return status
+
+
 @pytest.fixture(scope="module", autouse=True)
 def report():
     yield
@@ -488,8 +510,8 @@ def test_cli_simulate(case, capsys):
         folder = Path(temp)
         path = folder / "scenario.toml"
         path.write_text(toml_document(data))
-        status = outcome("CLI simulate", lambda: main(["simulate", str(path), "--out",
-                                                       str(folder / "out")]), str(notes))
+        status = cli_outcome("CLI simulate", ["simulate", str(path), "--out",
+                                              str(folder / "out")], str(notes))
         err = capsys.readouterr().err
         assert status in (0, 2, 3), (status, err)
         assert "Traceback" not in err
@@ -508,10 +530,7 @@ def test_cli_export_mjcf(case, payload, capsys):
         path = folder / "robot.toml"
         path.write_text(toml_document(data))
         argv = ["export-mjcf", str(path), str(folder / "robot.xml"), "--payload-kg", payload]
-        try:
-            status = outcome("CLI export-mjcf", lambda: main(argv), str(notes))
-        except SystemExit as exit_:  # argparse refusing "x" for a float option
-            status = exit_.code
+        status = cli_outcome("CLI export-mjcf", argv, str(notes) + f" payload {payload}")
         err = capsys.readouterr().err
         assert status in (0, 2), (status, err)
         assert "Traceback" not in err

@@ -666,3 +666,10 @@ def test_robot_numbers_must_be_toml_numbers(path, value, field):
     with pytest.raises(InputError) as info:
         parse_description(data, "typed.toml")
     assert info.value.field == field and info.value.source == "typed.toml"
+
+
+def test_inertia_too_large_for_the_dynamics_is_refused():
+    data = seed_data()
+    data["links"][2]["inertia"] = [[1e308, 0.0, 0.0], [0.0, 1e308, 0.0], [0.0, 0.0, 1e308]]
+    error = assert_rejected(data, "links[2].inertia")
+    assert "at most" in error.rule

@@ -43,16 +43,19 @@ def load_robot(name_or_path: str | Path | RobotDescription, payload_kg: float = 
 
 
 def check_dynamics(robot: Robot) -> None:
-    """Refuse a robot whose M(q) or G(q) at a probe configuration is non-finite or M(q) not
-    positive definite (overflowing lengths or masses, a joint that moves nothing)."""
+    """Refuse a robot whose body inertias (in joint frames), M(q) or G(q) at a probe
+    configuration are non-finite, or M(q) not positive definite (overflowing lengths or masses,
+    a joint that moves nothing)."""
     description = robot.description
     q = np.clip(np.zeros(robot.dof), description.q_min, description.q_max)
     with np.errstate(all="ignore"):
         mass, gravity = robot.mass_matrix(q), robot.gravity(q)
         tool = robot.tool_position(q)
     where = f"at the probe configuration q = {np.round(q, 4).tolist()} rad"
+    bodies = np.array([np.concatenate([[body.mass], body.lever, np.ravel(body.inertia)])
+                       for body in robot.model.inertias])
     if not (np.all(np.isfinite(mass)) and np.all(np.isfinite(gravity))
-            and np.all(np.isfinite(tool))):
+            and np.all(np.isfinite(tool)) and np.all(np.isfinite(bodies))):
         raise InputError(description.file, "<robot>", description.name,
                          f"M(q), G(q) or the tool position is not finite {where} (lengths, "
                          "masses or inertias too large)")
