@@ -479,7 +479,12 @@ def _urdf_model(document: str, source: Path):
             model = pin.buildModelFromXML(document)
     except (RuntimeError, ValueError) as exc:
         raise InputError(source, "<file>", str(source), f"URDF not readable ({exc})") from None
-    errors = [line.strip() for line in complaints if line.strip()]
+    # urdfdom's lines read "Error:   ..." then "at line N in .../urdf_parser/..."; anything else
+    # on fd 2 meanwhile (another thread's log) is passed on
+    errors = [line.strip() for line in complaints if line.strip().startswith(("Error", "at line"))]
+    others = [line for line in complaints if line.strip() and line.strip() not in errors]
+    if others:
+        print("\n".join(others), file=sys.stderr)
     if errors:
         raise InputError(source, "<file>", str(source),
                          f"URDF parser reported: {' '.join(errors)[:400]}")
