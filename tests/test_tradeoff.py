@@ -172,3 +172,25 @@ def test_failed_points_are_not_on_the_front_and_interrupt_keeps_finished(circle,
     # The diverged point would dominate everything were it counted.
     assert flags == {5.0: True, 11.0: False, 17.0: True}
     assert result.best_capacity.natural_frequency == 17.0
+
+
+def test_ctrl_c_inside_a_points_capacity_search_stops_the_sweep(circle, monkeypatch):
+    """The DLCC search keeps a Ctrl-C to itself (it returns what it finished); the sweep must
+    still stop there and say it was interrupted, not go on and report that point."""
+    import dlcc.capacity_search as capacity_module
+
+    real = capacity_module.evaluate
+    calls = []
+
+    def interrupted_later(scenario, gains, payload_kg):
+        calls.append(payload_kg)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(scenario, gains, payload_kg)
+
+    monkeypatch.setattr(capacity_module, "evaluate", interrupted_later)
+    result = tradeoff(circle)
+    assert result.interrupted
+    assert all(p.dlcc_kg is not None for p in result.points)  # only finished searches kept
+    assert len(result.points) < len(circle.tradeoff.natural_frequency) * len(
+        circle.tradeoff.damping_ratio)

@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from functools import partial
 
-from dlcc.capacity_search import scenario_capacity
+from dlcc.capacity_search import INTERRUPTED, scenario_capacity
 from dlcc.controller import Gains
 from dlcc.evaluation import evaluate
 from dlcc.executors import SerialExecutor, make_executor
@@ -70,6 +70,8 @@ def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
     gains = Gains.from_frequency(wn, zeta, dof=6)
     run = evaluate(scenario, gains, scenario.payload_kg)
     found = scenario_capacity(scenario, gains, SerialExecutor()) if with_capacity else None
+    if found is not None and found.status == INTERRUPTED:
+        raise KeyboardInterrupt  # the search kept Ctrl-C to itself: the sweep must stop too
     return TradeoffPoint(
         natural_frequency=wn, damping_ratio=zeta, kp=float(gains.kp[0]), kd=float(gains.kd[0]),
         max_error_m=run.max_error_m, max_torque_ratio=run.max_torque_ratio,
