@@ -177,3 +177,13 @@ def test_cli_compare_with_a_device_exits_2(tmp_path, capsys):
     assert main(["compare", str(run), "/dev/zero", "--out", str(tmp_path / "cmp")]) == 2
     err = capsys.readouterr().err
     assert "/dev/zero" in err and "not a regular file" in err and "Traceback" not in err
+
+
+def test_absurd_payload_in_a_run_summary_is_blamed_on_summary_json(tmp_path):
+    from dlcc.compare import compare_run
+
+    run = fake_run(tmp_path / "run", {"robot": "seed6r", "payload_kg": 1e200})
+    with pytest.raises(InputError) as caught:
+        compare_run(run, run / "timeseries.csv")
+    assert caught.value.source == str(run / "summary.json")
+    assert caught.value.field == "payload_kg" and "with this payload" in caught.value.rule

@@ -233,13 +233,17 @@ def mutated(draw, base: dict):
         kind = draw(st.sampled_from(["replace", "replace", "replace", "delete", "unknown",
                                      "resize"]))
         old = parent[key]
+        try:  # what the valid document has here (a later mutation may have changed it)
+            original = get(base, path)
+        except (KeyError, IndexError, TypeError):
+            original = None
         if kind == "replace":
             new = draw(NASTY)
             parent[key] = new
             element = isinstance(parent, list)
             # a number's place takes a TOML number only: strings, booleans and tables
             # (and, inside an array of numbers, arrays) are always wrong there
-            if is_number(old) and (isinstance(new, str | bool | dict)
+            if is_number(original) and (isinstance(new, str | bool | dict)
                                    or (element and isinstance(new, list))):
                 wrong.append((path, new))
         elif kind == "delete" and isinstance(parent, dict):

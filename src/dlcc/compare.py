@@ -167,7 +167,12 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
         resolve_robot_path(run_summary["robot"])
     except InputError as exc:
         raise InputError(summary_path, "robot", run_summary["robot"], exc.rule) from None
-    robot = load_robot(run_summary["robot"], payload_kg=payload_kg)
+    try:
+        robot = load_robot(run_summary["robot"], payload_kg=payload_kg)
+    except InputError as exc:
+        if exc.source != "payload":
+            raise
+        raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None
     simulated = load_joint_log(run_dir / "timeseries.csv")
     measured = load_joint_log(measured_path)
     comparison = compare_logs(robot, simulated, measured, target)

@@ -38,7 +38,15 @@ def load_robot(name_or_path: str | Path | RobotDescription, payload_kg: float = 
                    else load_description(name_or_path))
     payload = make_payload(payload_kg, payload_com, payload_inertia)
     robot = Robot(with_payload(description, payload))
-    check_dynamics(robot)
+    if payload.mass == 0.0 and not np.any(payload.inertia):
+        check_dynamics(robot)
+        return robot
+    check_dynamics(Robot(with_payload(description, make_payload(0.0))))
+    try:
+        check_dynamics(robot)
+    except InputError as exc:  # the arm alone passed: the payload is to blame
+        raise InputError("payload", "payload_kg", payload.mass,
+                         f"with this payload on {description.name}, {exc.rule}") from None
     return robot
 
 
