@@ -120,8 +120,15 @@ def test_tradeoff_command_writes_json_csv_and_figure(circle_grid, tmp_path, caps
     ("--workers", "0", "must be >= 1"),
     ("--workers", "-3", "must be >= 1"),
     ("--scheduler", "localhost:8786", "Dask scheduler address"),
+    ("--scheduler", "tcp://", "Dask scheduler address"),
+    ("--scheduler", "tcp://[::1", "Dask scheduler address"),
+    ("--scheduler", "inproc://x", "Dask scheduler address"),
+    ("--connect-timeout", "0", "must be > 0"),
+    ("--connect-timeout", "ten", "plain decimal"),
 ])
-def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, capsys):
+def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, capsys,
+                                    monkeypatch):
+    monkeypatch.delenv("DLCC_CONNECT_TIMEOUT_S", raising=False)  # --connect-timeout sets it
     status = main([command, "paper-ptp", option, value, "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert status == 2

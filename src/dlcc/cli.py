@@ -120,14 +120,24 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _check_workers(args: argparse.Namespace) -> None:
-    from dlcc.executors import CONNECT_TIMEOUT_ENV, check_scheduler_address
+    from dlcc.executors import (
+        CONNECT_TIMEOUT_ENV,
+        MAX_CONNECT_TIMEOUT_S,
+        check_scheduler_address,
+        connect_timeout_s,
+    )
+    from dlcc.schema import check_number, parse_decimal
 
     if args.workers < 1:
         raise InputError("command line", "--workers", args.workers, "must be >= 1")
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.connect_timeout is not None:
-        os.environ[CONNECT_TIMEOUT_ENV] = args.connect_timeout  # read (and checked) on connect
+        check_number("command line", "--connect-timeout",
+                     parse_decimal("command line", "--connect-timeout", args.connect_timeout),
+                     exclusive_minimum=0.0, maximum=MAX_CONNECT_TIMEOUT_S)
+        os.environ[CONNECT_TIMEOUT_ENV] = args.connect_timeout  # what DaskExecutor reads
+    connect_timeout_s()  # a bad $DLCC_CONNECT_TIMEOUT_S: exit 2 now, not at connect time
 
 
 def run_capacity(args: argparse.Namespace) -> int:
