@@ -163,3 +163,12 @@ def test_result_folder_names_are_one_safe_component(name):
     assert folder and len(folder) <= 100
     assert "/" not in folder and "\0" not in folder and not folder.startswith(".")
     assert Path(folder).name == folder
+
+
+def test_the_working_folder_or_its_parents_are_refused(tmp_path, monkeypatch):
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    for out in (Path("."), Path(".."), work):
+        with pytest.raises(InputError, match="holds the working folder"):
+            check_output_folder(out)

@@ -105,6 +105,9 @@ def check_output_folder(out: Path, source: str = "command line", field: str = "-
     """Refuse an --out that is a file, or an existing folder dlcc did not write."""
     out = Path(out)
     try:
+        if out.exists() and Path.cwd().resolve().is_relative_to(out.resolve()):
+            raise InputError(source, field, str(out), "holds the working folder; dlcc replaces "
+                             "its output folder as a whole, so give a folder below it")
         if out.is_symlink():
             raise InputError(source, field, str(out), "is a symbolic link; give a folder")
         if out.exists() and not out.is_dir():
