@@ -673,3 +673,11 @@ def test_inertia_too_large_for_the_dynamics_is_refused():
     data["links"][2]["inertia"] = [[1e308, 0.0, 0.0], [0.0, 1e308, 0.0], [0.0, 0.0, 1e308]]
     error = assert_rejected(data, "links[2].inertia")
     assert "at most" in error.rule
+
+
+def test_urdf_axis_of_any_finite_length_gives_the_same_arm(tmp_path, twolink):
+    path = write_urdf(tmp_path, URDF_TEXT.replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 1e308"/>'))
+    robot = dlcc.load_robot(path)
+    q = np.array([0.4, -0.8])
+    np.testing.assert_allclose(robot.mass_matrix(q), twolink.mass_matrix(q), atol=1e-14)
+    np.testing.assert_allclose(robot.tool_position(q), twolink.tool_position(q), atol=1e-14)

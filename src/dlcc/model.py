@@ -403,8 +403,12 @@ def _check_urdf_joint(source: Path, joint: ET.Element) -> str:
         return kind
     axis = _attribute_numbers(source, f"{where} axis", joint.find("axis"), "xyz", 3,
                               [1.0, 0.0, 0.0])
-    if not np.linalg.norm(axis) > 0.0:
+    if not np.max(np.abs(axis)) > 0.0:
         raise InputError(source, f"{where} axis xyz", axis.tolist(), "joint axis must be non-zero")
+    if joint.find("axis") is not None:  # unit length here: Pinocchio's own |axis| overflows
+        unit = axis / np.max(np.abs(axis))
+        joint.find("axis").set("xyz", " ".join(repr(float(v)) for v in
+                                                unit / np.linalg.norm(unit)))
     limit = joint.find("limit")
     if limit is None:
         raise InputError(source, f"{where} limit", None,

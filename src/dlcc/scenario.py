@@ -301,8 +301,9 @@ def _trajectory(table: Table, step: float) -> PointToPointSpec | CircleSpec:
         )
     else:
         normal = table.array("normal", (3,))
-        if np.linalg.norm(normal) == 0:
+        if not np.max(np.abs(normal)) > 0:
             raise table.error("normal", normal.tolist(), "plane normal must be non-zero")
+        normal = normal / np.max(np.abs(normal))  # same direction; its norm cannot overflow
         spec = CircleSpec(
             centre=table.array("centre", (3,)),
             radius=table.number("radius", exclusive_minimum=0.0),
