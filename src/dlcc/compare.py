@@ -130,9 +130,10 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
                                    "final": float(cartesian[-1])},
     }
     if target is not None:
-        summary["final_distance_to_target_m"] = {
-            "simulated": float(np.linalg.norm(tool_sim[-1] - target)),
-            "measured": float(np.linalg.norm(tool_meas[-1] - target))}
+        with np.errstate(over="ignore"):  # a target 1e308 m away is inf m away
+            summary["final_distance_to_target_m"] = {
+                "simulated": float(np.linalg.norm(tool_sim[-1] - target)),
+                "measured": float(np.linalg.norm(tool_meas[-1] - target))}
     return Comparison(t=t, q_simulated=q_sim, q_measured=q_meas, tool_simulated=tool_sim,
                       tool_measured=tool_meas, summary=summary)
 
@@ -169,10 +170,11 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
         raise InputError(summary_path, "robot", run_summary["robot"], exc.rule) from None
     try:
         robot = load_robot(run_summary["robot"], payload_kg=payload_kg)
-    except InputError as exc:
-        if exc.source != "payload":
-            raise
-        raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None
+    except InputError as exc:  # name the summary that asked for it, and say why
+        if exc.source == "payload":
+            raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None
+        raise InputError(summary_path, "robot", run_summary["robot"],
+                         f"cannot be loaded: {exc}") from None
     simulated = load_joint_log(run_dir / "timeseries.csv")
     measured = load_joint_log(measured_path)
     comparison = compare_logs(robot, simulated, measured, target)
