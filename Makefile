@@ -40,6 +40,13 @@ test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/python -m pytest
 
+# The fuzz suite of tests/test_fuzz.py at FUZZ_EXAMPLES examples per loader (6 loaders and
+# export-mjcf; 300 for CLI simulate; CI runs a few hundred): prints the counts, fuzz-report.txt.
+FUZZ_EXAMPLES ?= 14000
+fuzz: $(VENV)/.installed-test
+	DLCC_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) DLCC_FUZZ_REPORT=fuzz-report.txt \
+		$(BIN)/python -W error::RuntimeWarning -m pytest -q -s tests/test_fuzz.py
+
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_simulate.py
 	$(BIN)/python benchmarks/bench_capacity.py

@@ -122,8 +122,15 @@ def test_tradeoff_command_writes_json_csv_and_figure(circle_grid, tmp_path, caps
     ("--workers", "0", "must be >= 1"),
     ("--workers", "-3", "must be >= 1"),
     ("--scheduler", "localhost:8786", "Dask scheduler address"),
+    ("--scheduler", "tcp://", "Dask scheduler address"),
+    ("--scheduler", "tcp://[::1", "Dask scheduler address"),
+    ("--scheduler", "inproc://x", "Dask scheduler address"),
+    ("--connect-timeout", "0", "must be > 0"),
+    ("--connect-timeout", "ten", "plain decimal"),
 ])
-def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, capsys):
+def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, capsys,
+                                    monkeypatch):
+    monkeypatch.delenv("DLCC_CONNECT_TIMEOUT_S", raising=False)  # --connect-timeout sets it
     status = main([command, "paper-ptp", option, value, "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert status == 2
@@ -132,14 +139,9 @@ def test_bad_executor_options_exit_2(command, option, value, words, tmp_path, ca
 
 
 def test_unreachable_scheduler_exits_2(monkeypatch, tmp_path, capsys):
-    distributed = pytest.importorskip("distributed")
-
-    def refuse(address, timeout):
-        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
-
-    monkeypatch.setattr(distributed, "Client", refuse)
+    monkeypatch.setenv("DLCC_CONNECT_TIMEOUT_S", "5")  # restored after: --connect-timeout sets it
     status = main(["capacity", "paper-ptp", "--scheduler", "tcp://127.0.0.1:1",
-                   "--out", str(tmp_path)])
+                   "--connect-timeout", "2", "--out", str(tmp_path)])
     err = capsys.readouterr().err
     assert status == 2 and "--scheduler" in err and "cannot connect" in err
     assert "Traceback" not in err
@@ -200,3 +202,23 @@ def test_tradeoff_overrides_are_recorded(circle_grid, tmp_path, capsys):
     data = json.loads((tmp_path / "tradeoff.json").read_text())
     assert data["overrides"] == {"tradeoff.natural_frequency": [8.0]}
     assert [p["natural_frequency"] for p in data["points"]] == [8.0]
+def test_interrupted_tradeoff_says_so_and_keeps_finished_points(monkeypatch, circle_grid,
+                                                                tmp_path, capsys):
+    import dlcc.tradeoff as tradeoff_module
+
+    real = tradeoff_module.evaluate_gain_point
+    calls = []
+
+    def interrupted_second(scenario, with_capacity, gain_point):
+        calls.append(gain_point)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(scenario, with_capacity, gain_point)
+
+    monkeypatch.setattr(tradeoff_module, "evaluate_gain_point", interrupted_second)
+    assert main(["tradeoff", str(circle_grid), "--out", str(tmp_path / "out")]) == 130
+    printed = capsys.readouterr().out
+    assert "interrupted after 1 of 2 gain points" in printed
+    assert "largest DLCC" not in printed  # capacity = false: no DLCC was searched
+    data = json.loads((tmp_path / "out" / "tradeoff.json").read_text())
+    assert data["interrupted"] is True and len(data["points"]) == 1

@@ -27,6 +27,8 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str):
+    """Import the heavy parts (Pinocchio, numpy) on first use, so `dlcc` starts fast and a
+    Ctrl-C during start-up reaches the CLI handler."""
     if name in _LAZY:
         value = getattr(import_module(_LAZY[name]), name)
         globals()[name] = value

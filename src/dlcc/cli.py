@@ -2,7 +2,8 @@
 
 Exit status: 0 success; 2 bad input (the message names file, field, value and rule);
 3 a simulation diverged; 4 the compiled kernel cannot be loaded (the message says what to
-reinstall); 130 interrupted.
+reinstall); 130 interrupted (Ctrl-C at any moment: one line, no traceback).
+Heavy modules are imported inside the commands, so an early Ctrl-C is caught too.
 """
 
 from __future__ import annotations
@@ -10,14 +11,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import sys
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 from dlcc.errors import InputError, KernelUnavailable, UnreachableError
-from dlcc.executors import EXECUTORS
 from dlcc.outcomes import RunStatus, SearchStatus
 
 EXIT_BAD_INPUT = 2
@@ -49,6 +48,8 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
 
 def print_ik_table() -> None:
     """The paper's FK/IK table beside dlcc's values for seed6r."""
+    import numpy as np
+
     from dlcc.robot import load_robot
 
     robot = load_robot("seed6r")
@@ -113,17 +114,26 @@ def _record_overrides(path: Path, scenario) -> None:
     write_json(path, data)
 
 
+def _scenario_and_folder(args: argparse.Namespace):
+    """The validated scenario and its checked output folder (before any long run)."""
+    from dlcc.output import check_output_folder, result_folder_name
+
+    scenario = _scenario(args)
+    out = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(scenario.name)
+    check_output_folder(out)
+    return scenario, out
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from dlcc.output import write_simulation
     from dlcc.runner import simulate
 
-    scenario = _scenario(args)
+    scenario, out = _scenario_and_folder(args)
     progress = _Progress(f"simulate {args.scenario}", unit="step")
     try:
         result = simulate(scenario, progress=progress)
     finally:
         progress.close()
-    out = Path(args.out or f"dlcc-out/{result.scenario}")
     write_simulation(result, out)
     _record_overrides(out / "summary.json", scenario)
     m = result.metrics
@@ -147,28 +157,39 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _check_workers(args: argparse.Namespace) -> None:
+    from dlcc.executors import (
+        CONNECT_TIMEOUT_ENV,
+        MAX_CONNECT_TIMEOUT_S,
+        check_scheduler_address,
+        connect_timeout_s,
+    )
+    from dlcc.schema import check_number, parse_decimal
+
     if args.workers < 1:
         raise InputError("command line", "--workers", args.workers, "must be >= 1")
-    if args.scheduler and not args.scheduler.startswith(("tcp://", "tls://", "inproc://")):
-        raise InputError("command line", "--scheduler", args.scheduler,
-                         "must be a Dask scheduler address such as tcp://host:8786")
+    if args.scheduler is not None:
+        check_scheduler_address(args.scheduler)
+    if args.connect_timeout is not None:
+        check_number("command line", "--connect-timeout",
+                     parse_decimal("command line", "--connect-timeout", args.connect_timeout),
+                     exclusive_minimum=0.0, maximum=MAX_CONNECT_TIMEOUT_S)
+        os.environ[CONNECT_TIMEOUT_ENV] = args.connect_timeout  # what DaskExecutor reads
+    connect_timeout_s()  # a bad $DLCC_CONNECT_TIMEOUT_S: exit 2 now, not at connect time
 
 
-def run_capacity(scenario, out: str | None, workers: int, scheduler: str | None,
-                 executor: str = "processes") -> int:
-    """DLCC search of a scenario (name, path or Scenario) with outputs; returns the exit status."""
+def run_capacity(args: argparse.Namespace) -> int:
+    """DLCC search with outputs; returns the exit status."""
     from dlcc.capacity_search import capacity
     from dlcc.output import write_capacity
     from dlcc.scenario import load_scenario
 
-    scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
-    progress = _Progress(f"DLCC {scenario.name}")
+    scenario, folder = _scenario_and_folder(args)
+    progress = _Progress(f"DLCC {args.scenario}")
     try:
-        result = capacity(scenario, workers=workers, scheduler=scheduler, progress=progress,
-                          executor=executor)
+        result = capacity(scenario, workers=args.workers, scheduler=args.scheduler,
+                          progress=progress, executor=args.executor)
     finally:
         progress.close()
-    folder = Path(out or f"dlcc-out/{result.scenario}")
     write_capacity(result, folder)
     _record_overrides(folder / "capacity.json", scenario)
     print(f"{result.scenario}: dynamic load carrying capacity (error bound "
@@ -199,7 +220,7 @@ def run_capacity(scenario, out: str | None, workers: int, scheduler: str | None,
 
 def _cmd_capacity(args: argparse.Namespace) -> int:
     _check_workers(args)
-    return run_capacity(_scenario(args), args.out, args.workers, args.scheduler, args.executor)
+    return run_capacity(args)
 
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
@@ -207,24 +228,28 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
     from dlcc.tradeoff import tradeoff
 
     _check_workers(args)
-    scenario = _scenario(args)
+    scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"trade-off {args.scenario}")
     try:
         result = tradeoff(scenario, workers=args.workers, scheduler=args.scheduler,
                           progress=progress, executor=args.executor)
     finally:
         progress.close()
-    folder = Path(args.out or f"dlcc-out/{result.scenario}")
     write_tradeoff(result, folder)
     _record_overrides(folder / "tradeoff.json", scenario)
-    print(f"{result.scenario}: {len(result.points)} gain points at payload "
+    grid = len(scenario.tradeoff.natural_frequency) * len(scenario.tradeoff.damping_ratio)
+    print(f"{result.scenario}: {len(result.points)} of {grid} gain points at payload "
           f"{result.payload_kg:g} kg")
+    if result.interrupted:
+        print(f"  interrupted after {len(result.points)} of {grid} gain points; the finished "
+              f"ones are kept in {folder}/")
     for p in result.pareto_front:
         print(f"  Pareto: wn {p.natural_frequency:g} rad/s, zeta {p.damping_ratio:g}: max error "
               f"{1e3 * p.max_error_m:.2f} mm, max torque ratio {p.max_torque_ratio:.3f}")
     if result.best_capacity is not None:
         b = result.best_capacity
-        print(f"  largest DLCC {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
+        among = " among the finished points" if result.interrupted else ""
+        print(f"  largest DLCC{among} {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
               f"{b.damping_ratio:g} ({b.limited_by or 'ceiling'})")
     print(f"  outputs in {folder}/")
     return EXIT_INTERRUPTED if result.interrupted else 0
@@ -243,6 +268,8 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 
 
 def _print_comparison(summary: dict) -> None:
+    import numpy as np
+
     joint = summary["joint_difference_rad"]
     cartesian = summary["cartesian_difference_m"]
     (start, end), (sim_start, sim_end), (meas_start, meas_end) = (
@@ -262,10 +289,11 @@ def _print_comparison(summary: dict) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from dlcc.compare import compare_run
-    from dlcc.output import write_comparison
+    from dlcc.output import check_output_folder, write_comparison
 
-    comparison = compare_run(args.run_dir, args.measured)
     out = Path(args.out or Path(args.run_dir) / "compare")
+    check_output_folder(out)
+    comparison = compare_run(args.run_dir, args.measured)
     write_comparison(comparison, out)
     print(f"{args.measured} against the simulation in {args.run_dir}:")
     _print_comparison(comparison.summary)
@@ -276,7 +304,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_experiment(args: argparse.Namespace) -> int:
     from dlcc.experiment import run_experiment
 
-    result = run_experiment(_scenario(args), args.out or f"dlcc-out/{args.scenario}")
+    scenario, out = _scenario_and_folder(args)
+    result = run_experiment(scenario, out)
     print(f"{result.experiment.scenario}: ideal simulation vs realistic plant "
           f"({result.experiment.t[-1]:.2f} s)")
     print(f"  experiment status {result.experiment.status}; final distance to goal "
@@ -310,6 +339,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from dlcc import plots
     from dlcc.output import atomic_write
     from dlcc.robot import load_robot
@@ -334,7 +365,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     print_ik_table()
     print()
-    return run_capacity("paper-ptp", args.out, 1, None)
+    return run_capacity(argparse.Namespace(scenario="paper-ptp", out=args.out, workers=1,
+                                           scheduler=None, executor="processes"))
 
 
 def _add_set(command: argparse.ArgumentParser) -> None:
@@ -345,6 +377,8 @@ def _add_set(command: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from dlcc.executors import EXECUTORS
+
     parser = argparse.ArgumentParser(
         prog="dlcc", description="Feedback-linearization control and dynamic load carrying "
         "capacity (DLCC) of 6R manipulators.")
@@ -370,6 +404,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="what the local workers are (default processes)")
         sub.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
         _add_set(sub)
+        sub.add_argument("--connect-timeout", metavar="SECONDS",
+                         help="longest wait for the Dask scheduler (default 10 s, or "
+                         "$DLCC_CONNECT_TIMEOUT_S)")
         sub.set_defaults(run=run)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
@@ -410,12 +447,20 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"dlcc: warning: {message}", file=sys.stderr)
 
 
+def _interrupted_on_exit(signum, frame) -> None:
+    """Ctrl-C after the command finished (interpreter shut-down): leave quietly."""
+    os._exit(EXIT_INTERRUPTED)
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    warnings.showwarning = _show_warning
     try:
+        args = build_parser().parse_args(argv)
+        warnings.showwarning = _show_warning
         return args.run(args)
     except (InputError, UnreachableError) as exc:
+        print(f"dlcc: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:  # a file system or network failure outside dlcc's own checks
         print(f"dlcc: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
@@ -424,6 +469,9 @@ def main(argv: list[str] | None = None) -> int:
     except KernelUnavailable as exc:
         print(f"dlcc: error: {exc}", file=sys.stderr)
         return EXIT_NO_KERNEL
+    finally:
+        if argv is None:  # the console script, not a caller in Python: exit cleanly on Ctrl-C
+            signal.signal(signal.SIGINT, _interrupted_on_exit)
 
 
 if __name__ == "__main__":

@@ -62,4 +62,45 @@ def load_robot(name_or_path: str | Path | RobotDescription, payload_kg: float = 
     description = (name_or_path if isinstance(name_or_path, RobotDescription)
                    else load_description(name_or_path))
     payload = make_payload(payload_kg, payload_com, payload_inertia)
-    return Robot(with_payload(description, payload))
+    robot = Robot(with_payload(description, payload))
+    if payload.mass == 0.0 and not np.any(payload.inertia):
+        check_dynamics(robot)
+        return robot
+    check_dynamics(Robot(with_payload(description, make_payload(0.0))))
+    try:
+        check_dynamics(robot)
+    except InputError as exc:  # the arm alone passed: the payload is to blame
+        raise InputError("payload", "payload_kg", payload.mass,
+                         f"with this payload on {description.name}, {exc.rule}") from None
+    return robot
+
+
+def check_dynamics(robot: Robot) -> None:
+    """Refuse a robot whose body inertias (in joint frames), M(q) or G(q) at a probe
+    configuration are non-finite, or M(q) not positive definite (overflowing lengths or masses,
+    a joint that moves nothing)."""
+    description = robot.description
+    q = np.clip(np.zeros(robot.dof), description.q_min, description.q_max)
+    with np.errstate(all="ignore"):
+        mass, gravity = robot.mass_matrix(q), robot.gravity(q)
+        tool = robot.tool_position(q)
+    where = f"at the probe configuration q = {np.round(q, 4).tolist()} rad"
+    bodies = np.array([np.concatenate([[body.mass], body.lever, np.ravel(body.inertia)])
+                       for body in robot.model.inertias])
+    if not (np.all(np.isfinite(mass)) and np.all(np.isfinite(gravity))
+            and np.all(np.isfinite(tool)) and np.all(np.isfinite(bodies))):
+        raise InputError(description.file, "<robot>", description.name,
+                         f"M(q), G(q) or the tool position is not finite {where} (lengths, "
+                         "masses or inertias too large)")
+    with np.errstate(all="ignore"):
+        try:
+            eigenvalues = np.linalg.eigvalsh(mass)
+        except np.linalg.LinAlgError:
+            eigenvalues = np.array([np.nan])
+    if not np.all(np.isfinite(eigenvalues)):
+        raise InputError(description.file, "<robot>", description.name,
+                         f"M(q) overflows {where} (lengths, masses or inertias too large)")
+    if np.min(eigenvalues) <= 0.0:
+        raise InputError(description.file, "<robot>", description.name,
+                         f"M(q) is not positive definite {where}: some joint moves no mass "
+                         "and has no armature")
