@@ -172,7 +172,8 @@ def test_set_overrides_are_applied_and_recorded(short_runs):
 @pytest.mark.parametrize(("setting", "words"), [
     ("payload_kg=-0.5", ["with override payload_kg = -0.5", "payload_kg", ">= 0"]),
     ("controller.natural_frequency=abc",
-     ["with override controller.natural_frequency = 'abc'", "must be"]),
+     ["with override controller.natural_frequency = 'abc'",
+      "field 'controller.natural_frequency'", "numbers"]),
     ("no_equals_sign", ["--set", "KEY=VALUE"]),
     ("controller.wn=3", ["with override controller.wn = 3", "unknown key"]),
 ])
@@ -294,7 +295,7 @@ natural_frequency = 15.0
 type = "point-to-point"
 duration = 0.2
 start = {{ q = [0.0, -0.3, 0.3, 0.0, -1.0, 0.0] }}
-goal = {{ q = [0.1, -0.2, 0.4, 0.1, -0.9, 0.1] }}
+goal = {{ q = [0.05, -0.25, 0.35, 0.05, -0.95, 0.05] }}
 """
 
 

@@ -182,11 +182,11 @@ def test_ctrl_c_inside_a_points_capacity_search_stops_the_sweep(circle, monkeypa
     real = capacity_module.evaluate
     calls = []
 
-    def interrupted_later(scenario, gains, payload_kg):
+    def interrupted_later(scenario, gains, payload_kg, constraints=None):
         calls.append(payload_kg)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real(scenario, gains, payload_kg)
+        return real(scenario, gains, payload_kg, constraints)
 
     monkeypatch.setattr(capacity_module, "evaluate", interrupted_later)
     result = tradeoff(circle)

@@ -181,7 +181,6 @@ def run_capacity(args: argparse.Namespace) -> int:
     """DLCC search with outputs; returns the exit status."""
     from dlcc.capacity_search import capacity
     from dlcc.output import write_capacity
-    from dlcc.scenario import load_scenario
 
     scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"DLCC {args.scenario}")

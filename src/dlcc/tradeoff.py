@@ -13,11 +13,11 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from functools import partial
 
-from dlcc.capacity_search import INTERRUPTED, scenario_capacity
+from dlcc.capacity_search import scenario_capacity
 from dlcc.controller import Gains
 from dlcc.evaluation import evaluate
 from dlcc.executors import SerialExecutor, make_executor
-from dlcc.outcomes import RunStatus
+from dlcc.outcomes import RunStatus, SearchStatus
 from dlcc.scenario import Scenario, load_scenario
 
 
@@ -46,7 +46,11 @@ class TradeoffResult:
     error_bound_m: float
     points: list[TradeoffPoint]
     best_capacity: TradeoffPoint | None
-    interrupted: bool = False  # Ctrl-C: points holds the grid points finished before it
+    status: SearchStatus = SearchStatus.FOUND  # INTERRUPTED: points holds those finished
+
+    @property
+    def interrupted(self) -> bool:
+        return self.status == SearchStatus.INTERRUPTED
 
     @property
     def pareto_front(self) -> list[TradeoffPoint]:
@@ -77,7 +81,7 @@ def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
     gains = Gains.from_frequency(wn, zeta, dof=6)
     run = evaluate(scenario, gains, scenario.payload_kg)
     found = scenario_capacity(scenario, gains, SerialExecutor()) if with_capacity else None
-    if found is not None and found.status == INTERRUPTED:
+    if found is not None and found.status == SearchStatus.INTERRUPTED:
         raise KeyboardInterrupt  # the search kept Ctrl-C to itself: the sweep must stop too
     return TradeoffPoint(
         natural_frequency=wn, damping_ratio=zeta, kp=float(gains.kp[0]), kd=float(gains.kd[0]),
@@ -105,7 +109,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     spec = scenario.tradeoff
     grid = [(wn, zeta) for zeta in spec.damping_ratio for wn in spec.natural_frequency]
     task = partial(evaluate_gain_point, scenario, spec.capacity)
-    points, interrupted = [], False
+    points, status = [], SearchStatus.FOUND
     with make_executor(workers, scheduler, executor) as pool:
         try:
             for point in pool.imap(task, grid):
@@ -113,7 +117,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
                 if progress is not None:
                     progress(len(points), len(grid))
         except KeyboardInterrupt:
-            interrupted = True
+            status = SearchStatus.INTERRUPTED
     ok = [p for p in points if p.status == RunStatus.OK]
     flags = dict(zip(map(id, ok), pareto_flags([p.max_error_m for p in ok],
                                                [p.max_torque_ratio for p in ok]), strict=True))
@@ -123,4 +127,4 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     best = max(capable, key=lambda p: p.dlcc_kg) if capable else None
     return TradeoffResult(scenario=scenario.name, payload_kg=scenario.payload_kg,
                           error_bound_m=scenario.error_bound_m, points=points,
-                          best_capacity=best, interrupted=interrupted)
+                          best_capacity=best, status=status)
