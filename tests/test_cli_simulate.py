@@ -375,9 +375,14 @@ def test_sigint_exits_130_with_one_line(tmp_path, delay_s):
     import time
 
     script = Path(sys.executable).parent / "dlcc"  # the console script of this environment
-    process = subprocess.Popen([script, "simulate", "paper-ptp", "--out", str(tmp_path / "run")],
+    # 30 s of motion: with the compiled loop the run still takes several seconds (mostly
+    # writing 30,001 rows and the figures), so every delay lands inside the command.
+    process = subprocess.Popen([script, "simulate", "paper-ptp", "--set", "duration=30",
+                                "--set", "trajectory.duration=30", "--out",
+                                str(tmp_path / "run")],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     time.sleep(delay_s)
+    assert process.poll() is None, "finished before the signal: the test proves nothing"
     process.send_signal(signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err.decode()
