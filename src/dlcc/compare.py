@@ -32,39 +32,44 @@ from dlcc.schema import (
 )
 
 TIME_COLUMN = "t_s"
-JOINT_COLUMNS = tuple(f"q{j}_rad" for j in range(1, 7))
+
+
+def joint_columns(dof: int) -> tuple[str, ...]:
+    """The joint-angle columns of a log for a dof-joint arm: q1_rad ... q{dof}_rad."""
+    return tuple(f"q{j}_rad" for j in range(1, dof + 1))
 
 
 @dataclass(frozen=True)
 class JointLog:
-    """Joint angles q (N, 6) rad at times t (N,) s."""
+    """Joint angles q (N, dof) rad at times t (N,) s."""
 
     t: np.ndarray
     q: np.ndarray
 
 
-def load_joint_log(path: str | Path) -> JointLog:
-    """Read a measured (or simulated) joint-angle CSV; errors name the line and column."""
+def load_joint_log(path: str | Path, dof: int = 6) -> JointLog:
+    """Read a measured (or simulated) joint-angle CSV of a dof-joint arm; errors name the line
+    and column."""
     path = Path(path)
     rows = csv.reader(io.StringIO(read_text(path, MAX_CSV_BYTES), newline=""))
     try:
-        return _parse_joint_log(path, rows)
+        return _parse_joint_log(path, rows, joint_columns(dof))
     except csv.Error as exc:
         raise InputError(path, f"line {rows.line_num}", "", f"not valid CSV ({exc})") from None
 
 
-def _parse_joint_log(path: Path, rows) -> JointLog:
+def _parse_joint_log(path: Path, rows, joints: tuple[str, ...]) -> JointLog:
     header = next(rows, None)
     if header is None:
         raise InputError(path, "line 1", "", "empty file: needs a header line naming "
-                         f"{TIME_COLUMN}, {', '.join(JOINT_COLUMNS)}")
+                         f"{TIME_COLUMN}, {', '.join(joints)}")
     header = [name.strip() for name in header]
-    missing = [c for c in (TIME_COLUMN, *JOINT_COLUMNS) if c not in header]
+    missing = [c for c in (TIME_COLUMN, *joints) if c not in header]
     if missing:
         raise InputError(path, "line 1 (header)", ",".join(header),
                          f"missing column {missing[0]} (needs {TIME_COLUMN}, "
-                         f"{', '.join(JOINT_COLUMNS)})")
-    wanted = [header.index(c) for c in (TIME_COLUMN, *JOINT_COLUMNS)]
+                         f"{', '.join(joints)})")
+    wanted = [header.index(c) for c in (TIME_COLUMN, *joints)]
     values = []
     for row in rows:
         line = rows.line_num
@@ -125,7 +130,8 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
                          f"[{simulated.t[0]:g}, {simulated.t[-1]:g}] s")
     t = simulated.t[keep]
     q_sim = simulated.q[keep]
-    q_meas = np.column_stack([np.interp(t, measured.t, measured.q[:, j]) for j in range(6)])
+    q_meas = np.column_stack([np.interp(t, measured.t, measured.q[:, j])
+                              for j in range(measured.q.shape[1])])
     tool_sim, tool_meas = robot.tool_positions(q_sim), robot.tool_positions(q_meas)
     joint = _stats(q_meas - q_sim)
     cartesian = np.linalg.norm(tool_meas - tool_sim, axis=1)
@@ -188,8 +194,8 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
             raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None
         raise InputError(summary_path, "robot", run_summary["robot"],
                          f"cannot be loaded: {exc}") from None
-    simulated = load_joint_log(run_dir / "timeseries.csv")
-    measured = load_joint_log(measured_path)
+    simulated = load_joint_log(run_dir / "timeseries.csv", robot.dof)
+    measured = load_joint_log(measured_path, robot.dof)
     comparison = compare_logs(robot, simulated, measured, target)
     comparison.summary.update({"run_dir": str(run_dir), "measured": str(measured_path),
                                "robot": run_summary["robot"],

@@ -20,7 +20,6 @@ from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 
 from dlcc.outcomes import RunStatus  # noqa: E402
 
-JOINTS = 6
 COLOURS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
 OFF_SCALE = 1.6  # a torque bound further than this times the data's extent is written, not drawn
 
@@ -49,10 +48,17 @@ def _title(runs: list, what: str) -> str:
     return f"{what}: {len(runs)} runs"
 
 
-def _grid(title: str) -> tuple[Figure, np.ndarray]:
-    figure, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True, layout="constrained")
+def _grid(title: str, dof: int) -> tuple[Figure, np.ndarray]:
+    """One panel per joint, two columns (one for a single joint), sharing the time axis."""
+    columns = 1 if dof == 1 else 2
+    rows = -(-dof // columns)
+    figure, axes = plt.subplots(rows, columns, figsize=(11, 2.5 * rows + 0.5), sharex=True,
+                                layout="constrained", squeeze=False)
     figure.suptitle(title)
-    return figure, axes.ravel()
+    axes = axes.ravel()
+    for spare in axes[dof:]:
+        spare.set_visible(False)
+    return figure, axes[:dof]
 
 
 def _finish_grid(figure: Figure, axes: np.ndarray, columns: int = 4) -> None:
@@ -67,8 +73,8 @@ def _finish_grid(figure: Figure, axes: np.ndarray, columns: int = 4) -> None:
 
 def _angle_grid(title: str, series: list[tuple[np.ndarray, np.ndarray, dict, str]]) -> Figure:
     """Six joint-angle panels (rad) against time (s), one line per (t, values, style, label)."""
-    figure, axes = _grid(title)
-    for j, ax in enumerate(axes[:JOINTS]):
+    figure, axes = _grid(title, series[0][1].shape[1])
+    for j, ax in enumerate(axes):
         for t, values, style, label in series:
             ax.plot(t, values[:, j], label=label, **style)
         ax.set_ylabel(f"q{j + 1} (rad)")
@@ -114,10 +120,11 @@ def joint_torques(results) -> Figure:
 
     runs = _runs(results)
     single = len(runs) == 1
-    figure, axes = _grid(_title(runs, "joint torques and motor bounds"))
+    figure, axes = _grid(_title(runs, "joint torques and motor bounds"),
+                         runs[0].tau_command.shape[1])
     colours = [COLOURS[0]] if single else COLOURS[:len(runs)]
     bound_styles = (("tau_max", ":", "U_max(w)"), ("tau_min", "-.", "U_min(w)"))
-    for j, ax in enumerate(axes[:JOINTS]):
+    for j, ax in enumerate(axes):
         data = np.concatenate([np.r_[r.tau_command[:, j], r.tau_applied[:, j]] for r in runs])
         low, high = data.min(), data.max()
         extent = max(high - low, 1e-3 * max(abs(low), abs(high), 1.0))

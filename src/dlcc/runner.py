@@ -162,9 +162,6 @@ def prepare(scenario: Scenario | str) -> Prepared:
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     robot = load_robot(scenario.robot)
-    if robot.dof != 6:
-        raise InputError(scenario.file, "robot", scenario.robot,
-                         f"dlcc scenarios need a 6-joint arm, this one has {robot.dof}")
     trajectory = build_trajectory(robot, scenario)
     steps = int(round(scenario.duration / scenario.step))
     t = np.linspace(0.0, scenario.duration, steps + 1)

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.model import resolve_robot_path
+from dlcc.model import load_description, resolve_robot_path
 from dlcc.schema import Table, path_exists, read_toml
 from dlcc.sensors import Sensors
 
@@ -253,6 +253,7 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         resolve_robot_path(robot)
     except InputError as exc:
         raise root.error("robot", robot, exc.rule) from None
+    dof = load_description(robot).dof  # per-joint values are checked against the robot's joints
     duration = root.number("duration", exclusive_minimum=0.0)
     step = root.number("step", 0.001, exclusive_minimum=0.0, maximum=duration)
     if duration / step > MAX_STEPS:  # checked as a float: 1e-320 s steps overflow an integer
@@ -277,13 +278,13 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         control_every=int(round(ratio)),
         integrator=root.string("integrator", "rk4", INTEGRATORS),
         error_bound_m=root.number("error_bound_m", 0.010, exclusive_minimum=0.0),
-        controller=_controller(root.sub("controller")),
-        trajectory=_trajectory(root.sub("trajectory"), step),
-        plant=_plant(root.sub("plant", required=False)),
+        controller=_controller(root.sub("controller"), dof),
+        trajectory=_trajectory(root.sub("trajectory"), step, dof),
+        plant=_plant(root.sub("plant", required=False), dof),
         sensors=_sensors(root.sub("sensors", required=False)),
         control_delay_samples=root.integer("control_delay_samples", 0, minimum=0,
                                            maximum=steps // int(round(ratio))),
-        initial_joint_offset=(root.array("initial_joint_offset", (6,))
+        initial_joint_offset=(root.array("initial_joint_offset", (dof,))
                               if root.has("initial_joint_offset") else None),
         speed_limit_factor=root.number("speed_limit_factor", 3.0, exclusive_minimum=0.0),
         capacity=_capacity(root.sub("capacity", required=False)),
@@ -303,11 +304,12 @@ def _name(root: Table) -> str:
     return name
 
 
-def _per_joint(table: Table, key: str, default=..., positive: bool = True) -> np.ndarray:
+def _per_joint(table: Table, key: str, dof: int, default=..., positive: bool = True
+               ) -> np.ndarray:
     value = table.raw(key, default)
-    array = np.broadcast_to(np.array(value, dtype=float), (6,)).copy() \
+    array = np.broadcast_to(np.array(value, dtype=float), (dof,)).copy() \
         if isinstance(value, int | float) and not isinstance(value, bool) \
-        else table.array(key, (6,), default)
+        else table.array(key, (dof,), default)
     if not np.all(np.isfinite(array)):
         raise table.error(key, value, "must be finite")
     if positive and np.any(array <= 0):
@@ -325,15 +327,15 @@ def _frequency_gains(table: Table, wn: np.ndarray, zeta) -> tuple[np.ndarray, np
     return kp, kd
 
 
-def _controller(table: Table) -> ControllerSpec:
+def _controller(table: Table, dof: int) -> ControllerSpec:
     has_frequency = table.has("natural_frequency")
     has_gains = table.has("kp") or table.has("kd")
     if has_frequency == has_gains:
         raise table.error("natural_frequency", table.data.get("natural_frequency"),
                           "give either natural_frequency (with damping_ratio) or kp and kd")
     if has_frequency:
-        wn = _per_joint(table, "natural_frequency", positive=False)
-        zeta = _per_joint(table, "damping_ratio", 1.0, positive=False)
+        wn = _per_joint(table, "natural_frequency", dof, positive=False)
+        zeta = _per_joint(table, "damping_ratio", dof, 1.0, positive=False)
         for key, values in (("natural_frequency", wn), ("damping_ratio", zeta)):
             if np.any(values <= 0):  # wn = -15, zeta = -1 would give Kp 225, Kd 30
                 joint = int(np.flatnonzero(values <= 0)[0])
@@ -342,8 +344,8 @@ def _controller(table: Table) -> ControllerSpec:
                                   "open left half plane with wn > 0 and zeta > 0)")
         kp, kd = _frequency_gains(table, wn, zeta)
     else:
-        kp = _per_joint(table, "kp", positive=False)
-        kd = _per_joint(table, "kd", positive=False)
+        kp = _per_joint(table, "kp", dof, positive=False)
+        kd = _per_joint(table, "kd", dof, positive=False)
     # Hurwitz test of s^2 + kd s + kp: both roots in the open left half plane iff kp, kd > 0.
     for key, values in (("kp", kp), ("kd", kd)):
         if np.any(values <= 0):
@@ -358,22 +360,22 @@ def _controller(table: Table) -> ControllerSpec:
     return ControllerSpec(kp=kp, kd=kd, model_payload=model_payload, nominal_payload_kg=nominal)
 
 
-def _endpoint(table: Table, key: str) -> Endpoint:
+def _endpoint(table: Table, key: str, dof: int) -> Endpoint:
     end = table.sub(key)
     if end.has("q"):
-        point = Endpoint(q=end.array("q", (6,)))
+        point = Endpoint(q=end.array("q", (dof,)))
     else:
         point = Endpoint(position=end.array("position", (3,)),
-                         seed=end.array("seed", (6,)) if end.has("seed") else None)
+                         seed=end.array("seed", (dof,)) if end.has("seed") else None)
     end.finish()
     return point
 
 
-def _trajectory(table: Table, step: float) -> PointToPointSpec | CircleSpec:
+def _trajectory(table: Table, step: float, dof: int) -> PointToPointSpec | CircleSpec:
     kind = table.string("type", choices=TRAJECTORIES)
     if kind == "point-to-point":
         spec = PointToPointSpec(
-            start=_endpoint(table, "start"), goal=_endpoint(table, "goal"),
+            start=_endpoint(table, "start", dof), goal=_endpoint(table, "goal", dof),
             duration=table.number("duration", minimum=step, maximum=MAX_MOTION_S),
             profile=table.string("profile", "quintic", ("quintic", "cubic", "trapezoidal")),
             blend=table.number("blend", 0.25, exclusive_minimum=0.0, maximum=0.5),
@@ -388,7 +390,7 @@ def _trajectory(table: Table, step: float) -> PointToPointSpec | CircleSpec:
             radius=table.number("radius", exclusive_minimum=0.0),
             normal=normal,
             period=table.number("period", minimum=step, maximum=MAX_MOTION_S),
-            orientation_q=table.array("orientation_q", (6,)),
+            orientation_q=table.array("orientation_q", (dof,)),
             start_angle=table.number("start_angle", 0.0),
             ramp_time=table.number("ramp_time", 0.0, minimum=0.0, maximum=MAX_MOTION_S),
             singularity_condition=table.number("singularity_condition", 1e3,
@@ -398,13 +400,13 @@ def _trajectory(table: Table, step: float) -> PointToPointSpec | CircleSpec:
     return spec
 
 
-def _plant(table: Table | None) -> PlantSpec:
+def _plant(table: Table | None, dof: int) -> PlantSpec:
     if table is None:
         return PlantSpec()
     kind = table.string("type", "dlcc", PLANTS)
     optional = {}
     for key in ("viscous_friction", "coulomb_friction", "armature"):
-        optional[key] = _per_joint(table, key, positive=False) if table.has(key) else None
+        optional[key] = _per_joint(table, key, dof, positive=False) if table.has(key) else None
         if optional[key] is not None and np.any(optional[key] < 0):
             raise table.error(key, optional[key].tolist(), "every value must be >= 0")
         if optional[key] is not None and kind != "mujoco" and np.any(optional[key] > 0):

@@ -78,7 +78,7 @@ def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
                         gain_point: tuple[float, float]) -> TradeoffPoint:
     """One grid point: a simulation at the scenario payload and, optionally, its DLCC."""
     wn, zeta = gain_point
-    gains = Gains.from_frequency(wn, zeta, dof=6)
+    gains = Gains.from_frequency(wn, zeta, dof=len(scenario.controller.kp))
     run = evaluate(scenario, gains, scenario.payload_kg)
     found = scenario_capacity(scenario, gains, SerialExecutor()) if with_capacity else None
     if found is not None and found.status == SearchStatus.INTERRUPTED:
