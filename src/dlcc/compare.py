@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
+from dlcc.metrics import cartesian_error
 from dlcc.model import resolve_robot_path
 from dlcc.output import MANIFEST
 from dlcc.robot import Robot, load_robot
@@ -101,6 +102,11 @@ class Comparison:
     tool_measured: np.ndarray
     summary: dict
 
+    @property
+    def cartesian_difference(self) -> np.ndarray:
+        """Eq. 24 between the measured and the simulated tool point, (N,) m."""
+        return cartesian_error(self.tool_measured, self.tool_simulated)
+
     def plot(self, kind: str = "path"):
         """Figure of the comparison: "path" (3D and distance against time) or "joint_angles"."""
         from dlcc import plots
@@ -134,7 +140,7 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
                               for j in range(measured.q.shape[1])])
     tool_sim, tool_meas = robot.tool_positions(q_sim), robot.tool_positions(q_meas)
     joint = _stats(q_meas - q_sim)
-    cartesian = np.linalg.norm(tool_meas - tool_sim, axis=1)
+    cartesian = cartesian_error(tool_meas, tool_sim)  # Eq. 24, measured against simulated
     summary = {
         # What was compared: the simulated samples inside both time bases; "final" is at the
         # end of that overlap, which is earlier than the run's end when the log is shorter.

@@ -216,8 +216,8 @@ def timeseries_table(result) -> tuple[list[str], np.ndarray]:
         header += [pattern.format(j + 1) for j in range(dof)]
         columns.append(values)
     header += ["x_m", "y_m", "z_m", "x_d_m", "y_d_m", "z_d_m", "error_m"]
-    error = np.linalg.norm(result.tool_position_desired - result.tool_position, axis=1)
-    columns += [result.tool_position, result.tool_position_desired, error[:, None]]
+    columns += [result.tool_position, result.tool_position_desired,
+                result.tracking_error[:, None]]
     return header, np.hstack(columns)
 
 

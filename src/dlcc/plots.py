@@ -241,7 +241,7 @@ def tracking_error(results) -> Figure:
     runs = _runs(results)
     figure, ax = plt.subplots(figsize=(8, 4), layout="constrained")
     for colour, run, label in zip(COLOURS, runs, run_labels(runs), strict=False):
-        error = np.linalg.norm(run.tool_position_desired - run.tool_position, axis=1)
+        error = run.tracking_error
         m = run.metrics
         name = "e(t)" if len(runs) == 1 else label
         ax.plot(run.t, 1e3 * error, color=colour, label=name)
@@ -393,7 +393,7 @@ def compare_path(comparison) -> Figure:
     d = comparison.summary["cartesian_difference_m"]
     ax.set_title("end-effector path")
     right = figure.add_subplot(grid[1])
-    difference = np.linalg.norm(measured - simulated, axis=1)
+    difference = comparison.cartesian_difference
     right.plot(comparison.t, 1e3 * difference, color="tab:purple")
     right.plot(d["max_time_s"], 1e3 * d["max"], "ko",
                label=f"max {1e3 * d['max']:.2f} mm at {d['max_time_s']:.2f} s")

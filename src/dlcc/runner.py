@@ -21,7 +21,7 @@ from dlcc.closedloop import (
 from dlcc.constraints import ErrorBound, TorqueBound
 from dlcc.controller import Gains
 from dlcc.errors import InputError, UnreachableError
-from dlcc.metrics import Metrics, compute_metrics
+from dlcc.metrics import Metrics, cartesian_error, compute_metrics
 from dlcc.motors import MotorLimits
 from dlcc.outcomes import RunStatus
 from dlcc.robot import Robot, load_robot
@@ -72,6 +72,11 @@ class SimulationResult:
     tool_position: np.ndarray
     tool_position_desired: np.ndarray
     metrics: Metrics
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """Eq. 24: e(t), the Cartesian distance (m) of the tool from its desired point."""
+        return cartesian_error(self.tool_position, self.tool_position_desired)
 
     @property
     def within_error_bound(self) -> bool:
