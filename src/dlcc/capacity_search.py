@@ -24,14 +24,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import partial
+from pathlib import Path
 
 from dlcc.constraints import Constraint, ErrorBound, paper_constraints
 from dlcc.controller import Gains
 from dlcc.evaluation import Evaluation, evaluate
 from dlcc.executors import make_executor
 from dlcc.outcomes import SearchStatus
+from dlcc.records import json_float
 from dlcc.scenario import CapacitySpec, Scenario, load_scenario
 
 
@@ -107,8 +109,35 @@ class CapacityResult:
             "ceiling_kg": self.ceiling_kg,
             "non_monotonic": self.non_monotonic,
             "non_monotonic_notes": self.non_monotonic_notes,
+            "constraints": [asdict(part) for part in self.constraints],
             "evaluations": [e.as_dict() for e in self.evaluations],
         }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> CapacityResult:
+        """The result back from its `as_dict` record (as read from capacity.json)."""
+        return cls(
+            scenario=data["scenario"], dlcc_kg=json_float(data["dlcc_kg"]),
+            limited_by=data["limited_by"], status=SearchStatus(data["status"]),
+            constraints=tuple(ConstraintCapacity(**{**part, "status": SearchStatus(
+                part["status"])}) for part in data["constraints"]),
+            error_bound_m=data["error_bound_m"], resolution_kg=data["resolution_kg"],
+            ceiling_kg=data["ceiling_kg"], non_monotonic=data["non_monotonic"],
+            non_monotonic_notes=list(data["non_monotonic_notes"]),
+            evaluations=[Evaluation.from_dict(e) for e in data["evaluations"]])
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """capacity.json (the whole result) and capacity.png into folder (written as a unit)."""
+        from dlcc.output import write_capacity
+
+        return write_capacity(self, Path(folder))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> CapacityResult:
+        """The result a `save` (or `dlcc capacity`) wrote into folder."""
+        from dlcc.rundir import read_result_json
+
+        return cls.from_dict(read_result_json(Path(folder) / "capacity.json"))
 
 
 class _Search:

@@ -11,13 +11,14 @@ import hashlib
 import pickle
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
 from dlcc.constraints import Check, Constraint, paper_constraints
 from dlcc.controller import Gains
 from dlcc.outcomes import RunStatus
+from dlcc.records import json_float
 from dlcc.runner import Prepared, prepare, run
 from dlcc.scenario import Scenario
 
@@ -49,9 +50,24 @@ class Evaluation:
         return self.check(name).passes
 
     def as_dict(self) -> dict:
-        """Flat record: the metrics, then passes_<constraint> for each constraint."""
+        """Flat record: the metrics, passes_<constraint> for each constraint, then every
+        check in full."""
         flat = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "checks"}
-        return {**flat, **{f"passes_{name}": verdict.passes for name, verdict in self.checks}}
+        return {**flat, **{f"passes_{name}": verdict.passes for name, verdict in self.checks},
+                "checks": {name: asdict(verdict) for name, verdict in self.checks}}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Evaluation:
+        """The evaluation back from its `as_dict` record."""
+        values = {f.name: data[f.name] for f in fields(cls) if f.name != "checks"}
+        for name in ("max_error_m", "max_error_time_s", "max_torque_ratio",
+                     "max_torque_ratio_time_s"):
+            values[name] = json_float(values[name])
+        checks = tuple((name, Check(**{**check, "value": json_float(check["value"]),
+                                       "time_s": json_float(check["time_s"])}))
+                       for name, check in data["checks"].items())
+        return cls(**{**values, "status": RunStatus(values["status"])}, checks=checks)
+
 
 
 # Per thread: a Prepared holds Pinocchio workspaces, which must not be shared between threads.

@@ -193,9 +193,10 @@ def write_json(path: Path, data: dict) -> Path:
 
 
 def write_csv(path: Path, header: Sequence[str], columns: np.ndarray) -> Path:
-    """CSV of a (rows, len(header)) float array with a header line."""
+    """CSV of a (rows, len(header)) float array with a header line; 17 significant digits,
+    so every double reads back exactly."""
     return atomic_write(path, lambda temp: np.savetxt(
-        temp, columns, delimiter=",", header=",".join(header), comments="", fmt="%.10g"))
+        temp, columns, delimiter=",", header=",".join(header), comments="", fmt="%.17g"))
 
 
 def save_figure(path: Path, figure) -> Path:
@@ -278,13 +279,24 @@ def write_tradeoff(result, out: Path) -> list[Path]:
     return [Path(out) / path.name for path in written]
 
 
+def comparison_table(comparison) -> tuple[list[str], np.ndarray]:
+    """Header and columns of a comparison's arrays on its common time base."""
+    dof = comparison.q_simulated.shape[1]
+    header = (["t_s"] + [f"q_sim{j + 1}_rad" for j in range(dof)]
+              + [f"q_meas{j + 1}_rad" for j in range(dof)]
+              + ["x_sim_m", "y_sim_m", "z_sim_m", "x_meas_m", "y_meas_m", "z_meas_m"])
+    return header, np.column_stack([comparison.t, comparison.q_simulated, comparison.q_measured,
+                                    comparison.tool_simulated, comparison.tool_measured])
+
+
 def write_comparison(comparison, out: Path) -> list[Path]:
-    """compare.json and the two comparison figures into folder out."""
+    """compare.json, compare.csv (the arrays) and the two comparison figures into out."""
     from dlcc import plots
 
     with staged_folder(out) as stage:
         written = [
             write_json(stage / "compare.json", comparison.summary),
+            write_csv(stage / "compare.csv", *comparison_table(comparison)),
             _figure(stage / "compare_joint_angles.png", plots.compare_joint_angles, comparison),
             _figure(stage / "compare_path_3d.png", plots.compare_path, comparison)]
     return [Path(out) / path.name for path in written]

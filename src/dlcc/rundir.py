@@ -1,7 +1,8 @@
-"""A `dlcc simulate` output folder read back into a SimulationResult (for plots, animations).
+"""Result folders read back: a `dlcc simulate` folder into a SimulationResult, a comparison
+folder into a Comparison, and the JSON records of the other results (their `load` methods).
 
-The folder holds summary.json (headline numbers and metrics) and timeseries.csv (the arrays,
-column names with units, as written by dlcc.output); both must be there.
+A simulate folder holds summary.json (headline numbers and metrics) and timeseries.csv (the
+arrays, column names with units, 17 significant digits, as written by dlcc.output).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dlcc.errors import InputError
 from dlcc.metrics import Metrics
 from dlcc.outcomes import RunStatus
 from dlcc.runner import SimulationResult
+from dlcc.schema import MAX_JSON_BYTES, read_text
 
 _ARRAYS = (("q", "q{}_rad"), ("qd", "qd{}_rad_s"), ("q_d", "q_d{}_rad"), ("qd_d", "qd_d{}_rad_s"),
            ("tau_command", "tau_cmd{}_nm"), ("tau_applied", "tau_applied{}_nm"),
@@ -32,22 +34,52 @@ def _number(value):
     return value
 
 
+def read_result_json(path: Path) -> dict:
+    """A result's JSON record; InputError naming the file if it is missing or malformed."""
+    try:
+        data = json.loads(read_text(path, MAX_JSON_BYTES))
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise InputError(path, "<file>", str(path), f"not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(path, "<root>", type(data).__name__, "must be a JSON object")
+    return data
+
+
+def load_comparison(folder: str | Path):
+    """compare.json and compare.csv of a comparison folder back into a Comparison."""
+    from dlcc.compare import Comparison
+
+    folder = Path(folder)
+    summary = read_result_json(folder / "compare.json")
+    table, header = _read_table(folder / "compare.csv")
+    dof = sum(1 for name in header if name.startswith("q_sim"))
+    column = {name: i for i, name in enumerate(header)}
+
+    def pick(*names: str) -> np.ndarray:
+        return table[:, [column[n] for n in names]]
+
+    return Comparison(
+        t=table[:, 0], q_simulated=pick(*(f"q_sim{j + 1}_rad" for j in range(dof))),
+        q_measured=pick(*(f"q_meas{j + 1}_rad" for j in range(dof))),
+        tool_simulated=pick("x_sim_m", "y_sim_m", "z_sim_m"),
+        tool_measured=pick("x_meas_m", "y_meas_m", "z_meas_m"), summary=summary)
+
+
+def _read_table(path: Path) -> tuple[np.ndarray, list[str]]:
+    try:
+        with open(path) as handle:
+            header = handle.readline().strip().split(",")
+        return np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2), header
+    except (OSError, ValueError) as exc:
+        raise InputError(path, "<file>", str(path), f"not a dlcc table ({exc})") from None
+
+
 def load_run(run_dir: str | Path) -> SimulationResult:
     """Read summary.json and timeseries.csv of a simulate output folder."""
     run_dir = Path(run_dir)
     summary_path, series_path = run_dir / "summary.json", run_dir / "timeseries.csv"
-    try:
-        summary = json.loads(summary_path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise InputError(summary_path, "<file>", str(summary_path),
-                         f"not a dlcc simulate folder (summary.json unreadable: {exc})") from None
-    try:
-        with open(series_path) as handle:
-            header = handle.readline().strip().split(",")
-        table = np.loadtxt(series_path, delimiter=",", skiprows=1, ndmin=2)
-    except (OSError, ValueError) as exc:
-        raise InputError(series_path, "<file>", str(series_path),
-                         f"not a dlcc timeseries (unreadable: {exc})") from None
+    summary = read_result_json(summary_path)
+    table, header = _read_table(series_path)
     column = {name: i for i, name in enumerate(header)}
 
     def columns(*names: str) -> np.ndarray:
