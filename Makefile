@@ -29,7 +29,7 @@ test: $(VENV)/.installed-test
 FUZZ_EXAMPLES ?= 14000
 fuzz: $(VENV)/.installed-test
 	DLCC_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) DLCC_FUZZ_REPORT=fuzz-report.txt \
-		$(BIN)/python -W error::RuntimeWarning -m pytest -q -s tests/test_fuzz.py
+		$(BIN)/python -W error::RuntimeWarning -m pytest -s tests/test_fuzz.py
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_simulate.py
