@@ -22,6 +22,7 @@ from dlcc.errors import InputError
 from dlcc.metrics import cartesian_error
 from dlcc.model import resolve_robot_path
 from dlcc.output import MANIFEST
+from dlcc.records import fields_equal
 from dlcc.robot import Robot, load_robot
 from dlcc.schema import (
     MAX_CSV_BYTES,
@@ -40,12 +41,14 @@ def joint_columns(dof: int) -> tuple[str, ...]:
     return tuple(f"q{j}_rad" for j in range(1, dof + 1))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointLog:
     """Joint angles q (N, dof) rad at times t (N,) s."""
 
     t: np.ndarray
     q: np.ndarray
+
+    __eq__ = fields_equal
 
 
 def load_joint_log(path: str | Path, dof: int = 6) -> JointLog:
@@ -91,9 +94,11 @@ def _parse_joint_log(path: Path, rows, joints: tuple[str, ...]) -> JointLog:
     return JointLog(t=data[:, 0], q=data[:, 1:])
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Comparison:
     """Differences measured - simulated on the common time base."""
+
+    __eq__ = fields_equal
 
     t: np.ndarray
     q_simulated: np.ndarray
@@ -101,6 +106,19 @@ class Comparison:
     tool_simulated: np.ndarray
     tool_measured: np.ndarray
     summary: dict
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """compare.json, compare.csv (the arrays, exactly) and the figures into folder."""
+        from dlcc.output import write_comparison
+
+        return write_comparison(self, Path(folder))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> Comparison:
+        """The comparison a `save` (or `dlcc compare`) wrote into folder."""
+        from dlcc.rundir import load_comparison
+
+        return load_comparison(folder)
 
     @property
     def cartesian_difference(self) -> np.ndarray:

@@ -4,7 +4,9 @@
 2. "experiment": the scenario as given, typically on MuJoCo with friction, armature, sensor
    noise and control delay, standing in for the real arm; its encoder readings (the scenario's
    sensor model applied to the true angles) are written as measured.csv;
-3. "compare": measured.csv against the simulation, as `dlcc compare` does.
+3. "compare": the measured log against the simulation, as `dlcc compare` does.
+
+All of it is computed on objects; files are written only at the end (`save`, or `out=`).
 """
 
 from __future__ import annotations
@@ -14,39 +16,65 @@ from pathlib import Path
 
 import numpy as np
 
-from dlcc.compare import Comparison, compare_run
+from dlcc.compare import Comparison, JointLog, compare_logs, load_joint_log
 from dlcc.output import staged_folder, write_comparison, write_joint_log, write_simulation
+from dlcc.records import fields_equal
 from dlcc.runner import SimulationResult, simulate
 from dlcc.scenario import PlantSpec, Scenario, load_scenario
 from dlcc.sensors import Sensors
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ExperimentResult:
+    """The ideal simulation, the realistic "experiment", its encoder log and the comparison."""
+
     simulation: SimulationResult
     experiment: SimulationResult
+    measured: JointLog
     comparison: Comparison
-    out: Path
+    out: Path | None = None  # where it was written, if it was
+
+    __eq__ = fields_equal
+
+    def save(self, folder: str | Path) -> None:
+        """simulation/, experiment/, measured.csv and compare/ under folder, as one unit."""
+        with staged_folder(Path(folder)) as stage:
+            write_simulation(self.simulation, stage / "simulation")
+            write_simulation(self.experiment, stage / "experiment")
+            write_joint_log(stage / "measured.csv", self.measured.t, self.measured.q)
+            write_comparison(self.comparison, stage / "compare")
+
+    @classmethod
+    def load(cls, folder: str | Path) -> ExperimentResult:
+        """The workflow's results back from the folder `save` wrote."""
+        folder = Path(folder)
+        simulation = SimulationResult.load(folder / "simulation")
+        return cls(simulation=simulation, experiment=SimulationResult.load(folder / "experiment"),
+                   measured=load_joint_log(folder / "measured.csv", simulation.q.shape[1]),
+                   comparison=Comparison.load(folder / "compare"), out=folder)
 
 
-def run_experiment(scenario: Scenario | str, out: str | Path) -> ExperimentResult:
-    """Simulate ideally, 'measure' on the realistic plant, and compare; outputs under out."""
+def run_experiment(scenario: Scenario | str, out: str | Path | None = None) -> ExperimentResult:
+    """Simulate ideally, 'measure' on the realistic plant, and compare (in memory); the outputs
+    are written under out if given."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    out = Path(out)
     ideal = replace(scenario, plant=PlantSpec(), sensors=Sensors(), control_delay_samples=0)
     simulation = simulate(ideal)
     experiment = simulate(scenario)
     encoder = replace(scenario.sensors, velocity_noise=0.0, seed=scenario.sensors.seed + 1)
     measured_q, _ = encoder.measure(np.random.default_rng(encoder.seed), experiment.q,
                                     experiment.qd)
-    with staged_folder(out) as stage:  # the four parts appear together or not at all
-        write_simulation(simulation, stage / "simulation")
-        write_simulation(experiment, stage / "experiment")
-        measured = write_joint_log(stage / "measured.csv", experiment.t, measured_q)
-        comparison = compare_run(stage / "simulation", measured)
+    measured = JointLog(t=experiment.t, q=measured_q)
+    comparison = compare_logs(simulation.robot_model(), JointLog(t=simulation.t, q=simulation.q),
+                              measured, simulation.goal_position)
+    comparison.summary.update({"robot": simulation.robot, "payload_kg": simulation.payload_kg})
+    if out is not None:
+        out = Path(out)
         comparison.summary.update({"run_dir": str(out / "simulation"),
                                    "measured": str(out / "measured.csv")})
-        write_comparison(comparison, stage / "compare")
-    return ExperimentResult(simulation=simulation, experiment=experiment,
-                            comparison=comparison, out=out)
+    result = ExperimentResult(simulation=simulation, experiment=experiment, measured=measured,
+                              comparison=comparison, out=out)
+    if out is not None:
+        result.save(out)
+    return result

@@ -9,3 +9,23 @@ def json_float(value) -> float | None:
     if isinstance(value, str):
         return float(value)
     return value
+
+
+def fields_equal(a, b) -> bool:
+    """Equality of two dataclass instances of one type whose fields may hold numpy arrays
+    (compared exactly, shape and values; dataclass __eq__ cannot compare arrays)."""
+    import dataclasses
+
+    import numpy as np
+
+    if type(a) is not type(b):
+        return NotImplemented
+    for field in dataclasses.fields(a):
+        x, y = getattr(a, field.name), getattr(b, field.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray)
+                    and x.shape == y.shape and np.array_equal(x, y)):
+                return False
+        elif x != y:
+            return False
+    return True

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from dlcc.errors import InputError, UnreachableError
 from dlcc.metrics import Metrics, cartesian_error, compute_metrics
 from dlcc.motors import MotorLimits
 from dlcc.outcomes import RunStatus
+from dlcc.records import fields_equal
 from dlcc.robot import Robot, load_robot
 from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
 from dlcc.trajectory import CartesianCircle, PointToPoint
@@ -49,7 +51,7 @@ class Prepared:
         return self.robot.description.q_min, self.robot.description.q_max
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SimulationResult:
     """One closed-loop run: arrays on the time grid t (s) in SI units, and its metrics."""
 
@@ -72,6 +74,32 @@ class SimulationResult:
     tool_position: np.ndarray
     tool_position_desired: np.ndarray
     metrics: Metrics
+
+    __eq__ = fields_equal
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """summary.json, timeseries.csv (every array, exactly) and the figures into folder."""
+        from dlcc.output import write_simulation
+
+        return write_simulation(self, Path(folder))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> SimulationResult:
+        """The result a `save` (or `dlcc simulate`) wrote into folder."""
+        from dlcc.rundir import load_run
+
+        return load_run(folder)
+
+    def robot_model(self) -> Robot:
+        """The simulated robot with this run's payload (for FK, dynamics, animations)."""
+        return load_robot(self.robot, payload_kg=self.payload_kg)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The time series as named columns (units in the names), as in timeseries.csv."""
+        from dlcc.output import timeseries_table
+
+        header, table = timeseries_table(self)
+        return {name: table[:, i] for i, name in enumerate(header)}
 
     @property
     def tracking_error(self) -> np.ndarray:

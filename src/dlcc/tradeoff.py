@@ -12,12 +12,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from functools import partial
+from pathlib import Path
 
 from dlcc.capacity_search import scenario_capacity
 from dlcc.controller import Gains
 from dlcc.evaluation import evaluate
 from dlcc.executors import SerialExecutor, make_executor
 from dlcc.outcomes import RunStatus, SearchStatus
+from dlcc.records import json_float
 from dlcc.scenario import Scenario, load_scenario
 
 
@@ -37,6 +39,13 @@ class TradeoffPoint:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TradeoffPoint:
+        """The point back from its `as_dict` record."""
+        return cls(**{**data, "status": RunStatus(data["status"]),
+                      "max_error_m": json_float(data["max_error_m"]),
+                      "max_torque_ratio": json_float(data["max_torque_ratio"])})
 
 
 @dataclass(frozen=True)
@@ -72,6 +81,30 @@ class TradeoffResult:
             "pareto_front": [p.as_dict() for p in self.pareto_front],
             "points": [p.as_dict() for p in self.points],
         }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> TradeoffResult:
+        """The result back from its `as_dict` record (as read from tradeoff.json)."""
+        best = data["best_capacity"]
+        return cls(scenario=data["scenario"], payload_kg=data["payload_kg"],
+                   error_bound_m=data["error_bound_m"],
+                   points=[TradeoffPoint.from_dict(p) for p in data["points"]],
+                   best_capacity=None if best is None else TradeoffPoint.from_dict(best),
+                   status=SearchStatus.INTERRUPTED if data["interrupted"]
+                   else SearchStatus.FOUND)
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """tradeoff.json (the whole result), tradeoff.csv and the Pareto figure into folder."""
+        from dlcc.output import write_tradeoff
+
+        return write_tradeoff(self, Path(folder))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> TradeoffResult:
+        """The result a `save` (or `dlcc tradeoff`) wrote into folder."""
+        from dlcc.rundir import read_result_json
+
+        return cls.from_dict(read_result_json(Path(folder) / "tradeoff.json"))
 
 
 def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
