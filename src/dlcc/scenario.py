@@ -12,7 +12,7 @@ import copy
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -282,19 +282,26 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         trajectory=_trajectory(root.sub("trajectory"), step, dof),
         plant=_plant(root.sub("plant", required=False), dof),
         sensors=_sensors(root.sub("sensors", required=False)),
-        control_delay_samples=root.integer("control_delay_samples", 0, minimum=0,
-                                           maximum=steps // int(round(ratio))),
+        control_delay_samples=root.integer(
+            "control_delay_samples", _default(Scenario, "control_delay_samples"), minimum=0,
+            maximum=steps // int(round(ratio))),
         initial_joint_offset=(root.array("initial_joint_offset", (dof,))
                               if root.has("initial_joint_offset") else None),
-        speed_limit_factor=root.number("speed_limit_factor", 3.0, exclusive_minimum=0.0),
+        speed_limit_factor=root.number(
+            "speed_limit_factor", _default(Scenario, "speed_limit_factor"), exclusive_minimum=0.0),
         capacity=_capacity(root.sub("capacity", required=False)),
         tradeoff=_tradeoff(root.sub("tradeoff", required=False)),
-        engine=root.string("engine", "auto", ENGINES),
+        engine=root.string("engine", _default(Scenario, "engine"), ENGINES),
         file=str(source),
     )
     scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
     root.finish()
     return scenario
+
+
+def _default(spec: type, name: str):
+    """A spec field's default, as its dataclass declares it (so it is written only there)."""
+    return {f.name: f for f in fields(spec)}[name].default
 
 
 def _name(root: Table) -> str:
@@ -354,8 +361,10 @@ def _controller(table: Table, dof: int) -> ControllerSpec:
                 key if has_gains else "natural_frequency", values.tolist(),
                 f"joint {joint + 1}: s^2 + kd s + kp = 0 must have both roots in the open left "
                 "half plane, which needs kp > 0 and kd > 0")
-    model_payload = table.string("model_payload", "none", CONTROLLER_MODELS)
-    nominal = table.number("nominal_payload_kg", 0.0, minimum=0.0)
+    model_payload = table.string("model_payload", _default(ControllerSpec, "model_payload"),
+                                 CONTROLLER_MODELS)
+    nominal = table.number("nominal_payload_kg", _default(ControllerSpec, "nominal_payload_kg"),
+                           minimum=0.0)
     table.finish()
     return ControllerSpec(kp=kp, kd=kd, model_payload=model_payload, nominal_payload_kg=nominal)
 
@@ -377,8 +386,10 @@ def _trajectory(table: Table, step: float, dof: int) -> PointToPointSpec | Circl
         spec = PointToPointSpec(
             start=_endpoint(table, "start", dof), goal=_endpoint(table, "goal", dof),
             duration=table.number("duration", minimum=step, maximum=MAX_MOTION_S),
-            profile=table.string("profile", "quintic", ("quintic", "cubic", "trapezoidal")),
-            blend=table.number("blend", 0.25, exclusive_minimum=0.0, maximum=0.5),
+            profile=table.string("profile", _default(PointToPointSpec, "profile"),
+                                 ("quintic", "cubic", "trapezoidal")),
+            blend=table.number("blend", _default(PointToPointSpec, "blend"), exclusive_minimum=0.0,
+                               maximum=0.5),
         )
     else:
         normal = table.array("normal", (3,))
@@ -391,9 +402,11 @@ def _trajectory(table: Table, step: float, dof: int) -> PointToPointSpec | Circl
             normal=normal,
             period=table.number("period", minimum=step, maximum=MAX_MOTION_S),
             orientation_q=table.array("orientation_q", (dof,)),
-            start_angle=table.number("start_angle", 0.0),
-            ramp_time=table.number("ramp_time", 0.0, minimum=0.0, maximum=MAX_MOTION_S),
-            singularity_condition=table.number("singularity_condition", 1e3,
+            start_angle=table.number("start_angle", _default(CircleSpec, "start_angle")),
+            ramp_time=table.number("ramp_time", _default(CircleSpec, "ramp_time"), minimum=0.0,
+                                   maximum=MAX_MOTION_S),
+            singularity_condition=table.number("singularity_condition",
+                                               _default(CircleSpec, "singularity_condition"),
                                                exclusive_minimum=1.0),
         )
     table.finish()
@@ -403,7 +416,7 @@ def _trajectory(table: Table, step: float, dof: int) -> PointToPointSpec | Circl
 def _plant(table: Table | None, dof: int) -> PlantSpec:
     if table is None:
         return PlantSpec()
-    kind = table.string("type", "dlcc", PLANTS)
+    kind = table.string("type", _default(PlantSpec, "kind"), PLANTS)
     optional = {}
     for key in ("viscous_friction", "coulomb_friction", "armature"):
         optional[key] = _per_joint(table, key, dof, positive=False) if table.has(key) else None
@@ -420,10 +433,13 @@ def _sensors(table: Table | None) -> Sensors:
     if table is None:
         return Sensors()
     spec = Sensors(
-        encoder_resolution=table.number("encoder_resolution", 0.0, minimum=0.0),
-        position_noise=table.number("position_noise", 0.0, minimum=0.0),
-        velocity_noise=table.number("velocity_noise", 0.0, minimum=0.0),
-        seed=table.integer("seed", 0, minimum=0),
+        encoder_resolution=table.number(
+            "encoder_resolution", _default(Sensors, "encoder_resolution"), minimum=0.0),
+        position_noise=table.number(
+            "position_noise", _default(Sensors, "position_noise"), minimum=0.0),
+        velocity_noise=table.number(
+            "velocity_noise", _default(Sensors, "velocity_noise"), minimum=0.0),
+        seed=table.integer("seed", _default(Sensors, "seed"), minimum=0),
     )
     table.finish()
     return spec
@@ -433,10 +449,12 @@ def _capacity(table: Table | None) -> CapacitySpec:
     if table is None:
         return CapacitySpec()
     spec = CapacitySpec(
-        start_kg=table.number("start_kg", 0.1, minimum=0.0),
-        step_kg=table.number("step_kg", 0.1, exclusive_minimum=0.0),
-        ceiling_kg=table.number("ceiling_kg", 5.0, exclusive_minimum=0.0),
-        resolution_kg=table.number("resolution_kg", 0.001, minimum=MIN_RESOLUTION_KG),
+        start_kg=table.number("start_kg", _default(CapacitySpec, "start_kg"), minimum=0.0),
+        step_kg=table.number("step_kg", _default(CapacitySpec, "step_kg"), exclusive_minimum=0.0),
+        ceiling_kg=table.number("ceiling_kg", _default(CapacitySpec, "ceiling_kg"),
+                                exclusive_minimum=0.0),
+        resolution_kg=table.number("resolution_kg", _default(CapacitySpec, "resolution_kg"),
+                                   minimum=MIN_RESOLUTION_KG),
     )
     if spec.start_kg > spec.ceiling_kg:
         raise table.error("start_kg", spec.start_kg, f"must be <= ceiling_kg = {spec.ceiling_kg}")
@@ -463,6 +481,7 @@ def _tradeoff(table: Table | None) -> TradeoffSpec:
         raise table.error("natural_frequency", points,
                           f"{points} gain points; at most {MAX_TRADEOFF_POINTS}")
     _frequency_gains(table, np.array(values["natural_frequency"]), max(values["damping_ratio"]))
-    spec = TradeoffSpec(capacity=table.boolean("capacity", True), **values)
+    spec = TradeoffSpec(capacity=table.boolean("capacity", _default(TradeoffSpec, "capacity")),
+                        **values)
     table.finish()
     return spec
