@@ -7,8 +7,6 @@ numbers as a serial run.
 
 from __future__ import annotations
 
-import hashlib
-import pickle
 import threading
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -74,24 +72,18 @@ class Evaluation:
 _LOCAL = threading.local()
 
 
-def scenario_key(scenario: Scenario) -> str:
-    """A content hash of a scenario, to cache its preparation per process."""
-    return hashlib.sha256(pickle.dumps(scenario)).hexdigest()
-
-
 def prepared_for(scenario: Scenario) -> Prepared:
     """The scenario's payload-independent preparation, computed once per process and thread."""
     last = getattr(_LOCAL, "last", None)
     if last is not None and last[0] is scenario:  # same object again: skip hashing it
         return last[1]
     cache = _LOCAL.__dict__.setdefault("prepared", {})
-    key = scenario_key(scenario)
-    if key not in cache:
+    if scenario not in cache:  # scenarios are values: equal content, equal key
         if len(cache) >= 8:
             cache.clear()
-        cache[key] = prepare(scenario)
-    _LOCAL.last = (scenario, cache[key])
-    return cache[key]
+        cache[scenario] = prepare(scenario)
+    _LOCAL.last = (scenario, cache[scenario])
+    return cache[scenario]
 
 
 def evaluate(scenario: Scenario, gains: Gains | None, payload_kg: float,

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
+from dlcc.records import value_type
 from dlcc.schema import (
     MAX_URDF_BYTES,
     Table,
@@ -44,6 +45,7 @@ URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
 
 @dataclass(frozen=True)
+@value_type
 class Link:
     """One DH row with the inertial parameters of the link it moves (SI units, radians)."""
 
@@ -58,6 +60,7 @@ class Link:
 
 
 @dataclass(frozen=True)
+@value_type
 class Motors:
     """Motor table of Eqs. 22-23: stall torque Us (N m) and no-load speed ws (rad/s) per joint."""
 
@@ -66,6 +69,7 @@ class Motors:
 
 
 @dataclass(frozen=True)
+@value_type
 class Payload:
     """A rigid payload fixed to the tool frame: mass (kg), centre of mass (m) and inertia."""
 
@@ -75,6 +79,7 @@ class Payload:
 
 
 @dataclass(frozen=True)
+@value_type
 class RobotDescription:
     """Everything dlcc knows about an arm, validated, in SI units."""
 

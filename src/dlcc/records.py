@@ -29,3 +29,63 @@ def fields_equal(a, b) -> bool:
         elif x != y:
             return False
     return True
+
+
+class FrozenDict(dict):
+    """A dict that refuses changes (for mappings held by immutable specs); pickles and writes
+    to JSON as a dict."""
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("this mapping belongs to an immutable spec: copy it to change it")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse
+    __ior__ = _refuse
+
+    def __reduce__(self):
+        return FrozenDict, (dict(self),)
+
+    def __hash__(self) -> int:
+        return hash(tuple(sorted((key, _hashable(value)) for key, value in self.items())))
+
+
+def _hashable(value):
+    import numpy as np
+
+    if isinstance(value, np.ndarray):
+        return value.shape, value.dtype.str, (value + 0).tobytes()  # + 0: -0.0 hashes as 0.0
+    if isinstance(value, list | tuple):
+        return tuple(_hashable(v) for v in value)
+    if isinstance(value, dict):
+        return tuple(sorted((key, _hashable(v)) for key, v in value.items()))
+    return value
+
+
+def value_type(cls):
+    """Make a (then) frozen dataclass a value: its arrays become read-only copies and its
+    mappings FrozenDicts when built, equality compares contents (arrays exactly), and equal
+    values hash equal. Apply it below @dataclass(frozen=True)."""
+    import dataclasses
+
+    import numpy as np
+
+    own = cls.__dict__.get("__post_init__")
+
+    def __post_init__(self) -> None:
+        if own is not None:
+            own(self)
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, np.ndarray):
+                frozen = np.array(value)  # a copy: no writable view of it stays elsewhere
+                frozen.setflags(write=False)
+                object.__setattr__(self, field.name, frozen)
+            elif isinstance(value, dict) and not isinstance(value, FrozenDict):
+                object.__setattr__(self, field.name, FrozenDict(value))
+
+    def __hash__(self) -> int:
+        return hash(tuple(_hashable(getattr(self, f.name)) for f in dataclasses.fields(self)))
+
+    cls.__post_init__ = __post_init__
+    cls.__eq__ = fields_equal
+    cls.__hash__ = __hash__
+    return cls

@@ -21,6 +21,7 @@ import numpy as np
 
 from dlcc.errors import InputError
 from dlcc.model import load_description, resolve_robot_path
+from dlcc.records import value_type
 from dlcc.schema import Table, path_exists, read_toml
 from dlcc.sensors import Sensors
 
@@ -40,6 +41,7 @@ MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
 
 
 @dataclass(frozen=True)
+@value_type
 class ControllerSpec:
     """FL gains (Kp in 1/s^2, Kd in 1/s) and what payload the controller's model carries."""
 
@@ -50,6 +52,7 @@ class ControllerSpec:
 
 
 @dataclass(frozen=True)
+@value_type
 class Endpoint:
     """A motion end: joint angles q (rad), or a tool position (m) solved by IK from a seed."""
 
@@ -59,6 +62,7 @@ class Endpoint:
 
 
 @dataclass(frozen=True)
+@value_type
 class PointToPointSpec:
     start: Endpoint
     goal: Endpoint
@@ -68,6 +72,7 @@ class PointToPointSpec:
 
 
 @dataclass(frozen=True)
+@value_type
 class CircleSpec:
     centre: np.ndarray
     radius: float
@@ -80,6 +85,7 @@ class CircleSpec:
 
 
 @dataclass(frozen=True)
+@value_type
 class PlantSpec:
     """The simulated arm: dlcc's own rigid-body model or MuJoCo, with unmodelled effects."""
 
@@ -90,6 +96,7 @@ class PlantSpec:
 
 
 @dataclass(frozen=True)
+@value_type
 class CapacitySpec:
     """DLCC search: start payload, step, ceiling and bisection resolution (kg)."""
 
@@ -100,6 +107,7 @@ class CapacitySpec:
 
 
 @dataclass(frozen=True)
+@value_type
 class TradeoffSpec:
     """Gain grid of the trade-off study: natural frequencies (rad/s) x damping ratios."""
 
@@ -109,6 +117,7 @@ class TradeoffSpec:
 
 
 @dataclass(frozen=True)
+@value_type
 class Scenario:
     name: str
     description: str

@@ -6,8 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dlcc.records import value_type
+
 
 @dataclass(frozen=True)
+@value_type
 class Sensors:
     """Measurement model of q and qd: encoder quantisation (rad) and Gaussian noise (std)."""
 
