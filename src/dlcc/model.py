@@ -18,10 +18,12 @@ import sys
 import tempfile
 import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +32,7 @@ from dlcc.records import value_type
 from dlcc.schema import (
     MAX_URDF_BYTES,
     Table,
+    apply_overrides,
     check_array,
     check_number,
     parse_decimal,
@@ -139,12 +142,18 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
         return Path(path)
 
 
-def load_description(name_or_path: str | Path) -> RobotDescription:
-    """Load and validate a robot by bundled name or path (.toml DH file or .urdf)."""
+def load_description(name_or_path: str | Path,
+                     overrides: Mapping[str, Any] | None = None) -> RobotDescription:
+    """Load and validate a robot by bundled name or path (.toml DH file or .urdf); overrides
+    set dotted paths of a TOML robot file before validation ({"links[4].armature": 0.1})."""
     path = resolve_robot_path(name_or_path)
     if path.suffix == ".urdf":
+        if overrides:
+            raise InputError(path, "robot overrides", dict(overrides),
+                             "parameter paths address TOML robot files; edit the URDF or its "
+                             "motors file instead")
         return _load_urdf_description(path)
-    return parse_description(read_toml(path), path)
+    return parse_description(apply_overrides(read_toml(path), overrides or {}, path), path)
 
 
 def parse_description(data: dict, source: str | Path) -> RobotDescription:

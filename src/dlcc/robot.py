@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -57,10 +59,12 @@ class Robot(RigidBodyModel):
 
 def load_robot(name_or_path: str | Path | RobotDescription, payload_kg: float = 0.0,
                payload_com: np.ndarray | None = None,
-               payload_inertia: np.ndarray | None = None) -> Robot:
-    """Load a bundled robot by name or a robot file (.toml or .urdf), with a tool payload (kg)."""
+               payload_inertia: np.ndarray | None = None,
+               overrides: Mapping[str, Any] | None = None) -> Robot:
+    """Load a bundled robot by name or a robot file (.toml or .urdf), with a tool payload (kg);
+    `overrides` set dotted paths of a TOML robot file first ({"links[4].armature": 0.1})."""
     description = (name_or_path if isinstance(name_or_path, RobotDescription)
-                   else load_description(name_or_path))
+                   else load_description(name_or_path, overrides))
     payload = make_payload(payload_kg, payload_com, payload_inertia)
     robot = Robot(with_payload(description, payload))
     if payload.mass == 0.0 and not np.any(payload.inertia):

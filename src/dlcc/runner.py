@@ -194,7 +194,7 @@ def prepare(scenario: Scenario | str) -> Prepared:
     """Robot, trajectory and sampled references of a scenario (payload-independent)."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    robot = load_robot(scenario.robot)
+    robot = load_robot(scenario.robot, overrides=scenario.robot_overrides)
     trajectory = build_trajectory(robot, scenario)
     steps = int(round(scenario.duration / scenario.step))
     t = np.linspace(0.0, scenario.duration, steps + 1)

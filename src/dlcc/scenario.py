@@ -8,7 +8,6 @@ never passes silently. Lengths in m, angles in rad, times in s, masses in kg.
 
 from __future__ import annotations
 
-import copy
 import math
 import tomllib
 from collections.abc import Mapping
@@ -22,7 +21,7 @@ import numpy as np
 from dlcc.errors import InputError
 from dlcc.model import load_description, resolve_robot_path
 from dlcc.records import value_type
-from dlcc.schema import Table, path_exists, read_toml
+from dlcc.schema import Table, apply_overrides, path_exists, read_toml
 from dlcc.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "nominal")
@@ -38,6 +37,7 @@ MAX_NAME_LENGTH = 200
 MAX_TRADEOFF_POINTS = 1000
 MIN_RESOLUTION_KG = 1e-6
 MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
+ROBOT_PREFIX = "robot."  # overrides and replace paths beginning so address the robot file
 
 
 @dataclass(frozen=True)
@@ -157,14 +157,41 @@ class Scenario:
                              '"python" here')
         return self.engine
 
+    @property
+    def robot_overrides(self) -> dict[str, Any]:
+        """The overrides that address the robot file, without their "robot." prefix."""
+        return {k[len(ROBOT_PREFIX):]: v for k, v in self.overrides.items()
+                if k.startswith(ROBOT_PREFIX)}
+
+    def replace(self, path: str, value: Any) -> Scenario:
+        """A copy with the parameter at a dotted path changed, validated as its file is.
+
+        Paths are the file's keys ("trajectory.duration", "controller.natural_frequency"),
+        or "robot." and a path into the robot file ("robot.links[4].armature",
+        "robot.motors.stall_torque"). The scenario is re-read from its file with its
+        overrides and this one, so every rule and message of the loader applies.
+        """
+        if self.file == "<memory>":
+            raise InputError("scenario", "path", path, "replace needs a scenario loaded from a "
+                             "file (load_scenario); this one was built in memory")
+        if load_scenario(self.file, self.overrides) != self:
+            raise InputError(self.file, "path", path, "this scenario was changed in Python "
+                             "after loading (dataclasses.replace), so its file and overrides "
+                             "no longer describe it: change it with replace() or overrides")
+        return load_scenario(self.file, {**self.overrides, path: value})
+
     def with_payload(self, payload_kg: float) -> Scenario:
-        """The same scenario with another true payload (kg)."""
-        return replace(self, payload_kg=float(payload_kg))
+        """The same scenario with another true payload (kg), recorded as an override."""
+        return replace(self, payload_kg=float(payload_kg),
+                       overrides={**self.overrides, "payload_kg": float(payload_kg)})
 
     def with_gains(self, kp: np.ndarray, kd: np.ndarray) -> Scenario:
-        """The same scenario with other controller gains."""
-        return replace(self, controller=replace(self.controller, kp=np.asarray(kp, float),
-                                                kd=np.asarray(kd, float)))
+        """The same scenario with other controller gains (recorded as kp, kd overrides)."""
+        kp, kd = np.asarray(kp, float), np.asarray(kd, float)
+        gains = {"controller.natural_frequency": None, "controller.damping_ratio": None,
+                 "controller.kp": kp.tolist(), "controller.kd": kd.tolist()}
+        return replace(self, controller=replace(self.controller, kp=kp, kd=kd),
+                       overrides={**self.overrides, **gains})
 
 
 def bundled_scenarios() -> dict[str, str]:
@@ -195,21 +222,6 @@ def parse_override(text: str) -> tuple[str, Any]:
     return key, parsed
 
 
-def apply_overrides(data: dict, overrides: Mapping[str, Any], source: str | Path) -> dict:
-    """A copy of a raw scenario table with each dotted key set (missing tables are created)."""
-    data = copy.deepcopy(data)
-    for key, value in overrides.items():
-        table = data
-        parts = [part.strip() for part in key.split(".")]
-        for depth, part in enumerate(parts[:-1]):
-            table = table.setdefault(part, {})
-            if not isinstance(table, dict):
-                raise InputError(source, ".".join(parts[:depth + 1]), table,
-                                 f"is not a table, so it has no key '{parts[depth + 1]}'")
-        table[parts[-1]] = value
-    return data
-
-
 def _names_override(field_name: str, key: str) -> bool:
     return (field_name == key or field_name.startswith(key + ".")
             or field_name.startswith(key + "[") or key.startswith(field_name + "."))
@@ -237,10 +249,14 @@ def load_scenario(name_or_path: str | Path,
         with resources.as_file(entry) as resolved:
             path = Path(resolved)
     overrides = dict(overrides or {})
+    own = {k: v for k, v in overrides.items() if not k.startswith(ROBOT_PREFIX)}
+    robot = {k[len(ROBOT_PREFIX):]: v for k, v in overrides.items() if k.startswith(ROBOT_PREFIX)}
     try:
-        scenario = parse_scenario(apply_overrides(read_toml(path), overrides, path), path)
+        scenario = parse_scenario(apply_overrides(read_toml(path), own, path), path, robot)
     except InputError as exc:
-        named = [k for k in overrides if _names_override(exc.field, k)]
+        named = [k for k in overrides if _names_override(exc.field, k)
+                 or (k.startswith(ROBOT_PREFIX) and _names_override(exc.field,
+                                                                    k[len(ROBOT_PREFIX):]))]
         if not named:
             raise
         shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
@@ -249,8 +265,10 @@ def load_scenario(name_or_path: str | Path,
     return replace(scenario, overrides=overrides)
 
 
-def parse_scenario(data: dict, source: str | Path) -> Scenario:
-    """Validate a scenario table (as read from TOML)."""
+def parse_scenario(data: dict, source: str | Path,
+                   robot_overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Validate a scenario table (as read from TOML); robot_overrides are dotted paths into
+    the robot file (e.g. {"links[4].armature": 0.1}), validated with it."""
     root = Table(data, source)
     robot = root.string("robot", "seed6r")
     if not robot:
@@ -262,7 +280,7 @@ def parse_scenario(data: dict, source: str | Path) -> Scenario:
         resolve_robot_path(robot)
     except InputError as exc:
         raise root.error("robot", robot, exc.rule) from None
-    dof = load_description(robot).dof  # per-joint values are checked against the robot's joints
+    dof = load_description(robot, robot_overrides).dof  # per-joint values are checked with it
     duration = root.number("duration", exclusive_minimum=0.0)
     step = root.number("step", 0.001, exclusive_minimum=0.0, maximum=duration)
     if duration / step > MAX_STEPS:  # checked as a float: 1e-320 s steps overflow an integer

@@ -259,3 +259,62 @@ def check_array(source: str, field: str, value: Any, shape: tuple[int, ...]) -> 
     if not np.all(np.isfinite(array)):
         raise InputError(source, field, value, "must be finite numbers")
     return array
+
+
+_PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+
+
+def split_path(path: str, source: str | Path = "override") -> list[str | int]:
+    """A dotted parameter path as keys and list indices: "links[4].armature" ->
+    ["links", 4, "armature"]; InputError naming the path when it is malformed."""
+    parts: list[str | int] = []
+    for piece in path.split("."):
+        match = _PATH_PART.match(piece.strip())
+        if match is None:
+            raise InputError(source, "path", path, "must be dotted names with optional [index], "
+                             "e.g. controller.natural_frequency or links[4].armature")
+        parts.append(match.group(1))
+        parts += [int(index) for index in re.findall(r"\[(\d+)\]", match.group(2))]
+    return parts
+
+
+def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
+    """A copy of a raw TOML table with each dotted path set (missing tables are created; a
+    value of None removes the key). Indices address array-of-table rows: links[4].mass."""
+    import copy
+
+    data = copy.deepcopy(data)
+    for path, value in overrides.items():
+        parts = split_path(path, source)
+        container = data
+        for depth, part in enumerate(parts[:-1]):
+            where = _show_path(parts[:depth + 1])
+            if isinstance(part, int):
+                if not isinstance(container, list) or not 0 <= part < len(container):
+                    size = len(container) if isinstance(container, list) else 0
+                    raise InputError(source, where, path, f"has no row {part} (it has {size})")
+                container = container[part]
+            else:
+                if not isinstance(container, dict):
+                    raise InputError(source, where, container, "is not a table")
+                container = container.setdefault(part, {})
+            if not isinstance(container, dict | list):
+                raise InputError(source, where, container,
+                                 f"is not a table, so it has no key '{parts[depth + 1]}'")
+        last = parts[-1]
+        if isinstance(last, int):
+            if not isinstance(container, list) or not 0 <= last < len(container):
+                raise InputError(source, _show_path(parts), path, "names no existing element")
+            container[last] = value
+        elif value is None:
+            container.pop(last, None)
+        else:
+            container[last] = value
+    return data
+
+
+def _show_path(parts: list[str | int]) -> str:
+    text = ""
+    for part in parts:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else part)
+    return text
