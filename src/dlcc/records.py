@@ -13,7 +13,8 @@ def json_float(value) -> float | None:
 
 def fields_equal(a, b) -> bool:
     """Equality of two dataclass instances of one type whose fields may hold numpy arrays
-    (compared exactly, shape and values; dataclass __eq__ cannot compare arrays)."""
+    (compared exactly, shape and values; dataclass __eq__ cannot compare arrays); fields
+    declared with compare=False (provenance, not content) are left out."""
     import dataclasses
 
     import numpy as np
@@ -21,6 +22,8 @@ def fields_equal(a, b) -> bool:
     if type(a) is not type(b):
         return NotImplemented
     for field in dataclasses.fields(a):
+        if not field.compare:
+            continue
         x, y = getattr(a, field.name), getattr(b, field.name)
         if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
             if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray)
@@ -83,7 +86,8 @@ def value_type(cls):
                 object.__setattr__(self, field.name, FrozenDict(value))
 
     def __hash__(self) -> int:
-        return hash(tuple(_hashable(getattr(self, f.name)) for f in dataclasses.fields(self)))
+        return hash(tuple(_hashable(getattr(self, f.name)) for f in dataclasses.fields(self)
+                          if f.compare))
 
     cls.__post_init__ = __post_init__
     cls.__eq__ = fields_equal

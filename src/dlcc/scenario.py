@@ -139,7 +139,8 @@ class Scenario:
     tradeoff: TradeoffSpec = field(default_factory=TradeoffSpec)
     engine: str = "auto"  # fixed-step loop: compiled (C++), python (its twin), or auto
     file: str = "<memory>"
-    overrides: dict[str, Any] = field(default_factory=dict)  # dotted key -> value, as loaded
+    # dotted key -> value, as loaded: how it was made, not what it is (left out of equality)
+    overrides: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
     def compiled_allowed(self) -> bool:
