@@ -87,3 +87,15 @@ def test_experiment_runs_on_objects_and_round_trips(tmp_path):
     assert written.comparison.q_measured.shape == in_memory.comparison.q_measured.shape
     np.testing.assert_array_equal(written.measured.q, in_memory.measured.q)
     assert ExperimentResult.load(tmp_path / "exp") == written
+
+
+def test_robot_overrides_travel_with_the_result(short_ptp, tmp_path):
+    """A run on a changed robot file remembers the change: its robot model, and the run
+    folder read back, have the overridden armature."""
+    changed = load_scenario("paper-ptp", {"duration": 1.0, "robot.links[4].armature": 0.05})
+    result = simulate(changed)
+    assert result.robot_overrides == {"links[4].armature": 0.05}
+    assert result.robot_model().model.armature[4] == 0.05
+    result.save(tmp_path / "run")
+    back = SimulationResult.load(tmp_path / "run")
+    assert back == result and back.robot_model().model.armature[4] == 0.05

@@ -212,7 +212,10 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     except InputError as exc:
         raise InputError(summary_path, "robot", run_summary["robot"], exc.rule) from None
     try:
-        robot = load_robot(run_summary["robot"], payload_kg=payload_kg)
+        from dlcc.rundir import robot_overrides_of
+
+        robot = load_robot(run_summary["robot"], payload_kg=payload_kg,
+                           overrides=robot_overrides_of(summary_path, run_summary))
     except InputError as exc:  # name the summary that asked for it, and say why
         if exc.source == "payload":
             raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None

@@ -74,6 +74,15 @@ def _read_table(path: Path) -> tuple[np.ndarray, list[str]]:
         raise InputError(path, "<file>", str(path), f"not a dlcc table ({exc})") from None
 
 
+def robot_overrides_of(summary_path: Path, summary: dict) -> dict:
+    """The robot-file overrides a run summary records (none in older runs)."""
+    overrides = summary.get("robot_overrides", {})  # older runs: none
+    if not isinstance(overrides, dict):
+        raise InputError(summary_path, "robot_overrides", overrides,
+                         "must map dotted robot-file paths to values")
+    return overrides
+
+
 def load_run(run_dir: str | Path) -> SimulationResult:
     """Read summary.json and timeseries.csv of a simulate output folder."""
     run_dir = Path(run_dir)
@@ -105,6 +114,7 @@ def load_run(run_dir: str | Path) -> SimulationResult:
     metrics = Metrics(**{k: _number(summary[k]) for k in metric_names})
     return SimulationResult(
         scenario=summary["scenario"], robot=summary["robot"], payload_kg=summary["payload_kg"],
+        robot_overrides=robot_overrides_of(summary_path, summary),
         error_bound_m=summary["error_bound_m"],
         goal_position=np.asarray(summary.get("goal_position_m",
                                              columns("x_d_m", "y_d_m", "z_d_m")[-1])),

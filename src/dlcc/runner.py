@@ -8,7 +8,7 @@ one payload and gain set; `simulate` is both in one call.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +74,7 @@ class SimulationResult:
     tool_position: np.ndarray
     tool_position_desired: np.ndarray
     metrics: Metrics
+    robot_overrides: dict = field(default_factory=dict)  # dotted paths set in the robot file
 
     __eq__ = fields_equal
 
@@ -92,7 +93,8 @@ class SimulationResult:
 
     def robot_model(self) -> Robot:
         """The simulated robot with this run's payload (for FK, dynamics, animations)."""
-        return load_robot(self.robot, payload_kg=self.payload_kg)
+        return load_robot(self.robot, payload_kg=self.payload_kg,
+                          overrides=self.robot_overrides)
 
     def columns(self) -> dict[str, np.ndarray]:
         """The time series as named columns (units in the names), as in timeseries.csv."""
@@ -128,6 +130,7 @@ class SimulationResult:
         return {
             "scenario": self.scenario,
             "robot": self.robot,
+            "robot_overrides": self.robot_overrides,
             "status": self.status,
             "message": self.message,
             "payload_kg": self.payload_kg,
@@ -275,7 +278,8 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
     metrics = compute_metrics(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command,
                               tool, tool_desired, prepared.limits, prepared.position_limits)
     return SimulationResult(
-        scenario=scenario.name, robot=scenario.robot, payload_kg=payload,
+        scenario=scenario.name, robot=scenario.robot, robot_overrides=scenario.robot_overrides,
+        payload_kg=payload,
         error_bound_m=scenario.error_bound_m, goal_position=prepared.goal_position,
         status=trace.status, message=trace.message, t=trace.t, q=trace.q, qd=trace.qd,
         q_d=reference.q[:n], qd_d=reference.qd[:n], tau_command=trace.tau_command,
