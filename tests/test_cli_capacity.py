@@ -222,3 +222,13 @@ def test_interrupted_tradeoff_says_so_and_keeps_finished_points(monkeypatch, cir
     assert "largest DLCC" not in printed  # capacity = false: no DLCC was searched
     data = json.loads((tmp_path / "out" / "tradeoff.json").read_text())
     assert data["interrupted"] is True and len(data["points"]) == 1
+
+
+def test_demo_prints_the_ik_table_and_the_dlcc(tmp_path, capsys):
+    """`make demo` runs `dlcc demo`: the paper's IK table, then the DLCC of paper-ptp."""
+    assert main(["demo", "--out", str(tmp_path / "demo")]) == 0
+    printed = capsys.readouterr().out
+    assert "P_i paper" in printed and "P_f paper" in printed
+    data = json.loads((tmp_path / "demo" / "capacity.json").read_text())
+    assert data["scenario"] == "paper-ptp" and data["status"] == "found"
+    assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the {data['limited_by']} bound" in printed

@@ -172,3 +172,24 @@ def test_the_working_folder_or_its_parents_are_refused(tmp_path, monkeypatch):
     for out in (Path("."), Path(".."), work):
         with pytest.raises(InputError, match="holds the working folder"):
             check_output_folder(out)
+
+
+def test_a_result_folder_of_dlcc_0_1_is_replaced_but_not_a_foreign_one(tmp_path):
+    """dlcc 0.1 wrote result folders without a manifest: those (only its file names, with
+    its JSON record) may be replaced; a folder with anything else in it may not."""
+    from dlcc.errors import InputError
+    from dlcc.output import check_output_folder
+
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "capacity.json").write_text("{}")
+    (old / "capacity.png").write_bytes(b"png")
+    check_output_folder(old)  # accepted
+    (old / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="not written by dlcc"):
+        check_output_folder(old)
+    pictures = tmp_path / "pictures"
+    pictures.mkdir()
+    (pictures / "capacity.png").write_bytes(b"png")  # dlcc's name, but no record of a run
+    with pytest.raises(InputError, match="not written by dlcc"):
+        check_output_folder(pictures)

@@ -364,8 +364,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     print_ik_table()
     print()
-    return run_capacity(argparse.Namespace(scenario="paper-ptp", out=args.out, workers=1,
-                                           scheduler=None, executor="processes"))
+    # the capacity command's own parser fills in every default, so the two cannot drift apart
+    argv = ["capacity", "paper-ptp", *(["--out", args.out] if args.out else [])]
+    return run_capacity(build_parser().parse_args(argv))
 
 
 def _add_set(command: argparse.ArgumentParser) -> None:

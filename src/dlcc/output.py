@@ -113,12 +113,28 @@ def check_output_folder(out: Path, source: str = "command line", field: str = "-
         if out.exists() and not out.is_dir():
             raise InputError(source, field, str(out),
                              "is an existing file; give a folder (dlcc writes several files)")
-        if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file():
+        if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file() \
+                and not _written_by_dlcc_0_1(out):
             raise InputError(source, field, str(out),
                              f"is an existing folder not written by dlcc (no {MANIFEST}); "
                              "refusing to overwrite it: give a new or empty folder")
     except OSError as exc:
         raise _cannot_write(out, exc) from None
+
+
+# What dlcc 0.1 wrote, before result folders had a manifest.
+_DLCC_0_1_FILES = frozenset({
+    "capacity.json", "capacity.png", "summary.json", "timeseries.csv", "joint_angles.png",
+    "joint_torques.png", "path_3d.png", "tracking_error.png", "tradeoff.json", "tradeoff.csv",
+    "tradeoff.png", "compare.json", "compare_joint_angles.png", "compare_path_3d.png"})
+
+
+def _written_by_dlcc_0_1(folder: Path) -> bool:
+    """A folder holding only files of dlcc 0.1's result folders (and one of their JSON
+    records): replacing it loses nothing of anybody else's."""
+    names = {entry.name for entry in folder.iterdir()}
+    return (names <= _DLCC_0_1_FILES and all((folder / n).is_file() for n in names)
+            and bool(names & {"capacity.json", "summary.json", "tradeoff.json", "compare.json"}))
 
 
 @contextmanager
