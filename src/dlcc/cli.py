@@ -228,7 +228,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
 
     _check_workers(args)
     scenario, folder = _scenario_and_folder(args)
-    progress = _Progress(f"trade-off {args.scenario}")
+    progress = _Progress(f"trade-off {args.scenario}", unit="point")
     try:
         result = tradeoff(scenario, workers=args.workers, scheduler=args.scheduler,
                           progress=progress, executor=args.executor)
