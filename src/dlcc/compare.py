@@ -21,7 +21,6 @@ import numpy as np
 from dlcc.errors import InputError
 from dlcc.metrics import cartesian_error
 from dlcc.model import resolve_robot_path
-from dlcc.output import MANIFEST
 from dlcc.records import fields_equal
 from dlcc.robot import Robot, load_robot
 from dlcc.schema import (
@@ -183,6 +182,8 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
 
 def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     """Compare a `dlcc simulate` output folder with a measured joint-angle CSV."""
+    from dlcc.output import MANIFEST  # the run folder's completion mark (the io layer's)
+
     run_dir = Path(run_dir)
     if not (run_dir / MANIFEST).is_file():
         raise InputError(run_dir, "<folder>", str(run_dir),

@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.compare import Comparison, JointLog, compare_logs, load_joint_log
-from dlcc.output import staged_folder, write_comparison, write_joint_log, write_simulation
 from dlcc.records import fields_equal
 from dlcc.runner import SimulationResult, simulate
 from dlcc.scenario import PlantSpec, Scenario, load_scenario
@@ -38,6 +37,8 @@ class ExperimentResult:
 
     def save(self, folder: str | Path) -> None:
         """simulation/, experiment/, measured.csv and compare/ under folder, as one unit."""
+        from dlcc.output import staged_folder, write_comparison, write_joint_log, write_simulation
+
         with staged_folder(Path(folder)) as stage:
             write_simulation(self.simulation, stage / "simulation")
             write_simulation(self.experiment, stage / "experiment")
