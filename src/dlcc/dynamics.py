@@ -4,10 +4,11 @@ Pinocchio's rigid-body algorithms are called here (also: kinematics uses its log
 URDF parser, mjcf reads its models, kernel checks its version). The Pinocchio model is built
 from the DH rows programmatically: joint i is a revolute joint about z_{i-1}, placed in joint
 i-1's frame by the fixed part of the previous DH transform, Tz(d_{i-1}) Tx(a_{i-1})
-Rx(alpha_{i-1}), times Rz(theta_offset_i); link i's inertia, given in DH frame i, is moved into joint i's frame by
-Tz(d_i) Tx(a_i) Rx(alpha_i); each drive's reflected rotor inertia is Pinocchio's joint armature
-(added to the diagonal of M by CRBA, and used by RNEA and ABA alike). The tool frame is attached
-to the last joint, and the payload (if any) is rigidly added to the last body at the tool frame.
+Rx(alpha_{i-1}), times Rz(theta_offset_i); link i's inertia, given in DH frame i, is moved
+into joint i's frame by Tz(d_i) Tx(a_i) Rx(alpha_i); each drive's reflected rotor inertia is
+Pinocchio's joint armature (added to the diagonal of M by CRBA, and used by RNEA and ABA
+alike). The tool frame is attached to the last joint, and the payload (if any) is rigidly added
+to the last body at the tool frame.
 
 Equations of motion (Eq. 9 of the paper): M(q) qdd + C(q, qd) qd + G(q) = tau.
 All quantities are SI: rad, rad/s, rad/s^2, N m, m, kg.
