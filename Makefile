@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 KERNEL_SOURCES := CMakeLists.txt $(wildcard cpp/*.hpp cpp/*.cpp)
+# The editable install maps modules to their files: a new or moved subpackage needs a reinstall.
+PACKAGES := $(wildcard src/dlcc/*/__init__.py)
 # The build requirements are read from pyproject.toml (written once): installed into the venv,
 # they let pip build without isolation, so a C++ change recompiles incrementally in build/.
 PYPROJECT = $(BIN)/python -c "import tomllib; p = tomllib.load(open('pyproject.toml', 'rb')); \
@@ -23,7 +25,7 @@ compiler:
 	  echo "'dnf install gcc-c++' (Fedora) or 'xcode-select --install' (macOS), then rerun."; \
 	  exit 1; }
 
-$(VENV)/.installed: $(BIN)/python pyproject.toml $(KERNEL_SOURCES) | compiler
+$(VENV)/.installed: $(BIN)/python pyproject.toml $(KERNEL_SOURCES) $(PACKAGES) | compiler
 	eval $(BIN)/python -m pip install --quiet $(BUILD_REQUIRES)
 	@echo "dlcc: compiling the simulation kernel (C++ on Pinocchio; 2-4 minutes on 2 cores)"
 	$(BIN)/python -m pip install --quiet --no-build-isolation -Cbuild-dir=build/kernel -e .

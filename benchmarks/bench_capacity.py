@@ -15,9 +15,9 @@ import sys
 import time
 from dataclasses import replace
 
-from dlcc.capacity_search import capacity
-from dlcc.scenario import load_scenario
-from dlcc.tradeoff import tradeoff
+from dlcc.analysis.capacity_search import capacity
+from dlcc.analysis.tradeoff import tradeoff
+from dlcc.simulation.scenario import load_scenario
 
 RUNS = (("compiled", 1, "processes"), ("compiled", 2, "threads"), ("compiled", 2, "processes"),
         ("python", 1, "processes"))

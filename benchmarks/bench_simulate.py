@@ -14,8 +14,8 @@ import pstats
 import time
 from dataclasses import replace
 
-from dlcc.runner import prepare, run
-from dlcc.scenario import load_scenario
+from dlcc.simulation.runner import prepare, run
+from dlcc.simulation.scenario import load_scenario
 
 SCENARIOS = ("paper-ptp", "puma560-ptp", "paper-circle-torque")
 ENGINES = ("compiled", "python")

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from dlcc.robot import Robot, load_robot
+from dlcc.dynamics.robot import Robot, load_robot
 
 BUNDLED = ("seed6r", "puma560")
 

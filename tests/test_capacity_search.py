@@ -11,11 +11,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dlcc.capacity_search import capacity, search_capacity
-from dlcc.constraints import Check, paper_constraints
-from dlcc.evaluation import Evaluation, evaluate
+from dlcc.analysis.capacity_search import capacity, search_capacity
+from dlcc.analysis.evaluation import Evaluation, evaluate
 from dlcc.outcomes import RunStatus
-from dlcc.scenario import CapacitySpec, load_scenario
+from dlcc.simulation.constraints import Check, paper_constraints
+from dlcc.simulation.scenario import CapacitySpec, load_scenario
 
 WEAKEN = 0.6  # stall torques of the weakened seed6r, as a fraction of the paper's Table 1
 

@@ -11,11 +11,11 @@ from importlib import resources
 import matplotlib.image as mpimg
 import pytest
 
-import dlcc.capacity_search as capacity_module
+import dlcc.analysis.capacity_search as capacity_module
+from dlcc.analysis.evaluation import Evaluation
 from dlcc.cli import main
-from dlcc.constraints import Check
-from dlcc.evaluation import Evaluation
 from dlcc.outcomes import RunStatus
+from dlcc.simulation.constraints import Check
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 EVALUATION_KEYS = {"payload_kg", "max_error_m", "max_torque_ratio", "saturated", "status"}
@@ -204,7 +204,7 @@ def test_tradeoff_overrides_are_recorded(circle_grid, tmp_path, capsys):
     assert [p["natural_frequency"] for p in data["points"]] == [8.0]
 def test_interrupted_tradeoff_says_so_and_keeps_finished_points(monkeypatch, circle_grid,
                                                                 tmp_path, capsys):
-    import dlcc.tradeoff as tradeoff_module
+    import dlcc.analysis.tradeoff as tradeoff_module
 
     real = tradeoff_module.evaluate_gain_point
     calls = []

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dlcc.cli import main
-from dlcc.output import atomic_write
+from dlcc.io.output import atomic_write
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 P_F = np.array([0.5253, -0.3212, 0.3092])
@@ -195,9 +195,9 @@ def test_version(capsys):
 
 
 def test_run_folder_reads_back_into_the_same_result(short_runs):
-    from dlcc.rundir import load_run
-    from dlcc.runner import simulate
-    from dlcc.scenario import load_scenario
+    from dlcc.io.rundir import load_run
+    from dlcc.simulation.runner import simulate
+    from dlcc.simulation.scenario import load_scenario
 
     run = load_run(short_runs[1])
     fresh = simulate(load_scenario("paper-ptp", {"duration": 0.6, "payload_kg": 2.0,
@@ -272,7 +272,7 @@ def test_progress_bar_draws_and_clears_on_a_pty_without_size(monkeypatch):
 def test_run_folder_from_before_the_limit_report_still_reads(short_runs, tmp_path):
     import shutil
 
-    from dlcc.rundir import load_run
+    from dlcc.io.rundir import load_run
 
     old = tmp_path / "old"
     shutil.copytree(short_runs[0], old)

@@ -8,14 +8,14 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dlcc.closedloop import Reference, RigidBodyPlant, run_fixed_step
-from dlcc.controller import Gains
-from dlcc.motors import MotorLimits
-from dlcc.robot import load_robot
-from dlcc.runner import prepare, run, simulate
-from dlcc.scenario import load_scenario
-from dlcc.sensors import Sensors
-from dlcc.trajectory import PointToPoint
+from dlcc.control.controller import Gains
+from dlcc.control.motors import MotorLimits
+from dlcc.control.trajectory import PointToPoint
+from dlcc.dynamics.robot import load_robot
+from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_fixed_step
+from dlcc.simulation.runner import prepare, run, simulate
+from dlcc.simulation.scenario import load_scenario
+from dlcc.simulation.sensors import Sensors
 
 P_I = np.array([0.3501, 0.5119, 0.6501])  # paper Sec. 3.1, m
 P_F = np.array([0.5253, -0.3212, 0.3092])

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
+from dlcc.analysis.compare import compare_logs, load_joint_log
 from dlcc.cli import main
-from dlcc.compare import compare_logs, load_joint_log
 from dlcc.errors import InputError
 
 HEADER = "t_s,q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad"
@@ -86,7 +86,7 @@ def test_no_overlap_in_time_is_an_input_error(seed6r):
 
 
 def load_like(t, q):
-    from dlcc.compare import JointLog
+    from dlcc.analysis.compare import JointLog
 
     return JointLog(t=np.asarray(t, float), q=np.asarray(q, float))
 
@@ -154,7 +154,7 @@ def test_oversized_field_and_invalid_utf8_are_refused(tmp_path):
 
 def fake_run(folder, summary: dict, complete: bool = True):
     """A run folder as dlcc simulate leaves it: summary.json, timeseries.csv, manifest."""
-    from dlcc.output import MANIFEST
+    from dlcc.io.output import MANIFEST
 
     folder.mkdir()
     (folder / "summary.json").write_text(json.dumps(summary))
@@ -175,7 +175,7 @@ def fake_run(folder, summary: dict, complete: bool = True):
     ([1, 2], "<root>"),
 ])
 def test_run_summary_types_are_checked_naming_summary_json(tmp_path, summary, field):
-    from dlcc.compare import compare_run
+    from dlcc.analysis.compare import compare_run
 
     run = fake_run(tmp_path / "run", summary)
     with pytest.raises(InputError) as caught:
@@ -184,7 +184,7 @@ def test_run_summary_types_are_checked_naming_summary_json(tmp_path, summary, fi
 
 
 def test_incomplete_run_folder_is_refused(tmp_path):
-    from dlcc.compare import compare_run
+    from dlcc.analysis.compare import compare_run
 
     run = fake_run(tmp_path / "run", {"robot": "seed6r", "payload_kg": 0.0}, complete=False)
     with pytest.raises(InputError, match="not a complete dlcc run folder"):
@@ -201,7 +201,7 @@ def test_cli_compare_with_a_device_exits_2(tmp_path, capsys):
 
 
 def test_absurd_payload_in_a_run_summary_is_blamed_on_summary_json(tmp_path):
-    from dlcc.compare import compare_run
+    from dlcc.analysis.compare import compare_run
 
     run = fake_run(tmp_path / "run", {"robot": "seed6r", "payload_kg": 1e200})
     with pytest.raises(InputError) as caught:

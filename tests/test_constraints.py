@@ -10,11 +10,11 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from dlcc.capacity_search import capacity
-from dlcc.constraints import Check, ErrorBound, TorqueBound, paper_constraints
+from dlcc.analysis.capacity_search import capacity
 from dlcc.outcomes import RunStatus, SearchStatus
-from dlcc.runner import prepare, run
-from dlcc.scenario import load_scenario
+from dlcc.simulation.constraints import Check, ErrorBound, TorqueBound, paper_constraints
+from dlcc.simulation.runner import prepare, run
+from dlcc.simulation.scenario import load_scenario
 
 
 @dataclass(frozen=True)

@@ -13,10 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
-from dlcc.closedloop import Reference, RigidBodyPlant, run_adaptive, run_fixed_step
-from dlcc.controller import Gains, fl_torque, outer_loop
-from dlcc.motors import MotorLimits
-from dlcc.trajectory import PointToPoint
+from dlcc.control.controller import Gains, fl_torque, outer_loop
+from dlcc.control.motors import MotorLimits
+from dlcc.control.trajectory import PointToPoint
+from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_adaptive, run_fixed_step
 
 # The paper's IK answers at P_i and P_f (Eqs. 20-21): realistic configurations of seed6r.
 Q_I = np.array([0.9534, -0.3611, 0.0314, -0.0157, -1.4994, 0.0233])

@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dlcc.dynamics.robot import Robot
 from dlcc.errors import InputError
-from dlcc.model import parse_description
-from dlcc.robot import Robot
+from dlcc.model.description import parse_description
 
 angles = st.lists(st.floats(-math.pi, math.pi), min_size=6, max_size=6).map(np.array)
 speeds = st.lists(st.floats(-2.0, 2.0), min_size=6, max_size=6).map(np.array)

@@ -10,16 +10,16 @@ from dataclasses import replace
 
 import pytest
 
-from dlcc.capacity_search import capacity
-from dlcc.executors import (
+from dlcc.analysis.capacity_search import capacity
+from dlcc.analysis.executors import (
     DaskExecutor,
     ProcessExecutor,
     SerialExecutor,
     ThreadExecutor,
     make_executor,
 )
-from dlcc.scenario import CapacitySpec, TradeoffSpec, load_scenario
-from dlcc.tradeoff import tradeoff
+from dlcc.analysis.tradeoff import tradeoff
+from dlcc.simulation.scenario import CapacitySpec, TradeoffSpec, load_scenario
 
 TIMES: dict[str, float] = {}
 

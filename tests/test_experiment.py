@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from dlcc.cli import main
-from dlcc.runner import simulate
-from dlcc.scenario import PlantSpec, load_scenario
+from dlcc.simulation.runner import simulate
+from dlcc.simulation.scenario import PlantSpec, load_scenario
 
 P_F = np.array([0.5253, -0.3212, 0.3092])
 

@@ -33,13 +33,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from dlcc.analysis.compare import compare_run, load_joint_log
 from dlcc.cli import main
-from dlcc.compare import compare_run, load_joint_log
+from dlcc.dynamics.robot import load_robot
 from dlcc.errors import InputError
-from dlcc.model import MAX_JOINTS, load_description
-from dlcc.output import MANIFEST
-from dlcc.robot import load_robot
-from dlcc.scenario import MAX_STEPS, load_scenario
+from dlcc.io.output import MANIFEST
+from dlcc.model.description import MAX_JOINTS, load_description
+from dlcc.simulation.scenario import MAX_STEPS, load_scenario
 
 LONG_RUN = int(os.environ.get("DLCC_FUZZ_EXAMPLES", "0"))
 

@@ -1,4 +1,5 @@
-"""The compiled closed loop (dlcc.kernel, C++) against its Python twin (closedloop.run_fixed_step).
+"""The compiled closed loop (dlcc.simulation.kernel, C++) against its Python twin
+(closedloop.run_fixed_step).
 
 Both engines must give the same run to <= 1e-12 rad and <= 1e-9 N m: on every bundled scenario,
 while saturating, with sensor quantisation, noise and control delay, with a control period
@@ -16,17 +17,17 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from dlcc.capacity_search import capacity
-from dlcc.closedloop import Reference, RigidBodyPlant, run_fixed_step
-from dlcc.controller import Gains
+from dlcc.analysis.capacity_search import capacity
+from dlcc.analysis.tradeoff import tradeoff
+from dlcc.control.controller import Gains
+from dlcc.control.motors import MotorLimits
+from dlcc.control.trajectory import PointToPoint
 from dlcc.errors import InputError, KernelUnavailable
-from dlcc.kernel import load_kernel, run_compiled
-from dlcc.motors import MotorLimits
-from dlcc.runner import prepare, run
-from dlcc.scenario import PlantSpec, bundled_scenarios, load_scenario, parse_scenario
-from dlcc.sensors import Sensors
-from dlcc.tradeoff import tradeoff
-from dlcc.trajectory import PointToPoint
+from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_fixed_step
+from dlcc.simulation.kernel import load_kernel, run_compiled
+from dlcc.simulation.runner import prepare, run
+from dlcc.simulation.scenario import PlantSpec, bundled_scenarios, load_scenario, parse_scenario
+from dlcc.simulation.sensors import Sensors
 
 ANGLE_TOLERANCE_RAD = 1e-12
 TORQUE_TOLERANCE_NM = 1e-9
@@ -204,10 +205,10 @@ def test_bad_engine_is_refused(changes, rule):
 def test_version_mismatch_says_what_to_reinstall(monkeypatch):
     import pinocchio
 
-    import dlcc.kernel
+    import dlcc.simulation.kernel
 
     kernel = load_kernel()
-    monkeypatch.setattr(dlcc.kernel, "_MODULE", None)
+    monkeypatch.setattr(dlcc.simulation.kernel, "_MODULE", None)
     monkeypatch.setattr(pinocchio, "__version__", "0.0.1")
     with pytest.raises(KernelUnavailable) as caught:
         load_kernel()
@@ -229,10 +230,10 @@ def test_kernel_checks_shapes(seed6r):
 def test_cli_says_what_to_reinstall(monkeypatch, tmp_path, capsys):
     import pinocchio
 
-    import dlcc.kernel
+    import dlcc.simulation.kernel
     from dlcc.cli import EXIT_NO_KERNEL, main
 
-    monkeypatch.setattr(dlcc.kernel, "_MODULE", None)
+    monkeypatch.setattr(dlcc.simulation.kernel, "_MODULE", None)
     monkeypatch.setattr(pinocchio, "__version__", "0.0.1")
     assert main(["simulate", "paper-ptp", "--out", str(tmp_path / "run")]) == EXIT_NO_KERNEL
     err = capsys.readouterr().err

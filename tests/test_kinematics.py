@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dlcc.dynamics.kinematics import pose_error
 from dlcc.errors import UnreachableError
-from dlcc.kinematics import pose_error
 
 # Seed paper, Sec. 3.1 and Eqs. 20-21: initial / final joint angles (rad) and tool points (m).
 THETA_ID = np.array([0.9534, -0.3611, 0.0314, -0.0157, -1.4994, 0.0233])

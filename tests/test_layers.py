@@ -7,19 +7,35 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-STAGES = (
-    ("foundations", {"errors", "outcomes", "records", "schema"}),
-    ("model", {"model"}),
-    ("dynamics", {"dynamics", "kinematics", "robot"}),
-    ("control", {"trajectory", "motors", "controller"}),
-    ("simulation", {"sensors", "closedloop", "kernel", "mujoco_plant", "mjcf", "metrics",
-                    "constraints", "scenario", "runner"}),
-    ("analysis", {"evaluation", "capacity_search", "tradeoff", "executors", "compare",
-                  "experiment"}),
-    ("io and views", {"output", "rundir", "plots", "cli"}),
-)
+# The stages, lowest first: the foundations are the package's top-level modules; each other
+# stage is a subpackage; the views (plots, cli) are top-level modules above everything.
+STAGES = ("foundations", "model", "dynamics", "control", "simulation", "analysis", "io", "views")
+FOUNDATIONS = {"errors", "outcomes", "records", "schema"}
+VIEWS = {"plots", "cli"}
+DATA = {"robots", "scenarios"}  # packages of data files, found with importlib.resources
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "dlcc"
-RANK = {module: rank for rank, (_, modules) in enumerate(STAGES) for module in modules}
+
+
+def stage_of(module: str) -> str:
+    """The stage of a dotted module name below dlcc ("simulation.runner" -> "simulation")."""
+    head = module.split(".")[0]
+    if head in FOUNDATIONS:
+        return "foundations"
+    if head in VIEWS:
+        return "views"
+    return head
+
+
+def package_modules() -> dict[str, Path]:
+    """Every module of the package as its dotted name below dlcc."""
+    found = {}
+    for path in PACKAGE.rglob("*.py"):
+        relative = path.relative_to(PACKAGE).with_suffix("")
+        if relative.name == "__init__":
+            relative = relative.parent
+        if str(relative) != "." and relative.parts[0] not in DATA:
+            found[".".join(relative.parts)] = path
+    return found
 
 
 def module_level_imports(path: Path) -> set[str]:
@@ -30,30 +46,33 @@ def module_level_imports(path: Path) -> set[str]:
             continue
         for inner in ast.walk(node) if isinstance(node, ast.If | ast.Try) else [node]:
             if isinstance(inner, ast.ImportFrom) and (inner.module or "").startswith("dlcc."):
-                names.add(inner.module.split(".")[1])
+                names.add(inner.module[len("dlcc."):])
             elif isinstance(inner, ast.Import):
-                names |= {a.name.split(".")[1] for a in inner.names
+                names |= {a.name[len("dlcc."):] for a in inner.names
                           if a.name.startswith("dlcc.")}
     return names
 
 
-def test_every_module_has_a_stage():
-    modules = {p.stem for p in PACKAGE.glob("*.py")} - {"__init__"}
-    assert modules == set(RANK), modules ^ set(RANK)
+def test_every_module_belongs_to_a_stage():
+    unknown = {m for m in package_modules() if stage_of(m) not in STAGES}
+    assert unknown <= {"_kernel"}, unknown
+    assert {stage_of(m) for m in package_modules()} == set(STAGES)
 
 
 def test_no_module_imports_a_higher_stage():
+    rank = {stage: i for i, stage in enumerate(STAGES)}
     upward = []
-    for module, rank in RANK.items():
-        for imported in module_level_imports(PACKAGE / f"{module}.py"):
-            if imported in RANK and RANK[imported] > rank:
-                upward.append(f"{module} ({STAGES[rank][0]}) imports {imported} "
-                              f"({STAGES[RANK[imported]][0]})")
+    for module, path in package_modules().items():
+        for imported in module_level_imports(path):
+            if stage_of(imported) in rank and rank[stage_of(imported)] > rank[stage_of(module)]:
+                upward.append(f"{module} ({stage_of(module)}) imports {imported} "
+                              f"({stage_of(imported)})")
     assert upward == []
 
 
 def test_the_layer_check_sees_an_upward_import(tmp_path):
-    """The check itself: an upward import is found."""
+    """The check itself: an upward import is found; one inside a function is not counted."""
     bad = tmp_path / "bad.py"
     bad.write_text("from dlcc.plots import pareto\n\ndef f():\n    from dlcc.cli import main\n")
     assert module_level_imports(bad) == {"plots"}
+    assert stage_of("plots") == "views" and stage_of("simulation.runner") == "simulation"

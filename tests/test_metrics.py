@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from dlcc.metrics import cartesian_error, compute_metrics, position_limit_excess
-from dlcc.motors import MotorLimits
+from dlcc.control.motors import MotorLimits
+from dlcc.simulation.metrics import cartesian_error, compute_metrics, position_limit_excess
 
 US = np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
 WS = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])

@@ -13,8 +13,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError
-from dlcc.mjcf import (
+from dlcc.simulation.mjcf import (
     MIN_MASS,
     TOOL_SITE,
     JointFriction,
@@ -22,7 +23,6 @@ from dlcc.mjcf import (
     export_mjcf,
     write_mjcf,
 )
-from dlcc.robot import Robot, load_robot
 
 DATA = Path(__file__).parent / "data"
 CASES = [(name, payload) for name in ("seed6r", "puma560") for payload in (0.0, 1.5)]

@@ -15,8 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import dlcc
+from dlcc.dynamics.robot import Robot
 from dlcc.errors import InputError
-from dlcc.model import (
+from dlcc.model.description import (
     bundled_robots,
     load_description,
     make_payload,
@@ -24,7 +25,6 @@ from dlcc.model import (
     resolve_robot_path,
     with_payload,
 )
-from dlcc.robot import Robot
 
 DATA = Path(__file__).parent / "data"
 SEED_PATH = resolve_robot_path("seed6r")
@@ -187,7 +187,7 @@ def test_optional_keys_may_be_omitted():
 def test_inertia_psd_check_is_frame_independent(link, moments, angles, negative):
     """A rotated inertia R diag(I) R^T with one negative principal moment is rejected, with
     positive moments accepted, whatever the rotation (the check is on eigenvalues)."""
-    from dlcc.model import rpy_to_matrix
+    from dlcc.model.description import rpy_to_matrix
 
     rotation = rpy_to_matrix(np.array(angles))
     good = rotation @ np.diag(moments) @ rotation.T
@@ -591,7 +591,7 @@ def test_urdf_armature_adds_exactly_to_the_mass_matrix_diagonal(tmp_path, twolin
     np.testing.assert_allclose(robot.with_payload(1.0).model.armature, armature, rtol=1e-12)
     import xml.etree.ElementTree as ET
 
-    from dlcc.mjcf import export_mjcf
+    from dlcc.simulation.mjcf import export_mjcf
 
     joints = ET.fromstring(export_mjcf(robot).xml).iter("joint")
     np.testing.assert_allclose([float(j.get("armature")) for j in joints], armature, rtol=1e-12)
@@ -630,7 +630,7 @@ def test_continuous_joint_is_revolute_without_position_limits(tmp_path, twolink)
     target = robot.tool_position(np.array([0.7, 0.4]))
     solved = robot.ik(target)  # default seed: 0 on the unlimited joint
     np.testing.assert_allclose(robot.tool_position(solved), target, atol=1e-6)
-    from dlcc.mjcf import export_mjcf
+    from dlcc.simulation.mjcf import export_mjcf
 
     joints = [line for line in export_mjcf(robot).xml.splitlines() if "<joint " in line]
     assert 'limited="false"' in joints[0] and 'limited="true"' in joints[1]

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dlcc.controller import Gains
-from dlcc.motors import MotorLimits
-from dlcc.runner import prepare, run
+from dlcc.control.controller import Gains
+from dlcc.control.motors import MotorLimits
+from dlcc.simulation.runner import prepare, run
 
 # seed6r's Table 1 motors, written out here so the test does not read them through dlcc.
 US = np.array([114.0, 98.0, 382.2, 40.4, 40.4, 40.4])  # stall torque, N m

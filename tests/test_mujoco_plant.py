@@ -9,9 +9,9 @@ from functools import cache
 import numpy as np
 import pytest
 
-from dlcc.motors import MotorLimits
-from dlcc.mujoco_plant import MujocoPlant
-from dlcc.robot import Robot, load_robot
+from dlcc.control.motors import MotorLimits
+from dlcc.dynamics.robot import Robot, load_robot
+from dlcc.simulation.mujoco_plant import MujocoPlant
 
 TIMESTEP = 1e-3  # s, physics step
 CONTROL_DT = 5e-3  # s, command held for 5 physics steps
@@ -210,8 +210,8 @@ def test_step_refuses_a_dt_that_is_not_a_whole_number_of_timesteps(dt: float) ->
 def test_mujoco_enforces_joint_position_limits_and_dlcc_does_not() -> None:
     """Pushed against its upper limit, joint 6 stops there on MuJoCo (a soft constraint, a few
     mrad of give) and sails past it on dlcc's own plant; the metrics report the excursion."""
-    from dlcc.closedloop import RigidBodyPlant
-    from dlcc.metrics import compute_metrics
+    from dlcc.simulation.closedloop import RigidBodyPlant
+    from dlcc.simulation.metrics import compute_metrics
 
     robot = robot_of("seed6r", gravity=False)
     limits = stall_only(robot)

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from dlcc.errors import InputError
-from dlcc.output import (
+from dlcc.io.output import (
     MANIFEST,
     atomic_write,
     check_output_folder,
@@ -112,7 +112,7 @@ def test_single_file_onto_a_folder_is_refused_and_missing_folders_are_made(tmp_p
 KILLED_WRITER = """
 import os, signal, sys
 from pathlib import Path
-from dlcc.output import atomic_write, staged_folder, write_json
+from dlcc.io.output import atomic_write, staged_folder, write_json
 out = Path(sys.argv[1])
 if sys.argv[2] == "folder":
     with staged_folder(out) as stage:
@@ -178,7 +178,7 @@ def test_a_result_folder_of_dlcc_0_1_is_replaced_but_not_a_foreign_one(tmp_path)
     """dlcc 0.1 wrote result folders without a manifest: those (only its file names, with
     its JSON record) may be replaced; a folder with anything else in it may not."""
     from dlcc.errors import InputError
-    from dlcc.output import check_output_folder
+    from dlcc.io.output import check_output_folder
 
     old = tmp_path / "old"
     old.mkdir()

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from dlcc import plots
-from dlcc.runner import simulate
-from dlcc.scenario import load_scenario
-from dlcc.tradeoff import TradeoffPoint, TradeoffResult
+from dlcc.analysis.tradeoff import TradeoffPoint, TradeoffResult
+from dlcc.simulation.runner import simulate
+from dlcc.simulation.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +115,7 @@ def test_pareto_figure_plain_ticks_separate_labels_best_point(closing):
 
 
 def test_compare_path_shows_the_distance_against_time(seed6r, closing):
-    from dlcc.compare import JointLog, compare_logs
+    from dlcc.analysis.compare import JointLog, compare_logs
 
     t = np.linspace(0.0, 1.0, 51)
     q = np.outer(t, [0.2, -0.1, 0.3, 0.0, 0.1, 0.0])

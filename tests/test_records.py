@@ -9,9 +9,9 @@ import pickle
 import numpy as np
 import pytest
 
+from dlcc.dynamics.robot import load_robot
 from dlcc.records import FrozenDict, json_float
-from dlcc.robot import load_robot
-from dlcc.scenario import load_scenario
+from dlcc.simulation.scenario import load_scenario
 
 
 def test_scenario_arrays_cannot_be_changed_in_place():

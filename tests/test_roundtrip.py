@@ -7,13 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dlcc.capacity_search import CapacityResult, capacity
-from dlcc.compare import Comparison, JointLog, compare_logs
-from dlcc.constraints import paper_constraints
-from dlcc.experiment import ExperimentResult, run_experiment
-from dlcc.runner import SimulationResult, simulate
-from dlcc.scenario import CapacitySpec, TradeoffSpec, load_scenario
-from dlcc.tradeoff import TradeoffResult, tradeoff
+from dlcc.analysis.capacity_search import CapacityResult, capacity
+from dlcc.analysis.compare import Comparison, JointLog, compare_logs
+from dlcc.analysis.experiment import ExperimentResult, run_experiment
+from dlcc.analysis.tradeoff import TradeoffResult, tradeoff
+from dlcc.simulation.constraints import paper_constraints
+from dlcc.simulation.runner import SimulationResult, simulate
+from dlcc.simulation.scenario import CapacitySpec, TradeoffSpec, load_scenario
 from tests.test_constraints import FinalErrorBound
 
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from dlcc.errors import InputError
-from dlcc.runner import prepare, simulate
-from dlcc.scenario import load_scenario
+from dlcc.simulation.runner import prepare, simulate
+from dlcc.simulation.scenario import load_scenario
 
 SEED6R_Q_MAX_1 = 2.9670597283903604  # rad, seed6r.toml
 SEED6R_QD_MAX_1 = 1.32  # rad/s

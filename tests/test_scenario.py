@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from dlcc.errors import InputError
-from dlcc.runner import prepare
-from dlcc.scenario import (
+from dlcc.schema import read_toml
+from dlcc.simulation.runner import prepare
+from dlcc.simulation.scenario import (
     apply_overrides,
     bundled_scenarios,
     load_scenario,
     parse_override,
     parse_scenario,
 )
-from dlcc.schema import read_toml
 
 BASE = {
     "name": "test",
@@ -365,7 +365,7 @@ def test_replace_validates_exactly_like_the_file(tmp_path):
 
 
 def test_replace_reaches_the_robot_file():
-    from dlcc.runner import prepare
+    from dlcc.simulation.runner import prepare
 
     scenario = load_scenario("paper-ptp").replace("robot.links[4].armature", 0.09)
     assert scenario.robot_overrides == {"links[4].armature": 0.09}

@@ -7,10 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-import dlcc.tradeoff as tradeoff_module
-from dlcc.capacity_search import capacity
-from dlcc.scenario import CapacitySpec, TradeoffSpec, load_scenario
-from dlcc.tradeoff import TradeoffPoint, pareto_flags, tradeoff
+import dlcc.analysis.tradeoff as tradeoff_module
+from dlcc.analysis.capacity_search import capacity
+from dlcc.analysis.tradeoff import TradeoffPoint, pareto_flags, tradeoff
+from dlcc.simulation.scenario import CapacitySpec, TradeoffSpec, load_scenario
 
 CIRCLE_WN = (5.0, 11.0, 17.0, 20.0)
 
@@ -177,7 +177,7 @@ def test_failed_points_are_not_on_the_front_and_interrupt_keeps_finished(circle,
 def test_ctrl_c_inside_a_points_capacity_search_stops_the_sweep(circle, monkeypatch):
     """The DLCC search keeps a Ctrl-C to itself (it returns what it finished); the sweep must
     still stop there and say it was interrupted, not go on and report that point."""
-    import dlcc.capacity_search as capacity_module
+    import dlcc.analysis.capacity_search as capacity_module
 
     real = capacity_module.evaluate
     calls = []

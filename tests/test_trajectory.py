@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dlcc.control.trajectory import CartesianCircle, PointToPoint, profile
 from dlcc.errors import UnreachableError
-from dlcc.runner import build_trajectory
-from dlcc.scenario import load_scenario
-from dlcc.trajectory import CartesianCircle, PointToPoint, profile
+from dlcc.simulation.runner import build_trajectory
+from dlcc.simulation.scenario import load_scenario
 
 joint_vectors = st.lists(st.floats(-2.5, 2.5, allow_nan=False), min_size=6,
                          max_size=6).map(np.array)

@@ -12,10 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dlcc.cli import main
+from dlcc.dynamics.robot import load_robot
 from dlcc.errors import InputError
-from dlcc.robot import load_robot
-from dlcc.runner import prepare, run, simulate
-from dlcc.scenario import load_scenario
+from dlcc.simulation.runner import prepare, run, simulate
+from dlcc.simulation.scenario import load_scenario
 
 # The textbook example: 1 m links of 1 kg, centres of mass at mid-link; Izz of a 0.02 m rod.
 MASS, LENGTH, LC, IZZ, GRAVITY = 1.0, 1.0, 0.5, 1.0 * (3 * 0.02**2 + 1.0**2) / 12, 9.81
@@ -49,7 +49,7 @@ def test_two_link_scenario_simulates_and_its_dlcc_holds():
     assert unloaded.status == "ok" and unloaded.q.shape == (2501, 2)
     # Unloaded, the controller's model is exact: only the 1 ms hold remains (measured 0.083 mm).
     assert not unloaded.metrics.saturated and unloaded.metrics.max_error_m < 1e-3
-    from dlcc.capacity_search import capacity
+    from dlcc.analysis.capacity_search import capacity
 
     found = capacity(scenario)
     assert found.status == "found" and found.dlcc_kg > 0

@@ -1,7 +1,7 @@
 """dlcc: feedback-linearization control of 6R arms and their dynamic load carrying capacity.
 
 Top-level API: `load_robot`, `load_scenario`, `simulate(scenario)`, `capacity(scenario)`; the
-gain sweep is `dlcc.tradeoff.tradeoff`. The names are resolved on first use, so `import dlcc`
+gain sweep is `dlcc.analysis.tradeoff`. The names are resolved on first use, so `import dlcc`
 does not pay for Pinocchio, SciPy, MuJoCo, Dask or matplotlib until something needs them.
 """
 
@@ -13,13 +13,14 @@ from typing import TYPE_CHECKING
 from dlcc.errors import InputError, UnreachableError
 
 if TYPE_CHECKING:
-    from dlcc.capacity_search import capacity
-    from dlcc.robot import Robot, load_robot
-    from dlcc.runner import simulate
-    from dlcc.scenario import load_scenario
+    from dlcc.analysis.capacity_search import capacity
+    from dlcc.dynamics.robot import Robot, load_robot
+    from dlcc.simulation.runner import simulate
+    from dlcc.simulation.scenario import load_scenario
 
-_LAZY = {"capacity": "dlcc.capacity_search", "Robot": "dlcc.robot", "load_robot": "dlcc.robot",
-         "simulate": "dlcc.runner", "load_scenario": "dlcc.scenario"}
+_LAZY = {"capacity": "dlcc.analysis.capacity_search", "Robot": "dlcc.dynamics.robot",
+         "load_robot": "dlcc.dynamics.robot",
+         "simulate": "dlcc.simulation.runner", "load_scenario": "dlcc.simulation.scenario"}
 
 __all__ = ["InputError", "Robot", "UnreachableError", "capacity", "load_robot",
            "load_scenario", "simulate"]

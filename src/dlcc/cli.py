@@ -31,7 +31,7 @@ PAPER_IK_TABLE = (  # seed paper, Sec. 3.1 and Eqs. 20-21
 
 
 def _cmd_robots(args: argparse.Namespace) -> int:
-    from dlcc.model import bundled_robots
+    from dlcc.model.description import bundled_robots
 
     for name, description in bundled_robots().items():
         print(f"{name:12s} {description}")
@@ -39,7 +39,7 @@ def _cmd_robots(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
-    from dlcc.scenario import bundled_scenarios
+    from dlcc.simulation.scenario import bundled_scenarios
 
     for name, description in bundled_scenarios().items():
         print(f"{name:24s} {description}")
@@ -50,7 +50,7 @@ def print_ik_table() -> None:
     """The paper's FK/IK table beside dlcc's values for seed6r."""
     import numpy as np
 
-    from dlcc.robot import load_robot
+    from dlcc.dynamics.robot import load_robot
 
     robot = load_robot("seed6r")
     print("seed6r against the paper's inverse-kinematics table (Sec. 3.1, Eqs. 20-21)")
@@ -100,14 +100,14 @@ class _Progress:
 
 def _scenario(args: argparse.Namespace):
     """The scenario of a command with its --set overrides applied (validated as the file)."""
-    from dlcc.scenario import load_scenario, parse_override
+    from dlcc.simulation.scenario import load_scenario, parse_override
 
     return load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
 
 
 def _record_overrides(path: Path, scenario) -> None:
     """Add the scenario file and its --set overrides to a written JSON result."""
-    from dlcc.output import write_json
+    from dlcc.io.output import write_json
 
     data = json.loads(path.read_text())
     data.update(scenario_file=scenario.file, overrides=scenario.overrides)
@@ -116,7 +116,7 @@ def _record_overrides(path: Path, scenario) -> None:
 
 def _scenario_and_folder(args: argparse.Namespace):
     """The validated scenario and its checked output folder (before any long run)."""
-    from dlcc.output import check_output_folder, result_folder_name
+    from dlcc.io.output import check_output_folder, result_folder_name
 
     scenario = _scenario(args)
     out = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(scenario.name)
@@ -125,8 +125,8 @@ def _scenario_and_folder(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from dlcc.output import write_simulation
-    from dlcc.runner import simulate
+    from dlcc.io.output import write_simulation
+    from dlcc.simulation.runner import simulate
 
     scenario, out = _scenario_and_folder(args)
     progress = _Progress(f"simulate {args.scenario}", unit="step")
@@ -157,7 +157,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def _check_workers(args: argparse.Namespace) -> None:
-    from dlcc.executors import (
+    from dlcc.analysis.executors import (
         CONNECT_TIMEOUT_ENV,
         MAX_CONNECT_TIMEOUT_S,
         check_scheduler_address,
@@ -179,8 +179,8 @@ def _check_workers(args: argparse.Namespace) -> None:
 
 def run_capacity(args: argparse.Namespace) -> int:
     """DLCC search with outputs; returns the exit status."""
-    from dlcc.capacity_search import capacity
-    from dlcc.output import write_capacity
+    from dlcc.analysis.capacity_search import capacity
+    from dlcc.io.output import write_capacity
 
     scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"DLCC {args.scenario}")
@@ -223,8 +223,8 @@ def _cmd_capacity(args: argparse.Namespace) -> int:
 
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
-    from dlcc.output import write_tradeoff
-    from dlcc.tradeoff import tradeoff
+    from dlcc.analysis.tradeoff import tradeoff
+    from dlcc.io.output import write_tradeoff
 
     _check_workers(args)
     scenario, folder = _scenario_and_folder(args)
@@ -255,8 +255,8 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
-    from dlcc.mjcf import export_mjcf, write_mjcf
-    from dlcc.robot import load_robot
+    from dlcc.dynamics.robot import load_robot
+    from dlcc.simulation.mjcf import export_mjcf, write_mjcf
 
     export = export_mjcf(load_robot(args.robot, payload_kg=args.payload_kg))
     path = write_mjcf(export, args.out)
@@ -287,8 +287,8 @@ def _print_comparison(summary: dict) -> None:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from dlcc.compare import compare_run
-    from dlcc.output import check_output_folder, write_comparison
+    from dlcc.analysis.compare import compare_run
+    from dlcc.io.output import check_output_folder, write_comparison
 
     out = Path(args.out or Path(args.run_dir) / "compare")
     check_output_folder(out)
@@ -301,7 +301,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
-    from dlcc.experiment import run_experiment
+    from dlcc.analysis.experiment import run_experiment
 
     scenario, out = _scenario_and_folder(args)
     result = run_experiment(scenario, out)
@@ -319,9 +319,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from dlcc import plots
-    from dlcc.output import save_figure
-    from dlcc.rundir import load_run
-    from dlcc.runner import RUN_FIGURES
+    from dlcc.io.output import save_figure
+    from dlcc.io.rundir import load_run
+    from dlcc.simulation.runner import RUN_FIGURES
 
     runs = [load_run(folder) for folder in args.run_dirs]
     out = Path(args.out or (args.run_dirs[0] if len(runs) == 1 else "dlcc-out/plot"))
@@ -341,9 +341,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     import numpy as np
 
     from dlcc import plots
-    from dlcc.output import atomic_write
-    from dlcc.robot import load_robot
-    from dlcc.rundir import load_run
+    from dlcc.dynamics.robot import load_robot
+    from dlcc.io.output import atomic_write
+    from dlcc.io.rundir import load_run
 
     if args.frames < 2:
         raise InputError("command line", "--frames", args.frames, "must be >= 2")
@@ -377,7 +377,7 @@ def _add_set(command: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from dlcc.executors import EXECUTORS
+    from dlcc.analysis.executors import EXECUTORS
 
     parser = argparse.ArgumentParser(
         prog="dlcc", description="Feedback-linearization control and dynamic load carrying "

@@ -13,12 +13,12 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from dlcc.constraints import Check, Constraint, paper_constraints
-from dlcc.controller import Gains
+from dlcc.control.controller import Gains
 from dlcc.outcomes import RunStatus
 from dlcc.records import json_float
-from dlcc.runner import Prepared, prepare, run
-from dlcc.scenario import Scenario
+from dlcc.simulation.constraints import Check, Constraint, paper_constraints
+from dlcc.simulation.runner import Prepared, prepare, run
+from dlcc.simulation.scenario import Scenario
 
 
 @dataclass(frozen=True)

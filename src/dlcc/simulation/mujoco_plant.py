@@ -1,11 +1,11 @@
 """A MuJoCo simulation of a robot arm driven by speed-limited motors (the "experiment" plant).
 
-The plant is the robot's exact MuJoCo model (`dlcc.mjcf.compile_exact`: the published inertial
-values, payload and rotor armature included), integrated by MuJoCo with RK4 at a fixed physics
-timestep. A torque command is held over a control interval; at the start of every physics step
-it is clipped to the motor bounds of Eqs. 22-23 at the current joint speeds and written to the
-actuators (one motor of gear 1 per joint, so ctrl is the joint torque). Optional drive losses:
-viscous friction (N m s/rad, MuJoCo joint damping), Coulomb friction (N m, MuJoCo
+The plant is the robot's exact MuJoCo model (`dlcc.simulation.mjcf.compile_exact`: the published
+inertial values, payload and rotor armature included), integrated by MuJoCo with RK4 at a fixed
+physics timestep. A torque command is held over a control interval; at the start of every
+physics step it is clipped to the motor bounds of Eqs. 22-23 at the current joint speeds and
+written to the actuators (one motor of gear 1 per joint, so ctrl is the joint torque). Optional
+drive losses: viscous friction (N m s/rad, MuJoCo joint damping), Coulomb friction (N m, MuJoCo
 frictionloss, a soft constraint) and armature (kg m^2, replacing the robot's own).
 """
 
@@ -14,10 +14,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from dlcc.dynamics import RigidBodyModel
+from dlcc.control.motors import MotorLimits
+from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.errors import InputError
-from dlcc.mjcf import TOOL_SITE, JointFriction, compile_exact
-from dlcc.motors import MotorLimits
+from dlcc.simulation.mjcf import TOOL_SITE, JointFriction, compile_exact
 
 STEP_TOLERANCE = 1e-9  # relative slack when checking that dt is a whole number of timesteps
 

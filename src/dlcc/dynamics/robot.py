@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from dlcc.dynamics import RigidBodyModel
+from dlcc.dynamics.kinematics import solve_ik
+from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.errors import InputError
-from dlcc.kinematics import solve_ik
-from dlcc.model import RobotDescription, load_description, make_payload, with_payload
+from dlcc.model.description import RobotDescription, load_description, make_payload, with_payload
 
 
 def _checked(source: str, name: str, value, shape: tuple[int, ...], what: str) -> np.ndarray:

@@ -1,12 +1,12 @@
 """The compiled closed loop: dlcc._kernel (C++ on Pinocchio's own ABA and RNEA) from Python.
 
-`run_compiled` runs exactly the loop of `dlcc.closedloop.run_fixed_step` (its Python twin) on
-dlcc's rigid-body plant: the sampled FL law on the controller's model, zero-order hold, control
-delay, motor clipping at every RK4 stage, the divergence test, and the logs, tool positions
-included. Models are handed over as Pinocchio binary archives, so every parameter arrives
-exactly; sensor noise is drawn here from the seeded generator in the order the Python loop draws
-it, so both engines see the same numbers. The C++ loop releases the GIL: simulations on
-several threads run in parallel.
+`run_compiled` runs exactly the loop of `dlcc.simulation.closedloop.run_fixed_step` (its Python
+twin) on dlcc's rigid-body plant: the sampled FL law on the controller's model, zero-order hold,
+control delay, motor clipping at every RK4 stage, the divergence test, and the logs, tool
+positions included. Models are handed over as Pinocchio binary archives, so every parameter
+arrives exactly; sensor noise is drawn here from the seeded generator in the order the Python
+loop draws it, so both engines see the same numbers. The C++ loop releases the GIL: simulations
+on several threads run in parallel.
 
 The extension is built against one Pinocchio release (the archive format and the library ABI
 are that release's); importing it under another raises `KernelUnavailable` saying what to do.
@@ -18,13 +18,13 @@ from types import ModuleType
 
 import numpy as np
 
-from dlcc.closedloop import Reference, Trace, divergence_message
-from dlcc.controller import Gains
-from dlcc.dynamics import RigidBodyModel
+from dlcc.control.controller import Gains
+from dlcc.control.motors import MotorLimits
+from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.errors import KernelUnavailable
-from dlcc.motors import MotorLimits
 from dlcc.outcomes import RunStatus
-from dlcc.sensors import Sensors
+from dlcc.simulation.closedloop import Reference, Trace, divergence_message
+from dlcc.simulation.sensors import Sensors
 
 _MODULE: ModuleType | None = None
 

@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from dlcc.dynamics import RigidBodyModel
+from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.errors import InputError
 
 TOOL_SITE = "tool"
@@ -255,7 +255,7 @@ def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
     header = [f"dlcc export of robot '{description.name}' (payload {description.payload.mass!r} "
               "kg merged into the last body). SI units, angles in rad."]
     if notes:
-        header.append("Changed so that MuJoCo's compiler accepts the model (dlcc.mjcf."
+        header.append("Changed so that MuJoCo's compiler accepts the model (dlcc.simulation.mjcf."
                       "compile_exact restores the exact values on the compiled model):")
         header.extend(f"  * {note}" for note in notes)
     else:
@@ -268,7 +268,7 @@ def export_mjcf(robot: RigidBodyModel, friction: JointFriction | None = None, *,
 
 def write_mjcf(export: MjcfExport, path: str | Path) -> Path:
     """Write the MJCF document to `path` atomically (temp file in the same folder, then rename)."""
-    from dlcc.output import atomic_write
+    from dlcc.io.output import atomic_write
 
     return atomic_write(Path(path), lambda temp: temp.write_text(export.xml, encoding="utf-8"))
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlcc.dynamics import RigidBodyModel
+from dlcc.dynamics.rigid_body import RigidBodyModel
 
 
 @dataclass(frozen=True)

@@ -14,13 +14,13 @@ from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
 
-from dlcc.capacity_search import scenario_capacity
-from dlcc.controller import Gains
-from dlcc.evaluation import evaluate
-from dlcc.executors import SerialExecutor, make_executor
+from dlcc.analysis.capacity_search import scenario_capacity
+from dlcc.analysis.evaluation import evaluate
+from dlcc.analysis.executors import SerialExecutor, make_executor
+from dlcc.control.controller import Gains
 from dlcc.outcomes import RunStatus, SearchStatus
 from dlcc.records import json_float
-from dlcc.scenario import Scenario, load_scenario
+from dlcc.simulation.scenario import Scenario, load_scenario
 
 
 @dataclass(frozen=True)
@@ -95,14 +95,14 @@ class TradeoffResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """tradeoff.json (the whole result), tradeoff.csv and the Pareto figure into folder."""
-        from dlcc.output import write_tradeoff
+        from dlcc.io.output import write_tradeoff
 
         return write_tradeoff(self, Path(folder))
 
     @classmethod
     def load(cls, folder: str | Path) -> TradeoffResult:
         """The result a `save` (or `dlcc tradeoff`) wrote into folder."""
-        from dlcc.rundir import read_result_json
+        from dlcc.io.rundir import read_result_json
 
         return cls.from_dict(read_result_json(Path(folder) / "tradeoff.json"))
 

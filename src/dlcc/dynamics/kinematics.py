@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from dlcc.dynamics import RigidBodyModel
+from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.errors import UnreachableError
 
 POSITION_TOLERANCE_M = 1e-10

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from dlcc.compare import Comparison, JointLog, compare_logs, load_joint_log
+from dlcc.analysis.compare import Comparison, JointLog, compare_logs, load_joint_log
 from dlcc.records import fields_equal
-from dlcc.runner import SimulationResult, simulate
-from dlcc.scenario import PlantSpec, Scenario, load_scenario
-from dlcc.sensors import Sensors
+from dlcc.simulation.runner import SimulationResult, simulate
+from dlcc.simulation.scenario import PlantSpec, Scenario, load_scenario
+from dlcc.simulation.sensors import Sensors
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,7 +37,12 @@ class ExperimentResult:
 
     def save(self, folder: str | Path) -> None:
         """simulation/, experiment/, measured.csv and compare/ under folder, as one unit."""
-        from dlcc.output import staged_folder, write_comparison, write_joint_log, write_simulation
+        from dlcc.io.output import (
+            staged_folder,
+            write_comparison,
+            write_joint_log,
+            write_simulation,
+        )
 
         with staged_folder(Path(folder)) as stage:
             write_simulation(self.simulation, stage / "simulation")

@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dlcc.dynamics.kinematics import solve_ik
+from dlcc.dynamics.robot import Robot
 from dlcc.errors import UnreachableError
-from dlcc.kinematics import solve_ik
-from dlcc.robot import Robot
 
 PROFILES = ("quintic", "cubic", "trapezoidal")
 

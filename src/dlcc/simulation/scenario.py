@@ -19,10 +19,10 @@ from typing import Any
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.model import load_description, resolve_robot_path
+from dlcc.model.description import load_description, resolve_robot_path
 from dlcc.records import value_type
 from dlcc.schema import Table, apply_overrides, path_exists, read_toml
-from dlcc.sensors import Sensors
+from dlcc.simulation.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "nominal")
 ENGINES = ("auto", "compiled", "python")  # auto: compiled where the scenario allows it

@@ -1,6 +1,6 @@
 """Dynamic load carrying capacity (DLCC): the heaviest payload meeting both constraints.
 
-Constraints over the whole motion (dlcc.constraints; the paper's two by default): (a) the
+Constraints over the whole motion (dlcc.simulation.constraints; the paper's two by default): (a) the
 Cartesian error of Eq. 24 stays within the bound; (b) every joint's commanded torque stays
 within its speed-dependent motor bounds (Eqs. 22-23). The search knows constraints only by their
 name, bound and checks, so further ones need no change here.
@@ -28,13 +28,13 @@ from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 
-from dlcc.constraints import Constraint, ErrorBound, paper_constraints
-from dlcc.controller import Gains
-from dlcc.evaluation import Evaluation, evaluate
-from dlcc.executors import make_executor
+from dlcc.analysis.evaluation import Evaluation, evaluate
+from dlcc.analysis.executors import make_executor
+from dlcc.control.controller import Gains
 from dlcc.outcomes import SearchStatus
 from dlcc.records import json_float
-from dlcc.scenario import CapacitySpec, Scenario, load_scenario
+from dlcc.simulation.constraints import Constraint, ErrorBound, paper_constraints
+from dlcc.simulation.scenario import CapacitySpec, Scenario, load_scenario
 
 
 @dataclass(frozen=True)
@@ -128,14 +128,14 @@ class CapacityResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """capacity.json (the whole result) and capacity.png into folder (written as a unit)."""
-        from dlcc.output import write_capacity
+        from dlcc.io.output import write_capacity
 
         return write_capacity(self, Path(folder))
 
     @classmethod
     def load(cls, folder: str | Path) -> CapacityResult:
         """The result a `save` (or `dlcc capacity`) wrote into folder."""
-        from dlcc.rundir import read_result_json
+        from dlcc.io.rundir import read_result_json
 
         return cls.from_dict(read_result_json(Path(folder) / "capacity.json"))
 
@@ -368,7 +368,7 @@ def capacity(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     """DLCC of a scenario (name, path or Scenario) on local processes or threads, or Dask.
 
     `constraints` default to the paper's two (the scenario's error bound and the motor
-    bounds); see dlcc.constraints for adding others.
+    bounds); see dlcc.simulation.constraints for adding others.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)

@@ -14,7 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dlcc.motors import MotorLimits
+from dlcc.control.motors import MotorLimits
 
 
 @dataclass(frozen=True)

@@ -13,22 +13,22 @@ from pathlib import Path
 
 import numpy as np
 
-from dlcc.closedloop import (
+from dlcc.control.controller import Gains
+from dlcc.control.motors import MotorLimits
+from dlcc.control.trajectory import CartesianCircle, PointToPoint
+from dlcc.dynamics.robot import Robot, load_robot
+from dlcc.errors import InputError, UnreachableError
+from dlcc.outcomes import RunStatus
+from dlcc.records import fields_equal
+from dlcc.simulation.closedloop import (
     Reference,
     RigidBodyPlant,
     run_adaptive,
     run_fixed_step,
 )
-from dlcc.constraints import ErrorBound, TorqueBound
-from dlcc.controller import Gains
-from dlcc.errors import InputError, UnreachableError
-from dlcc.metrics import Metrics, cartesian_error, compute_metrics
-from dlcc.motors import MotorLimits
-from dlcc.outcomes import RunStatus
-from dlcc.records import fields_equal
-from dlcc.robot import Robot, load_robot
-from dlcc.scenario import CircleSpec, Endpoint, Scenario, load_scenario
-from dlcc.trajectory import CartesianCircle, PointToPoint
+from dlcc.simulation.constraints import ErrorBound, TorqueBound
+from dlcc.simulation.metrics import Metrics, cartesian_error, compute_metrics
+from dlcc.simulation.scenario import CircleSpec, Endpoint, Scenario, load_scenario
 
 RUN_FIGURES = ("tracking_error", "path_3d", "joint_torques", "joint_angles")
 
@@ -80,14 +80,14 @@ class SimulationResult:
 
     def save(self, folder: str | Path) -> list[Path]:
         """summary.json, timeseries.csv (every array, exactly) and the figures into folder."""
-        from dlcc.output import write_simulation
+        from dlcc.io.output import write_simulation
 
         return write_simulation(self, Path(folder))
 
     @classmethod
     def load(cls, folder: str | Path) -> SimulationResult:
         """The result a `save` (or `dlcc simulate`) wrote into folder."""
-        from dlcc.rundir import load_run
+        from dlcc.io.rundir import load_run
 
         return load_run(folder)
 
@@ -98,7 +98,7 @@ class SimulationResult:
 
     def columns(self) -> dict[str, np.ndarray]:
         """The time series as named columns (units in the names), as in timeseries.csv."""
-        from dlcc.output import timeseries_table
+        from dlcc.io.output import timeseries_table
 
         header, table = timeseries_table(self)
         return {name: table[:, i] for i, name in enumerate(header)}
@@ -226,7 +226,9 @@ def _controller_model(prepared: Prepared, payload_kg: float) -> Robot:
 def _plant(prepared: Prepared, plant_model: Robot):
     spec = prepared.scenario.plant
     if spec.kind == "mujoco":
-        from dlcc.mujoco_plant import MujocoPlant  # only MuJoCo runs pay for importing it
+        from dlcc.simulation.mujoco_plant import (
+            MujocoPlant,  # only MuJoCo runs pay for importing it
+        )
 
         armature = plant_model.model.armature + (0.0 if spec.armature is None else spec.armature)
         return MujocoPlant(plant_model, prepared.limits, timestep=prepared.scenario.step,
@@ -256,7 +258,7 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
         trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
                              prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
     elif engine == "compiled":
-        from dlcc.kernel import run_compiled
+        from dlcc.simulation.kernel import run_compiled
 
         trace = run_compiled(
             plant_model, prepared.limits, controller_model, gains, reference, q0, qd0,

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from dlcc.errors import InputError
-from dlcc.model import Link, RobotDescription, build_urdf_model
+from dlcc.model.description import Link, RobotDescription, build_urdf_model
 
 TOOL_FRAME = "dlcc_tool"
 

@@ -9,9 +9,10 @@ controller continuously, as the ideal continuous-time closed loop, for reference
 Runs are deterministic (sensor noise comes from a seeded generator). A run that produces a
 non-finite state or a joint speed beyond `speed_limit` stops early with status "diverged".
 
-`run_fixed_step` is also the Python twin of the compiled loop (`dlcc.kernel.run_compiled`, C++
-in cpp/closed_loop.hpp): both follow the same order of operations, and the tests hold them to
-1e-12 rad. It takes any plant with reset/step (dlcc's, or MuJoCo's).
+`run_fixed_step` is also the Python twin of the compiled loop
+(`dlcc.simulation.kernel.run_compiled`, C++ in cpp/closed_loop.hpp): both follow the same order
+of operations, and the tests hold them to 1e-12 rad. It takes any plant with reset/step (dlcc's,
+or MuJoCo's).
 """
 
 from __future__ import annotations
@@ -21,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlcc.controller import Gains, fl_torque
-from dlcc.dynamics import RigidBodyModel
-from dlcc.motors import MotorLimits
+from dlcc.control.controller import Gains, fl_torque
+from dlcc.control.motors import MotorLimits
+from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.outcomes import RunStatus
-from dlcc.sensors import Sensors
+from dlcc.simulation.sensors import Sensors
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ import numpy as np
 from dlcc.outcomes import RunStatus
 
 if TYPE_CHECKING:
-    from dlcc.runner import SimulationResult
+    from dlcc.simulation.runner import SimulationResult
 
 
 @dataclass(frozen=True)

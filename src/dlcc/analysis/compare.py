@@ -18,11 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError
-from dlcc.metrics import cartesian_error
-from dlcc.model import resolve_robot_path
+from dlcc.model.description import resolve_robot_path
 from dlcc.records import fields_equal
-from dlcc.robot import Robot, load_robot
 from dlcc.schema import (
     MAX_CSV_BYTES,
     MAX_JSON_BYTES,
@@ -31,6 +30,7 @@ from dlcc.schema import (
     parse_decimal,
     read_text,
 )
+from dlcc.simulation.metrics import cartesian_error
 
 TIME_COLUMN = "t_s"
 
@@ -108,14 +108,14 @@ class Comparison:
 
     def save(self, folder: str | Path) -> list[Path]:
         """compare.json, compare.csv (the arrays, exactly) and the figures into folder."""
-        from dlcc.output import write_comparison
+        from dlcc.io.output import write_comparison
 
         return write_comparison(self, Path(folder))
 
     @classmethod
     def load(cls, folder: str | Path) -> Comparison:
         """The comparison a `save` (or `dlcc compare`) wrote into folder."""
-        from dlcc.rundir import load_comparison
+        from dlcc.io.rundir import load_comparison
 
         return load_comparison(folder)
 
@@ -182,7 +182,7 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
 
 def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     """Compare a `dlcc simulate` output folder with a measured joint-angle CSV."""
-    from dlcc.output import MANIFEST  # the run folder's completion mark (the io layer's)
+    from dlcc.io.output import MANIFEST  # the run folder's completion mark (the io layer's)
 
     run_dir = Path(run_dir)
     if not (run_dir / MANIFEST).is_file():
@@ -213,7 +213,7 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     except InputError as exc:
         raise InputError(summary_path, "robot", run_summary["robot"], exc.rule) from None
     try:
-        from dlcc.rundir import robot_overrides_of
+        from dlcc.io.rundir import robot_overrides_of
 
         robot = load_robot(run_summary["robot"], payload_kg=payload_kg,
                            overrides=robot_overrides_of(summary_path, run_summary))

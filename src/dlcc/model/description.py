@@ -489,7 +489,7 @@ def _stderr_captured(lines: list[str]):
 
 def _urdf_model(document: str, source: Path):
     """Pinocchio model of a checked URDF document; any urdfdom complaint refuses it."""
-    import pinocchio as pin  # the URDF parser; the model itself is built in dlcc.dynamics
+    import pinocchio as pin  # the URDF parser; dlcc.dynamics.rigid_body builds the model
 
     complaints: list[str] = []
     try:

@@ -2,7 +2,7 @@
 folder into a Comparison, and the JSON records of the other results (their `load` methods).
 
 A simulate folder holds summary.json (headline numbers and metrics) and timeseries.csv (the
-arrays, column names with units, 17 significant digits, as written by dlcc.output).
+arrays, column names with units, 17 significant digits, as written by dlcc.io.output).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.metrics import Metrics
 from dlcc.outcomes import RunStatus
-from dlcc.runner import SimulationResult
 from dlcc.schema import MAX_JSON_BYTES, read_text
+from dlcc.simulation.metrics import Metrics
+from dlcc.simulation.runner import SimulationResult
 
 _ARRAYS = (("q", "q{}_rad"), ("qd", "qd{}_rad_s"), ("q_d", "q_d{}_rad"), ("qd_d", "qd_d{}_rad_s"),
            ("tau_command", "tau_cmd{}_nm"), ("tau_applied", "tau_applied{}_nm"),
@@ -25,8 +25,8 @@ _ARRAYS = (("q", "q{}_rad"), ("qd", "qd{}_rad_s"), ("q_d", "q_d{}_rad"), ("qd_d"
 
 
 def _number(value):
-    """JSON numbers as written by dlcc.output ("inf"/"-inf" strings); null stays None (a
-    field not computed; dlcc.output also writes NaN as null, which metrics never hold)."""
+    """JSON numbers as written by dlcc.io.output ("inf"/"-inf" strings); null stays None (a
+    field not computed; dlcc.io.output also writes NaN as null, which metrics never hold)."""
     if isinstance(value, str) and value in ("inf", "-inf"):
         return float(value)
     if isinstance(value, list):
@@ -47,7 +47,7 @@ def read_result_json(path: Path) -> dict:
 
 def load_comparison(folder: str | Path):
     """compare.json and compare.csv of a comparison folder back into a Comparison."""
-    from dlcc.compare import Comparison
+    from dlcc.analysis.compare import Comparison
 
     folder = Path(folder)
     summary = read_result_json(folder / "compare.json")

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dlcc.model import Motors
+from dlcc.model.description import Motors
 
 
 @dataclass(frozen=True)

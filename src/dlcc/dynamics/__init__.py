@@ -1,0 +1,2 @@
+"""Rigid-body kinematics and dynamics on Pinocchio: FK, Jacobian, M, C, G, RNEA, ABA; IK; the
+Robot."""

@@ -1,0 +1,1 @@
+"""Result folders written as a unit and read back."""

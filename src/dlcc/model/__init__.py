@@ -1,0 +1,1 @@
+"""Robot descriptions: TOML (DH) and URDF robot files, validation, payloads."""

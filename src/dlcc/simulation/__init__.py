@@ -1,0 +1,2 @@
+"""Scenarios, the closed loop (compiled and Python twin, MuJoCo plant), sensors, metrics,
+constraints."""
