@@ -30,9 +30,8 @@ class Gains:
             raise ValueError(f"kp and kd need one value per joint, got {kp.shape} and {kd.shape}")
         if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))):
             raise ValueError("gains must be finite")
-        bad = np.flatnonzero((kp <= 0) | (kd <= 0))
-        if bad.size:
-            j = int(bad[0])
+        j = first_unstable_joint(kp, kd)
+        if j is not None:
             raise ValueError(
                 f"joint {j + 1}: kp = {kp[j]}, kd = {kd[j]} do not put both roots of "
                 "s^2 + kd s + kp in the open left half plane (need kp > 0 and kd > 0)")
@@ -45,7 +44,21 @@ class Gains:
         """Kp = wn^2, Kd = 2 zeta wn from natural frequency wn (rad/s) and damping ratio zeta."""
         wn = np.broadcast_to(np.asarray(natural_frequency, dtype=float), (dof,))
         zeta = np.broadcast_to(np.asarray(damping_ratio, dtype=float), (dof,))
-        return cls(kp=wn**2, kd=2.0 * zeta * wn)
+        kp, kd = frequency_gains(wn, zeta)
+        return cls(kp=kp, kd=kd)
+
+
+def frequency_gains(wn: np.ndarray, zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Kp = wn^2 (1/s^2) and Kd = 2 zeta wn (1/s) from wn (rad/s) and zeta; inf on overflow."""
+    with np.errstate(over="ignore"):
+        return wn**2, 2.0 * zeta * wn
+
+
+def first_unstable_joint(kp: np.ndarray, kd: np.ndarray) -> int | None:
+    """The first joint (0-based) whose s^2 + kd s + kp has a root outside the open left half
+    plane (the Hurwitz test: both roots inside iff kp > 0 and kd > 0), or None."""
+    bad = np.flatnonzero((kp <= 0) | (kd <= 0))
+    return int(bad[0]) if bad.size else None
 
 
 def outer_loop(gains: Gains, q: np.ndarray, qd: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,

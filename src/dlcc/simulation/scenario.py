@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from dlcc.control.controller import first_unstable_joint, frequency_gains
 from dlcc.errors import InputError
 from dlcc.model.description import load_description, resolve_robot_path
 from dlcc.records import value_type
@@ -354,8 +355,7 @@ def _per_joint(table: Table, key: str, dof: int, default=..., positive: bool = T
 
 def _frequency_gains(table: Table, wn: np.ndarray, zeta) -> tuple[np.ndarray, np.ndarray]:
     """Kp = wn^2 (1/s^2) and Kd = 2 zeta wn (1/s), refused if they overflow."""
-    with np.errstate(over="ignore"):
-        kp, kd = wn**2, 2.0 * zeta * wn
+    kp, kd = frequency_gains(wn, zeta)
     if not (np.all(np.isfinite(kp)) and np.all(np.isfinite(kd))):
         raise table.error("natural_frequency", wn.tolist(),
                           "the gains Kp = wn^2, Kd = 2 zeta wn overflow: too large")
@@ -381,14 +381,13 @@ def _controller(table: Table, dof: int) -> ControllerSpec:
     else:
         kp = _per_joint(table, "kp", dof, positive=False)
         kd = _per_joint(table, "kd", dof, positive=False)
-    # Hurwitz test of s^2 + kd s + kp: both roots in the open left half plane iff kp, kd > 0.
-    for key, values in (("kp", kp), ("kd", kd)):
-        if np.any(values <= 0):
-            joint = int(np.flatnonzero(values <= 0)[0])
-            raise table.error(
-                key if has_gains else "natural_frequency", values.tolist(),
-                f"joint {joint + 1}: s^2 + kd s + kp = 0 must have both roots in the open left "
-                "half plane, which needs kp > 0 and kd > 0")
+    joint = first_unstable_joint(kp, kd)
+    if joint is not None:
+        key = ("kp" if kp[joint] <= 0 else "kd") if has_gains else "natural_frequency"
+        raise table.error(
+            key, (kp if key == "kp" else kd if key == "kd" else wn).tolist(),
+            f"joint {joint + 1}: s^2 + kd s + kp = 0 must have both roots in the open left "
+            "half plane, which needs kp > 0 and kd > 0")
     model_payload = table.string("model_payload", _default(ControllerSpec, "model_payload"),
                                  CONTROLLER_MODELS)
     nominal = table.number("nominal_payload_kg", _default(ControllerSpec, "nominal_payload_kg"),
