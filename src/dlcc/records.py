@@ -1,6 +1,11 @@
-"""Reading back the JSON records that result types write (see each type's from_dict)."""
+"""Values and records: immutable spec dataclasses (`value_type`, `FrozenDict`), equality of
+results that hold arrays (`fields_equal`), and reading back the JSON records results write."""
 
 from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
 
 
 def json_float(value) -> float | None:
@@ -15,10 +20,6 @@ def fields_equal(a, b) -> bool:
     """Equality of two dataclass instances of one type whose fields may hold numpy arrays
     (compared exactly, shape and values; dataclass __eq__ cannot compare arrays); fields
     declared with compare=False (provenance, not content) are left out."""
-    import dataclasses
-
-    import numpy as np
-
     if type(a) is not type(b):
         return NotImplemented
     for field in dataclasses.fields(a):
@@ -52,8 +53,6 @@ class FrozenDict(dict):
 
 
 def _hashable(value):
-    import numpy as np
-
     if isinstance(value, np.ndarray):
         return value.shape, value.dtype.str, (value + 0).tobytes()  # + 0: -0.0 hashes as 0.0
     if isinstance(value, list | tuple):
@@ -67,10 +66,6 @@ def value_type(cls):
     """Make a (then) frozen dataclass a value: its arrays become read-only copies and its
     mappings FrozenDicts when built, equality compares contents (arrays exactly), and equal
     values hash equal. Apply it below @dataclass(frozen=True)."""
-    import dataclasses
-
-    import numpy as np
-
     own = cls.__dict__.get("__post_init__")
 
     def __post_init__(self) -> None:

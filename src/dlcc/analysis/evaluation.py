@@ -67,7 +67,6 @@ class Evaluation:
         return cls(**{**values, "status": RunStatus(values["status"])}, checks=checks)
 
 
-
 # Per thread: a Prepared holds Pinocchio workspaces, which must not be shared between threads.
 _LOCAL = threading.local()
 
