@@ -12,7 +12,7 @@ from pathlib import Path
 STAGES = ("foundations", "model", "dynamics", "control", "simulation", "analysis", "io", "views")
 FOUNDATIONS = {"errors", "outcomes", "records", "schema"}
 VIEWS = {"plots", "cli"}
-DATA = {"robots", "scenarios"}  # packages of data files, found with importlib.resources
+DATA = {"robots", "scenarios", "studies"}  # packages of data files, found with importlib.resources
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "dlcc"
 
 

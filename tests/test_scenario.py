@@ -385,3 +385,17 @@ def test_replace_refuses_a_scenario_changed_behind_its_file():
     changed = scenario.with_payload(0.5).with_gains(np.full(6, 100.0), np.full(6, 20.0))
     moved = changed.replace("trajectory.duration", 4.0)
     assert moved.payload_kg == 0.5 and moved.controller.kd[0] == 20.0
+
+
+def test_robot_overrides_are_part_of_what_a_scenario_is():
+    # The robot is named by file, so two arms from one file differ only in their overrides;
+    # the evaluation cache keys on the scenario, and once returned the first arm for both.
+    from dlcc.analysis.evaluation import evaluate
+
+    light = load_scenario("twolink-ptp", {"robot.links[1].mass": 0.5})
+    heavy = load_scenario("twolink-ptp", {"robot.links[1].mass": 2.0})
+    assert light != heavy and light == load_scenario("twolink-ptp",
+                                                     {"robot.links[1].mass": 0.5})
+    first, second = evaluate(light, None, 0.0), evaluate(heavy, None, 0.0)
+    assert first.max_torque_ratio != second.max_torque_ratio
+    assert evaluate(heavy, None, 0.0) == second

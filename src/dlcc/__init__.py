@@ -1,7 +1,8 @@
 """dlcc: feedback-linearization control of 6R arms and their dynamic load carrying capacity.
 
-Top-level API: `load_robot`, `load_scenario`, `simulate(scenario)`, `capacity(scenario)`; the
-gain sweep is `dlcc.analysis.tradeoff`. The names are resolved on first use, so `import dlcc`
+Top-level API: `load_robot`, `load_scenario`, `simulate(scenario)`, `capacity(scenario)`,
+`load_study` and `study(spec)` (sweeps, Monte Carlo, sensitivity); the gain sweep is
+`dlcc.analysis.tradeoff`. The names are resolved on first use, so `import dlcc`
 does not pay for Pinocchio, SciPy, MuJoCo, Dask or matplotlib until something needs them.
 """
 
@@ -14,16 +15,20 @@ from dlcc.errors import InputError, UnreachableError
 
 if TYPE_CHECKING:
     from dlcc.analysis.capacity_search import capacity
+    from dlcc.analysis.study import StudyResult, study
+    from dlcc.analysis.study_spec import load_study
     from dlcc.dynamics.robot import Robot, load_robot
     from dlcc.simulation.runner import simulate
     from dlcc.simulation.scenario import load_scenario
 
 _LAZY = {"capacity": "dlcc.analysis.capacity_search", "Robot": "dlcc.dynamics.robot",
          "load_robot": "dlcc.dynamics.robot",
-         "simulate": "dlcc.simulation.runner", "load_scenario": "dlcc.simulation.scenario"}
+         "simulate": "dlcc.simulation.runner", "load_scenario": "dlcc.simulation.scenario",
+         "study": "dlcc.analysis.study", "StudyResult": "dlcc.analysis.study",
+         "load_study": "dlcc.analysis.study_spec"}
 
-__all__ = ["InputError", "Robot", "UnreachableError", "capacity", "load_robot",
-           "load_scenario", "simulate"]
+__all__ = ["InputError", "Robot", "StudyResult", "UnreachableError", "capacity",
+           "load_robot", "load_scenario", "load_study", "simulate", "study"]
 __version__ = "0.1.0"
 
 

@@ -254,6 +254,72 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
     return EXIT_INTERRUPTED if result.interrupted else 0
 
 
+def _cmd_studies(args: argparse.Namespace) -> int:
+    from dlcc.analysis.study_spec import bundled_studies
+
+    for name, description in bundled_studies().items():
+        print(f"{name:24s} {description}")
+    return 0
+
+
+def _print_study(result, folder: Path) -> None:
+    summary, spec = result.summary(), result.spec
+    unit = "kg" if spec.compute == "capacity" else "m"
+    print(f"{spec.name}: {spec.kind} study of {Path(spec.scenario).stem}, "
+          f"{summary['points']} of {summary['of']} points "
+          f"({', '.join(f'{n} {k}' for k, n in summary['by_status'].items())})")
+    measure = result.measure
+    if summary["nominal"] is not None:
+        print(f"  nominal {measure} = {summary['nominal']:.4g} {unit}")
+    stats = summary[measure]
+    if stats["count"]:
+        print(f"  {measure}: mean {stats['mean']:.4g}, std {stats['std']:.3g}, 5/50/95 % "
+              f"{stats['q05']:.4g} / {stats['q50']:.4g} / {stats['q95']:.4g}, range "
+              f"{stats['min']:.4g} to {stats['max']:.4g} {unit}")
+    if summary.get("limited_by_share"):
+        print("  limited by: " + ", ".join(f"{name} {100 * share:.0f} %" for name, share
+                                          in summary["limited_by_share"].items()))
+    for row in summary.get("ranking", [])[:5]:
+        if row["effect"] is not None:
+            print(f"  {row['parameter']}: low {row['low']:.4g}, high {row['high']:.4g} "
+                  f"(effect {row['effect']:.3g} {unit})")
+    if "best" in summary:
+        best = summary["best"]
+        where = ", ".join(f"{k} = {v:.4g}" for k, v in best.items()
+                          if k not in ("index", measure))
+        print(f"  largest {measure} {best[measure]:.4g} {unit} at {where}")
+    failed = [p for p in result.points if not p.computed]
+    for point in failed[:3]:
+        print(f"  point {point.index} {point.status}: {point.reason[:160]}")
+    if len(failed) > 3:
+        print(f"  ... {len(failed) - 3} more not computed (see points.csv)")
+    print(f"  outputs in {folder}/")
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from dlcc.analysis.study import run_study
+    from dlcc.analysis.study_spec import load_study
+    from dlcc.io.output import result_folder_name
+    from dlcc.outcomes import StudyStatus
+
+    _check_workers(args)
+    spec = load_study(args.study)
+    folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(spec.name)
+    progress = _Progress(f"study {spec.name}", unit="point")
+    try:
+        result = run_study(spec, workers=args.workers, scheduler=args.scheduler,
+                           executor=args.executor, out=folder, resume=args.resume,
+                           progress=progress)
+    finally:
+        progress.close()
+    if result.status == StudyStatus.INTERRUPTED:
+        print(f"{spec.name}: interrupted; {len(result.points)} of {spec.point_count} points "
+              f"kept in {folder}/ (dlcc study {args.study} --out {folder} --resume continues)")
+        return EXIT_INTERRUPTED
+    _print_study(result, folder)
+    return 0
+
+
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     from dlcc.dynamics.robot import load_robot
     from dlcc.simulation.mjcf import export_mjcf, write_mjcf
@@ -376,6 +442,16 @@ def _add_set(command: argparse.ArgumentParser) -> None:
              "(repeatable), e.g. --set payload_kg=0.5 --set controller.natural_frequency=20")
 
 
+def _add_workers(command: argparse.ArgumentParser, executors) -> None:
+    command.add_argument("--workers", type=int, default=1, help="local workers")
+    command.add_argument("--executor", choices=executors, default="processes",
+                         help="what the local workers are (default processes)")
+    command.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+    command.add_argument("--connect-timeout", metavar="SECONDS",
+                         help="longest wait for the Dask scheduler (default 10 s, or "
+                         "$DLCC_CONNECT_TIMEOUT_S)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from dlcc.analysis.executors import EXECUTORS
 
@@ -399,15 +475,19 @@ def build_parser() -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=text)
         sub.add_argument("scenario")
         sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
-        sub.add_argument("--workers", type=int, default=1, help="local workers")
-        sub.add_argument("--executor", choices=EXECUTORS, default="processes",
-                         help="what the local workers are (default processes)")
-        sub.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://host:8786")
+        _add_workers(sub, EXECUTORS)
         _add_set(sub)
-        sub.add_argument("--connect-timeout", metavar="SECONDS",
-                         help="longest wait for the Dask scheduler (default 10 s, or "
-                         "$DLCC_CONNECT_TIMEOUT_S)")
         sub.set_defaults(run=run)
+    commands.add_parser("studies", help="list the bundled studies").set_defaults(
+        run=_cmd_studies)
+    study = commands.add_parser("study", help="sweep, Monte Carlo or sensitivity study of the "
+                                "DLCC (bundled name or .toml)")
+    study.add_argument("study")
+    study.add_argument("--out", help="output folder (default dlcc-out/<study>)")
+    study.add_argument("--resume", action="store_true",
+                       help="continue the unfinished study in --out, keeping its points")
+    _add_workers(study, EXECUTORS)
+    study.set_defaults(run=_cmd_study)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
     mjcf.add_argument("out", help="output .xml file")

@@ -19,3 +19,23 @@ class SearchStatus(StrEnum):
     ZERO = "zero"  # fails even unloaded
     ABOVE_CEILING = "above-ceiling"  # passes up to the search ceiling
     INTERRUPTED = "interrupted"  # Ctrl-C before it was known
+
+
+class PointStatus(StrEnum):
+    """How one point of a study ended."""
+
+    FOUND = "found"  # capacity: found (SearchStatus.FOUND)
+    ZERO = "zero"  # capacity: fails even unloaded
+    ABOVE_CEILING = "above-ceiling"  # capacity: passes up to the search ceiling
+    OK = "ok"  # simulation: ran to the end
+    DIVERGED = "diverged"  # simulation: diverged
+    INVALID = "invalid"  # its scenario or robot was refused (not simulated)
+    UNREACHABLE = "unreachable"  # its motion could not be built (IK, joint limits)
+    ERROR = "error"  # an unforeseen failure (its message is kept)
+
+
+class StudyStatus(StrEnum):
+    """Whether a study ran to the end."""
+
+    COMPLETE = "complete"
+    INTERRUPTED = "interrupted"  # Ctrl-C: the finished points are kept

@@ -449,5 +449,174 @@ def animate_run(result, frames: np.ndarray, path: Path, fps: int = 15) -> Path:
     return Path(path)
 
 
+_MEASURE_LABELS = {"dlcc_kg": "DLCC (kg)", "max_error_m": "max Cartesian error (m)"}
+_BINDING_COLOURS = {"error": "tab:blue", "torque": "tab:red", "error and torque": "tab:purple",
+                    "": "tab:green"}  # "": above the search ceiling
+
+
+def _binding_label(name: str) -> str:
+    return f"limited by {name}" if name else "above the search ceiling"
+
+
+def study_figure(result) -> Figure | None:
+    """The study's figure: a line (one grid parameter), a heat map (two), a histogram with
+    the cumulative distribution (Monte Carlo) or a tornado chart (sensitivity); None for a
+    grid of three or more parameters."""
+    kind, columns = result.spec.kind, result.spec.columns()
+    if kind == "monte-carlo":
+        return study_histogram(result)
+    if kind == "sensitivity":
+        return study_tornado(result)
+    if len(columns) == 1:
+        return study_line(result)
+    if len(columns) == 2:
+        return study_map(result)
+    return None
+
+
+def _study_title(result, what: str) -> str:
+    spec = result.spec
+    scenario = Path(spec.scenario).stem if spec.scenario.endswith(".toml") else spec.scenario
+    return f"{spec.name} ({scenario}): {what}"
+
+
+def study_line(result) -> Figure:
+    """Headline measure against the one grid parameter; for DLCC studies each constraint's
+    capacity too and the markers coloured by the binding constraint; failed points marked."""
+    x = np.array([p.numbers[0] for p in result.points])
+    y = result.values()
+    figure, ax = plt.subplots(figsize=(8, 5), layout="constrained")
+    ax.plot(x, y, "-", color="0.3", lw=1.5, label=_MEASURE_LABELS[result.measure], zorder=2)
+    if result.spec.compute == "capacity":
+        for name, style in zip(result.constraint_names, (":", "--", "-."), strict=False):
+            ax.plot(x, result.values(f"capacity_{name}_kg"), style, lw=1, color="0.55",
+                    label=f"capacity under the {name} bound")
+        bindings = [p.measures.get("limited_by", "") if p.computed else None
+                    for p in result.points]
+        for name in dict.fromkeys(b for b in bindings if b is not None):
+            mask = np.array([b == name for b in bindings])
+            ax.plot(x[mask], y[mask], "o", ms=6, zorder=3, label=_binding_label(name),
+                    color=_BINDING_COLOURS.get(name, "tab:gray"))
+    else:
+        ax.plot(x, y, "o", ms=5, color="tab:blue")
+    failed = np.array([not p.computed for p in result.points])
+    if np.any(failed):
+        ax.plot(x[failed], np.zeros(int(failed.sum())), "x", color="k", ms=8, zorder=4,
+                label="not computed (" + ", ".join(sorted({p.status.value for p in
+                                                           result.points if not p.computed}))
+                + ")")
+    nominal = result.summary()["nominal"]
+    if nominal is not None:
+        ax.axhline(nominal, color="k", lw=0.8, ls=":", label=f"nominal {nominal:.4g}")
+    ax.set_xlabel(_axis_label(result.spec.parameters[0]))
+    ax.set_ylabel(_MEASURE_LABELS[result.measure])
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(_study_title(result, f"{_MEASURE_LABELS[result.measure]} against "
+                              f"{result.spec.parameters[0].name}"), fontsize=10)
+    return figure
+
+
+def _axis_label(parameter) -> str:
+    spread = {"factor": " (factor on nominal)", "offset": " (offset from nominal)"}
+    return parameter.name + spread.get(parameter.spread, "")
+
+
+def study_map(result) -> Figure:
+    """Headline measure over two grid parameters: heat map with contour lines, points that
+    were not computed (unreachable, invalid) shaded and hatched."""
+    xs = np.array(sorted({p.numbers[0] for p in result.points}))
+    ys = np.array(sorted({p.numbers[1] for p in result.points}))
+    grid = np.full((len(ys), len(xs)), np.nan)
+    failed = np.zeros_like(grid, dtype=bool)
+    values = result.values()
+    for point, value in zip(result.points, values, strict=True):
+        i, j = np.searchsorted(ys, point.numbers[1]), np.searchsorted(xs, point.numbers[0])
+        grid[i, j] = value
+        failed[i, j] = not point.computed
+    figure, ax = plt.subplots(figsize=(8, 6), layout="constrained")
+    mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(grid), shading="nearest", cmap="viridis")
+    figure.colorbar(mesh, ax=ax, label=_MEASURE_LABELS[result.measure])
+    finite = np.isfinite(grid)
+    if finite.sum() >= 4 and len(xs) > 1 and len(ys) > 1 and np.ptp(grid[finite]) > 0:
+        contours = ax.contour(xs, ys, np.ma.masked_invalid(grid), levels=8, colors="white",
+                              linewidths=0.8)
+        ax.clabel(contours, fontsize=7, fmt="%.3g")
+    if np.any(failed):
+        ax.contourf(xs, ys, failed.astype(float), levels=[0.5, 1.5], colors="0.75",
+                    hatches=["//"], alpha=0.9)
+        statuses = sorted({p.status.value for p in result.points if not p.computed})
+        ax.plot([], [], "s", color="0.75", ms=10, label="not computed: " + ", ".join(statuses))
+        ax.legend(fontsize=8, loc="upper right")
+    ax.set_xlabel(_axis_label(result.spec.parameters[0]))
+    ax.set_ylabel(_axis_label(result.spec.parameters[-1]) if len(result.spec.parameters) > 1
+                  else result.spec.columns()[1])
+    ax.set_title(_study_title(result, _MEASURE_LABELS[result.measure]), fontsize=10)
+    return figure
+
+
+def study_histogram(result) -> Figure:
+    """Monte Carlo: histogram of the headline measure, its cumulative distribution, the
+    5 % quantile and the nominal value marked."""
+    values = result.values()
+    values = values[np.isfinite(values)]
+    summary = result.summary()
+    figure, ax = plt.subplots(figsize=(8, 5), layout="constrained")
+    label = _MEASURE_LABELS[result.measure]
+    if values.size:
+        ax.hist(values, bins=min(40, max(8, values.size // 8)), color="tab:blue", alpha=0.6,
+                label=f"{values.size} samples")
+        cdf = ax.twinx()
+        ordered = np.sort(values)
+        cdf.step(ordered, np.arange(1, ordered.size + 1) / ordered.size, where="post",
+                 color="k", lw=1.2, label="cumulative share")
+        cdf.set_ylim(0.0, 1.02)
+        cdf.set_ylabel("share of samples at or below")
+        stats = summary[result.measure]
+        ax.axvline(stats["q05"], color="tab:red", ls="--",
+                   label=f"5 % quantile {stats['q05']:.4g}")
+        ax.axvline(stats["q50"], color="tab:orange", ls="-.",
+                   label=f"median {stats['q50']:.4g}")
+    if summary["nominal"] is not None:
+        ax.axvline(summary["nominal"], color="k", ls=":", label=f"nominal {summary['nominal']:.4g}")
+    ax.set_xlabel(label)
+    ax.set_ylabel("samples")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    invalid = sum(not p.computed for p in result.points)
+    extra = f"; {invalid} not computed" if invalid else ""
+    ax.set_title(_study_title(result, f"{label} over {len(result.points)} samples{extra}"),
+                 fontsize=10)
+    return figure
+
+
+def study_tornado(result, top: int = 20) -> Figure:
+    """Sensitivity: the low and high outcome of each parameter as bars from the nominal,
+    largest effect on top (at most `top` parameters)."""
+    summary = result.summary()
+    nominal = summary["nominal"] or 0.0
+    rows = [r for r in summary["ranking"] if r["effect"] is not None][:top][::-1]
+    figure, ax = plt.subplots(figsize=(8, 1.2 + 0.32 * max(len(rows), 1)),
+                              layout="constrained")
+    spec = result.spec
+    for i, row in enumerate(rows):
+        for side, colour in (("low", "tab:blue"), ("high", "tab:red")):
+            if row[side] is not None:
+                ax.barh(i, row[side] - nominal, left=nominal, color=colour, alpha=0.8,
+                        label=side if i == 0 else None)
+    ax.set_yticks(range(len(rows)), [r["parameter"] for r in rows], fontsize=8)
+    ax.axvline(nominal, color="k", lw=1)
+    ax.set_xlabel(_MEASURE_LABELS[result.measure])
+    change = f"factor 1 -/+ {spec.change:g}" if any(p.spread == "factor"
+                                                    for p in spec.parameters) else "low/high"
+    ax.legend(title=f"parameter at ({change})", fontsize=8, title_fontsize=8,
+              loc="lower right")
+    ax.grid(alpha=0.3, axis="x")
+    ax.set_title(_study_title(result, f"sensitivity of the {_MEASURE_LABELS[result.measure]}, "
+                              f"nominal {nominal:.4g}"), fontsize=10)
+    return figure
+
+
 def close(figure: Figure) -> None:
     plt.close(figure)

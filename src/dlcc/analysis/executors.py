@@ -3,15 +3,17 @@
 Threads pay off because the compiled loop releases the GIL (only its Python set-up and metrics
 are serialised); processes suit the Python engine and the MuJoCo plant.
 
-All executors expose ``map(function, items) -> list`` and ``imap(function, items)``, an
+All executors expose ``map(function, items) -> list``, ``imap(function, items)``, an
 iterator over the results as they become ready in order (all items are submitted at once, so
-workers never wait for a slow neighbour), and are context managers. The function and items
-must be picklable for the process and Dask executors.
+workers never wait for a slow neighbour), and ``as_completed(function, items)``, an iterator
+of (item position, result) pairs in the order they finish; they are context managers. The
+function and items must be picklable for the process and Dask executors.
 """
 
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import multiprocessing
 import os
 import re
@@ -20,6 +22,7 @@ import socket
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from typing import Any
 
 from dlcc.errors import InputError
 from dlcc.schema import check_number, parse_decimal
@@ -41,6 +44,9 @@ class SerialExecutor:
 
     def imap(self, function: Callable, items: Iterable) -> Iterator:
         return (function(item) for item in items)
+
+    def as_completed(self, function: Callable, items: Iterable) -> Iterator[tuple[int, Any]]:
+        return ((i, function(item)) for i, item in enumerate(items))
 
     def __enter__(self) -> SerialExecutor:
         return self
@@ -68,11 +74,25 @@ class ThreadExecutor:
             for future in futures:
                 future.cancel()
 
+    def as_completed(self, function: Callable, items: Iterable) -> Iterator[tuple[int, Any]]:
+        return _futures_as_completed([self.pool.submit(function, item) for item in items])
+
     def __enter__(self) -> ThreadExecutor:
         return self
 
     def __exit__(self, *exc) -> None:
         self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _futures_as_completed(futures: list) -> Iterator[tuple[int, Any]]:
+    """(position, result) of concurrent.futures as they finish; the rest cancelled on exit."""
+    position = {future: i for i, future in enumerate(futures)}
+    try:
+        for future in concurrent.futures.as_completed(futures):
+            yield position[future], future.result()
+    finally:
+        for future in futures:
+            future.cancel()
 
 
 def _ignore_interrupts() -> None:
@@ -95,6 +115,9 @@ class ProcessExecutor:
 
     def imap(self, function: Callable, items: Iterable) -> Iterator:
         return self.pool.map(function, items)
+
+    def as_completed(self, function: Callable, items: Iterable) -> Iterator[tuple[int, Any]]:
+        return _futures_as_completed([self.pool.submit(function, item) for item in items])
 
     def __enter__(self) -> ProcessExecutor:
         return self
@@ -190,6 +213,17 @@ class DaskExecutor:
         try:
             for future in futures:
                 yield future.result()
+        finally:
+            self.client.cancel(futures)
+
+    def as_completed(self, function: Callable, items: Iterable) -> Iterator[tuple[int, Any]]:
+        from distributed import as_completed
+
+        futures = self.client.map(function, list(items), pure=False)
+        position = {future.key: i for i, future in enumerate(futures)}
+        try:
+            for future in as_completed(futures):
+                yield position[future.key], future.result()
         finally:
             self.client.cancel(futures)
 

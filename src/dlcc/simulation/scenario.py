@@ -142,6 +142,9 @@ class Scenario:
     file: str = "<memory>"
     # dotted key -> value, as loaded: how it was made, not what it is (left out of equality)
     overrides: dict[str, Any] = field(default_factory=dict, compare=False)
+    # the robot-file paths set (without "robot."): part of what the scenario is, since the
+    # robot is named by file, so two arms from one file differ only here
+    robot_overrides: dict[str, Any] = field(default_factory=dict)
 
     @property
     def compiled_allowed(self) -> bool:
@@ -158,12 +161,6 @@ class Scenario:
                              'integrator = "rk4" on the dlcc plant; use engine = "auto" or '
                              '"python" here')
         return self.engine
-
-    @property
-    def robot_overrides(self) -> dict[str, Any]:
-        """The overrides that address the robot file, without their "robot." prefix."""
-        return {k[len(ROBOT_PREFIX):]: v for k, v in self.overrides.items()
-                if k.startswith(ROBOT_PREFIX)}
 
     def replace(self, path: str, value: Any) -> Scenario:
         """A copy with the parameter at a dotted path changed, validated as its file is.
@@ -229,6 +226,21 @@ def _names_override(field_name: str, key: str) -> bool:
             or field_name.startswith(key + "[") or key.startswith(field_name + "."))
 
 
+def resolve_scenario_path(name_or_path: str | Path) -> Path:
+    """Path of a bundled scenario by name, or of a scenario file given by path."""
+    candidate = Path(name_or_path)
+    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
+        return candidate  # read_toml says what is wrong with it, if anything
+    names = [e.name[:-5] for e in resources.files("dlcc.scenarios").iterdir()
+             if e.name.endswith(".toml")]
+    if str(name_or_path) not in names:
+        raise InputError("scenario", "name", str(name_or_path),
+                         f"not a bundled scenario ({', '.join(sorted(names))}) "
+                         "nor an existing .toml file")
+    with resources.as_file(resources.files("dlcc.scenarios") / f"{name_or_path}.toml") as path:
+        return Path(path)
+
+
 def load_scenario(name_or_path: str | Path,
                   overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Load and validate a scenario by bundled name or path.
@@ -237,19 +249,7 @@ def load_scenario(name_or_path: str | Path,
     "controller.natural_frequency": 20.0}; they are set in the file's table before it is
     validated, so the file's rules apply to them, and they are kept in `Scenario.overrides`.
     """
-    candidate = Path(name_or_path)
-    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
-        path = candidate  # read_toml says what is wrong with it, if anything
-    else:
-        names = [e.name[:-5] for e in resources.files("dlcc.scenarios").iterdir()
-                 if e.name.endswith(".toml")]
-        if str(name_or_path) not in names:
-            raise InputError("scenario", "name", str(name_or_path),
-                             f"not a bundled scenario ({', '.join(sorted(names))}) "
-                             "nor an existing .toml file")
-        entry = resources.files("dlcc.scenarios") / f"{name_or_path}.toml"
-        with resources.as_file(entry) as resolved:
-            path = Path(resolved)
+    path = resolve_scenario_path(name_or_path)
     overrides = dict(overrides or {})
     own = {k: v for k, v in overrides.items() if not k.startswith(ROBOT_PREFIX)}
     robot = {k[len(ROBOT_PREFIX):]: v for k, v in overrides.items() if k.startswith(ROBOT_PREFIX)}
@@ -264,7 +264,7 @@ def load_scenario(name_or_path: str | Path,
         shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
         raise InputError(f"{exc.source} with override {shown}", exc.field, exc.value,
                          exc.rule) from None
-    return replace(scenario, overrides=overrides)
+    return replace(scenario, overrides=overrides, robot_overrides=robot)
 
 
 def parse_scenario(data: dict, source: str | Path,

@@ -1,0 +1,517 @@
+"""Study files: a base scenario, what to compute at each point, and which parameters vary.
+
+A study is a TOML file validated like scenarios (unknown keys refused). It names a base
+scenario, fixed changes to it (`[set]`), what each point computes (a DLCC search, or the
+metrics of one simulation) and the parameters that vary, each by a dotted path into the
+scenario or, prefixed "robot.", into its robot file (`robot.links[2].mass`; `[*]` stands for
+every row: `robot.links[*].mass` is one parameter per link). Three kinds of study:
+
+- grid: every combination of the listed values (full factorial, the last parameter fastest);
+- monte-carlo: N seeded samples, each parameter drawn from its distribution;
+- sensitivity: one parameter at a time at its low and high value, the others nominal.
+
+A parameter's numbers mean, by its `spread`: "value" (the value itself), "factor" (times the
+nominal value in the file) or "offset" (added to it). Vector and matrix parameters (a
+centre of mass, an inertia tensor, per-joint motor torques) take one number for the whole
+array (`vector = "together"`) or, in Monte Carlo, one draw per element ("elementwise").
+Point i of a Monte Carlo study is drawn from a random generator seeded by (seed, i, attempt),
+so a point never depends on the order, the executor or the worker count that computes it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dlcc.errors import InputError
+from dlcc.model.description import resolve_robot_path
+from dlcc.records import value_type
+from dlcc.schema import Table, apply_overrides, is_number, path_exists, read_toml, split_path
+from dlcc.simulation.scenario import ROBOT_PREFIX, load_scenario, resolve_scenario_path
+
+KINDS = ("grid", "monte-carlo", "sensitivity")
+COMPUTES = ("capacity", "simulation")  # a DLCC search per point, or one simulation's metrics
+SPREADS = ("value", "factor", "offset")
+DISTRIBUTIONS = ("uniform", "normal")
+VECTOR_MODES = ("together", "elementwise")
+INVALID_POLICIES = ("redraw", "report")  # a physically invalid Monte Carlo sample
+MAX_POINTS = 100_000
+MAX_PARAMETERS = 1000
+MAX_REDRAWS = 1000
+MAX_NEAREST = 4  # valid paths suggested for a misspelled one
+
+
+@dataclass(frozen=True)
+@value_type
+class Parameter:
+    """One varied quantity: the paths it sets (linked paths get the same value), how its
+    numbers apply (spread) and, per study kind, its grid values, distribution or change."""
+
+    name: str  # the column name in points.csv
+    paths: tuple[str, ...]
+    spread: str = "value"
+    nominal: np.ndarray | None = None  # the file's value at paths[0] (None if it has none)
+    vector: str = "together"
+    values: tuple[float, ...] = ()  # grid
+    distribution: str = "uniform"  # monte-carlo
+    low: float | None = None  # uniform bounds, or sensitivity's low value
+    high: float | None = None
+    mean: float | None = None  # normal
+    std: float | None = None
+
+    @property
+    def elementwise(self) -> bool:
+        """Whether every element of an array parameter gets its own number."""
+        return self.vector == "elementwise" and self.nominal is not None and self.nominal.ndim > 0
+
+    def columns(self) -> list[str]:
+        """The points.csv columns of this parameter's numbers."""
+        if not self.elementwise:
+            return [self.name]
+        return [self.name + "".join(f"[{i}]" for i in index)
+                for index in np.ndindex(self.nominal.shape)]
+
+    def apply(self, number: float | np.ndarray) -> Any:
+        """The value set at the paths for this parameter's number (a TOML-like value)."""
+        if self.spread == "value":
+            if self.nominal is not None and self.nominal.ndim > 0:
+                return np.broadcast_to(np.asarray(number, float), self.nominal.shape).tolist()
+            return number.tolist() if isinstance(number, np.ndarray) else number
+        value = self.nominal * number if self.spread == "factor" else self.nominal + number
+        return value.tolist() if value.ndim > 0 else float(value)
+
+
+@dataclass(frozen=True)
+@value_type
+class StudySpec:
+    """A validated study file."""
+
+    name: str
+    description: str
+    kind: str
+    compute: str
+    scenario: str  # bundled scenario name or resolved path
+    parameters: tuple[Parameter, ...]
+    fixed: dict[str, Any] = field(default_factory=dict)  # [set]: dotted path -> value
+    samples: int = 0  # monte-carlo
+    seed: int = 0
+    invalid: str = "redraw"
+    max_redraws: int = 100
+    change: float = 0.1  # sensitivity: default relative change (factor 1 -/+ change)
+    file: str = "<memory>"
+
+    def base_scenario(self):
+        """The base scenario with the study's fixed changes (validated)."""
+        return load_scenario(self.scenario, dict(self.fixed))
+
+    @property
+    def point_count(self) -> int:
+        """The number of points the study computes (besides the nominal one)."""
+        if self.kind == "grid":
+            return int(np.prod([len(p.values) for p in self.parameters]))
+        if self.kind == "monte-carlo":
+            return self.samples
+        return 2 * len(self.parameters)
+
+    def columns(self) -> list[str]:
+        """The points.csv columns of the varied parameters' numbers."""
+        return [c for p in self.parameters for c in p.columns()]
+
+    def as_dict(self) -> dict:
+        """The spec as JSON-ready data (what study.json records, and --resume compares)."""
+        return {
+            "name": self.name, "description": self.description, "kind": self.kind,
+            "compute": self.compute, "scenario": self.scenario, "set": dict(self.fixed),
+            "samples": self.samples, "seed": self.seed, "invalid": self.invalid,
+            "max_redraws": self.max_redraws, "change": self.change, "file": self.file,
+            "parameters": [{
+                "name": p.name, "paths": list(p.paths), "spread": p.spread,
+                "nominal": None if p.nominal is None else p.nominal.tolist(),
+                "vector": p.vector, "values": list(p.values), "distribution": p.distribution,
+                "low": p.low, "high": p.high, "mean": p.mean, "std": p.std}
+                for p in self.parameters],
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict) -> StudySpec:
+        """The spec back from its `as_dict` record."""
+        parameters = tuple(Parameter(**{
+            **p, "paths": tuple(p["paths"]), "values": tuple(p["values"]),
+            "nominal": None if p["nominal"] is None else np.asarray(p["nominal"], float)})
+            for p in data["parameters"])
+        return cls(name=data["name"], description=data["description"], kind=data["kind"],
+                   compute=data["compute"], scenario=data["scenario"], parameters=parameters,
+                   fixed=dict(data["set"]), samples=data["samples"], seed=data["seed"],
+                   invalid=data["invalid"], max_redraws=data["max_redraws"],
+                   change=data["change"], file=data["file"])
+
+
+@dataclass(frozen=True)
+@value_type
+class StudyPoint:
+    """One point of a study: its index, its parameters' numbers and the changes they make."""
+
+    index: int
+    numbers: tuple[float, ...]  # in the order of StudySpec.columns()
+    overrides: dict[str, Any]  # dotted path -> value, on top of the study's [set]
+    varied: str = ""  # sensitivity: which parameter is off nominal, and how ("low"/"high")
+
+
+def bundled_studies() -> dict[str, str]:
+    """Bundled study names with their one-line descriptions."""
+    found = {}
+    for entry in sorted(resources.files("dlcc.studies").iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".toml"):
+            with resources.as_file(entry) as path:
+                found[entry.name[:-5]] = str(read_toml(path).get("description", ""))
+    return found
+
+
+def resolve_study_path(name_or_path: str | Path) -> Path:
+    """Path of a bundled study by name, or of a study file given by path."""
+    candidate = Path(name_or_path)
+    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
+        return candidate
+    names = sorted(bundled_studies())
+    if str(name_or_path) not in names:
+        raise InputError("study", "name", str(name_or_path), f"not a bundled study "
+                         f"({', '.join(names)}) nor an existing .toml file")
+    with resources.as_file(resources.files("dlcc.studies") / f"{name_or_path}.toml") as path:
+        return Path(path)
+
+
+def load_study(name_or_path: str | Path) -> StudySpec:
+    """Load and validate a study file (bundled name or path)."""
+    path = resolve_study_path(name_or_path)
+    return parse_study(read_toml(path), path)
+
+
+def parse_study(data: dict, source: str | Path) -> StudySpec:
+    """Validate a study table (as read from TOML)."""
+    root = Table(data, source)
+    name = root.string("name")
+    if not name or len(name) > 200 or not name.isprintable():
+        raise root.error("name", name, "must be 1 to 200 printable characters")
+    scenario = root.string("scenario")
+    local = Path(source).parent / scenario
+    if scenario.endswith(".toml") and path_exists(local):
+        scenario = str(local.resolve())
+    try:
+        resolve_scenario_path(scenario)
+    except InputError as exc:
+        raise root.error("scenario", scenario, exc.rule) from None
+    fixed = root.raw("set", {})
+    if not isinstance(fixed, dict):
+        raise root.error("set", fixed, "must be a table of dotted paths and values")
+    fixed = _flatten_set(fixed)
+    try:
+        load_scenario(scenario, fixed)
+    except InputError as exc:
+        raise InputError(source, f"set ({exc.field})", exc.value,
+                         f"the base scenario {scenario} refuses it: {exc.rule}") from None
+    kind = root.string("type", choices=KINDS)
+    tables = _Tables(scenario, fixed, str(source))
+    mc = root.sub("monte_carlo", required=kind == "monte-carlo")
+    sens = root.sub("sensitivity", required=False)
+    for key, table, owner in (("monte_carlo", mc, "monte-carlo"),
+                              ("sensitivity", sens, "sensitivity")):
+        if table is not None and kind != owner:
+            raise root.error(key, table.data, f'belongs to type = "{owner}" studies')
+    change = (sens.number("change", 0.1, exclusive_minimum=0.0) if sens is not None else 0.1)
+    spec = StudySpec(
+        name=name, description=root.string("description", ""), kind=kind,
+        compute=root.string("compute", "capacity", COMPUTES), scenario=scenario,
+        parameters=tuple(p for i, table in enumerate(root.subs("parameters"))
+                         for p in _parameters(table, i, kind, tables)),
+        fixed=fixed,
+        samples=mc.integer("samples", minimum=1, maximum=MAX_POINTS) if mc else 0,
+        seed=mc.integer("seed", minimum=0) if mc else 0,
+        invalid=mc.string("invalid", "redraw", INVALID_POLICIES) if mc else "redraw",
+        max_redraws=mc.integer("max_redraws", 100, minimum=1, maximum=MAX_REDRAWS) if mc else 100,
+        change=change, file=str(source))
+    for table in (mc, sens):
+        if table is not None:
+            table.finish()
+    root.finish()
+    if not spec.parameters:
+        raise root.error("parameters", [], "needs at least one [[parameters]] entry")
+    if len(spec.parameters) > MAX_PARAMETERS:
+        raise root.error("parameters", len(spec.parameters), f"at most {MAX_PARAMETERS}")
+    if spec.point_count > MAX_POINTS:
+        raise root.error("parameters", spec.point_count,
+                         f"{spec.point_count} points; at most {MAX_POINTS}")
+    names = [c for p in spec.parameters for c in p.columns()]
+    if len(set(names)) != len(names):
+        twice = next(n for n in names if names.count(n) > 1)
+        raise root.error("parameters", twice, "two parameters have this name; give each a "
+                         "distinct name")
+    return spec
+
+
+def _flatten_set(table: dict, prefix: str = "") -> dict[str, Any]:
+    """[set] as dotted paths: quoted keys ("robot.links[0].mass" = 2.0) or nested tables."""
+    flat = {}
+    for key, value in table.items():
+        path = f"{prefix}.{key}" if prefix else key
+        if isinstance(value, dict):
+            flat.update(_flatten_set(value, path))
+        else:
+            flat[path] = value
+    return flat
+
+
+class _Tables:
+    """The raw tables of the base scenario and its robot file (with [set] applied), for
+    nominal values and for suggesting valid paths."""
+
+    def __init__(self, scenario: str, fixed: Mapping[str, Any], source: str):
+        own = {k: v for k, v in fixed.items() if not k.startswith(ROBOT_PREFIX)}
+        robot = {k[len(ROBOT_PREFIX):]: v for k, v in fixed.items() if k.startswith(ROBOT_PREFIX)}
+        self.source = source
+        self.scenario_name = scenario
+        self.scenario = apply_overrides(read_toml(resolve_scenario_path(scenario)), own, source)
+        robot_path = resolve_robot_path(load_scenario(scenario, fixed).robot)
+        self.robot = (apply_overrides(read_toml(robot_path), robot, source)
+                      if robot_path.suffix == ".toml" else None)
+
+    def paths(self) -> list[str]:
+        """Every numeric leaf path of the two tables (arrays whole)."""
+        found = list(_leaf_paths(self.scenario, ""))
+        if self.robot is not None:
+            found += [ROBOT_PREFIX + p for p in _leaf_paths(self.robot, "")]
+        return found
+
+    def rows(self, path: str) -> int:
+        """How many rows the array of tables before a "[*]" in path has."""
+        head = path.split("[*]")[0]
+        value = self.value(head)
+        return len(value) if isinstance(value, list) else 0
+
+    def value(self, path: str) -> Any:
+        """The raw value at a dotted path, or None where the files hold none."""
+        table, inner = ((self.robot, path[len(ROBOT_PREFIX):]) if path.startswith(ROBOT_PREFIX)
+                        else (self.scenario, path))
+        if table is None:
+            return None
+        value: Any = table
+        for part in split_path(inner, self.source):
+            if isinstance(part, int):
+                if not isinstance(value, list) or not 0 <= part < len(value):
+                    return None
+                value = value[part]
+            elif isinstance(value, dict) and part in value:
+                value = value[part]
+            else:
+                return None
+        return value
+
+    def nearest(self, path: str) -> str:
+        """The valid paths most like a misspelled one, as text."""
+        close = difflib.get_close_matches(path, self.paths(), n=MAX_NEAREST, cutoff=0.5)
+        return ", ".join(close) if close else "see the scenario and robot files"
+
+
+def _leaf_paths(value: Any, prefix: str):
+    if isinstance(value, dict):
+        for key, inner in value.items():
+            yield from _leaf_paths(inner, f"{prefix}.{key}" if prefix else key)
+    elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+        for i, inner in enumerate(value):
+            yield from _leaf_paths(inner, f"{prefix}[{i}]")
+    elif is_number(value) or (isinstance(value, list) and value and _numeric(value)):
+        yield prefix
+
+
+def _numeric(value: Any) -> bool:
+    if isinstance(value, list):
+        return bool(value) and all(_numeric(v) for v in value)
+    return is_number(value)
+
+
+def _parameters(table: Table, index: int, kind: str, tables: _Tables) -> list[Parameter]:
+    """The parameters of one [[parameters]] entry ("[*]" in its path expands to one per row)."""
+    raw = table.raw("path")
+    paths = [raw] if isinstance(raw, str) else raw
+    if not isinstance(paths, list) or not paths or not all(isinstance(p, str) for p in paths):
+        raise table.error("path", raw, "must be a dotted path, or a list of them (linked: set "
+                          "to the same value)")
+    if any(p.count("[*]") > 1 for p in paths) or len({p.count("[*]") for p in paths}) > 1:
+        raise table.error("path", raw, 'at most one "[*]" per path, the same in linked paths')
+    if "[*]" in paths[0]:
+        rows = tables.rows(paths[0])
+        if rows == 0:
+            raise table.error("path", paths[0], f'"[*]" must follow an array of tables '
+                              f"([[...]]); valid paths are like: {tables.nearest(paths[0])}")
+        expanded = [[p.replace("[*]", f"[{row}]") for p in paths] for row in range(rows)]
+    else:
+        expanded = [paths]
+    custom = table.string("name", "")
+    parameters = [_parameter(table, kind, tables, tuple(group),
+                             custom.replace("*", str(row)) if custom else group[0])
+                  for row, group in enumerate(expanded)]
+    table.finish()
+    return parameters
+
+
+def _parameter(table: Table, kind: str, tables: _Tables, paths: tuple[str, ...],
+               name: str) -> Parameter:
+    for path in paths:
+        split_path(path.removeprefix(ROBOT_PREFIX), tables.source)  # malformed: refused here
+    spread = table.string("spread", "value", SPREADS)
+    raw = tables.value(paths[0])
+    if raw is not None and not _numeric(raw):
+        raise table.error("path", paths[0], f"holds {raw!r}, not a number or an array of "
+                          "numbers; a study varies numbers")
+    nominal = None if raw is None else np.asarray(raw, dtype=float)
+    if nominal is None:
+        if spread != "value":
+            raise table.error("path", paths[0], f"the files hold no value here to take a "
+                              f"{spread} of (spread = \"{spread}\"); set one in [set] or use "
+                              "spread = \"value\"; valid paths are like: "
+                              f"{tables.nearest(paths[0])}")
+        _check_path_accepted(table, tables, paths)
+    vector = table.string("vector", "together", VECTOR_MODES)
+    if vector == "elementwise" and kind != "monte-carlo":
+        raise table.error("vector", vector, 'one draw per element is for type = '
+                          '"monte-carlo"; grids and sensitivity move an array together')
+    values: tuple[float, ...] = ()
+    low = high = mean = std = None
+    distribution = "uniform"
+    if kind == "grid":
+        values = _grid_values(table)
+    elif kind == "monte-carlo":
+        distribution = table.string("distribution", choices=DISTRIBUTIONS)
+        if distribution == "uniform":
+            low, high = table.number("low"), table.number("high")
+            if not low < high:
+                raise table.error("high", high, f"must be > low = {low}")
+        else:
+            default_mean = {"factor": 1.0, "offset": 0.0}.get(spread, ...)
+            mean = table.number("mean", default_mean)
+            std = table.number("std", exclusive_minimum=0.0)
+    else:
+        default_change = None
+        low = table.number("low", default_change) if table.has("low") else None
+        high = table.number("high", default_change) if table.has("high") else None
+        if (low is None) != (high is None):
+            raise table.error("low" if low is None else "high", None,
+                              "give both low and high, or neither (the study's change)")
+        if low is None and spread == "value":
+            raise table.error("spread", spread, 'a sensitivity around the nominal needs '
+                              'spread = "factor" or "offset", or explicit low and high values')
+    _check_kind_keys(table, kind)
+    return Parameter(name=name, paths=paths, spread=spread, nominal=nominal, vector=vector,
+                     values=values, distribution=distribution, low=low, high=high, mean=mean,
+                     std=std)
+
+
+_KIND_KEYS = {"grid": {"values", "start", "stop", "count"},
+              "monte-carlo": {"distribution", "low", "high", "mean", "std"},
+              "sensitivity": {"low", "high"}}
+
+
+def _check_kind_keys(table: Table, kind: str) -> None:
+    """Refuse keys of another study kind (a grid's values in a Monte Carlo study, ...)."""
+    others = set().union(*_KIND_KEYS.values()) - _KIND_KEYS[kind]
+    for key in sorted(others):
+        if key in table.data:
+            raise table.error(key, table.data[key], f'is not used by type = "{kind}" studies '
+                              f"(its keys: {', '.join(sorted(_KIND_KEYS[kind]))})")
+
+
+def _grid_values(table: Table) -> tuple[float, ...]:
+    if table.has("values"):
+        for key in ("start", "stop", "count"):
+            if table.has(key):
+                raise table.error(key, table.data[key], "give values, or start, stop and count")
+        values = table.array("values", (-1,))
+        if len(values) == 0:
+            raise table.error("values", [], "needs one or more values")
+        return tuple(float(v) for v in values)
+    start, stop = table.number("start"), table.number("stop")
+    count = table.integer("count", minimum=2, maximum=MAX_POINTS)
+    return tuple(float(v) for v in np.linspace(start, stop, count))
+
+
+def _check_path_accepted(table: Table, tables: _Tables, paths: tuple[str, ...]) -> None:
+    """A path the files do not hold must at least be one the scenario loader accepts."""
+    probe = {"values": None}
+    try:
+        sample = table.data.get("values", [table.data.get("start", table.data.get("low"))])
+        probe = {p: sample[0] if isinstance(sample, list) and sample else sample for p in paths}
+        load_scenario(tables.scenario_name, probe)
+    except InputError as exc:
+        if "unknown key" in exc.rule or "has no row" in exc.rule or "is not a table" in exc.rule:
+            raise table.error("path", paths[0], f"names no parameter of scenario "
+                              f"{tables.scenario_name} or its robot; valid paths are like: "
+                              f"{tables.nearest(paths[0])}") from None
+
+
+def study_points(spec: StudySpec) -> list[StudyPoint]:
+    """The grid or sensitivity points of a study, in their deterministic order (Monte Carlo
+    points are drawn one at a time by `monte_carlo_point`)."""
+    if spec.kind == "grid":
+        return [_point(spec, i, numbers)
+                for i, numbers in enumerate(itertools.product(*(p.values
+                                                                for p in spec.parameters)))]
+    if spec.kind == "sensitivity":
+        points = []
+        for j, parameter in enumerate(spec.parameters):
+            for side, number in (("low", _side(spec, parameter, -1)),
+                                 ("high", _side(spec, parameter, +1))):
+                numbers = [_neutral(p) for p in spec.parameters]
+                numbers[j] = number
+                point = _point(spec, len(points), numbers, varied=f"{parameter.name} {side}")
+                own = {path: point.overrides[path] for path in parameter.paths}
+                points.append(replace(point, overrides=own))  # the others stay as filed
+        return points
+    return [monte_carlo_point(spec, i, 0) for i in range(spec.samples)]
+
+
+def _side(spec: StudySpec, parameter: Parameter, sign: int) -> float:
+    if parameter.low is not None:
+        return parameter.low if sign < 0 else parameter.high
+    if parameter.spread == "factor":
+        return 1.0 + sign * spec.change
+    return sign * spec.change  # offset
+
+
+def _neutral(parameter: Parameter) -> float:
+    return {"factor": 1.0, "offset": 0.0}[parameter.spread] if parameter.spread != "value" \
+        else float(parameter.nominal) if parameter.nominal is not None and \
+        parameter.nominal.ndim == 0 else np.nan
+
+
+def _point(spec: StudySpec, index: int, numbers, varied: str = "") -> StudyPoint:
+    overrides, flat = {}, []
+    for parameter, number in zip(spec.parameters, numbers, strict=True):
+        if isinstance(number, float) and np.isnan(number):  # nominal, spread "value" array
+            flat.append(number)
+            continue
+        value = parameter.apply(number)
+        for path in parameter.paths:
+            overrides[path] = value
+        flat += list(np.ravel(number)) if parameter.elementwise else [float(number)]
+    return StudyPoint(index=index, numbers=tuple(float(v) for v in flat), overrides=overrides,
+                      varied=varied)
+
+
+def monte_carlo_point(spec: StudySpec, index: int, attempt: int) -> StudyPoint:
+    """Sample `index` of a Monte Carlo study, draw `attempt` (0 first, then redraws)."""
+    rng = np.random.default_rng([spec.seed, index, attempt])
+    numbers = []
+    for parameter in spec.parameters:
+        shape = parameter.nominal.shape if parameter.elementwise else ()
+        if parameter.distribution == "uniform":
+            number = rng.uniform(parameter.low, parameter.high, shape)
+        else:
+            number = rng.normal(parameter.mean, parameter.std, shape)
+        numbers.append(number if parameter.elementwise else float(number))
+    return _point(spec, index, numbers)

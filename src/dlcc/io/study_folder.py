@@ -1,0 +1,244 @@
+"""Study folders: study.json, points.csv (one row per point) and the study's figure.
+
+points.csv has one row per point, the nominal scenario first (index -1).
+
+While a study runs its folder is live: study.json records the spec (status "running"),
+points.csv gains one complete line per finished point, written with a single append (a run
+killed mid-write leaves at most a partial last line, which resuming drops), and the manifest
+says the folder is incomplete. At the end (finished or Ctrl-C) points.csv is rewritten in index
+order, study.json gets the summary, the figure is drawn and the manifest is completed, each
+file atomically. Numbers are written with repr (exact round trip); empty cells are None.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+from dlcc.analysis.study import NOMINAL_INDEX, PointResult, StudyResult, measure_columns
+from dlcc.analysis.study_spec import StudySpec
+from dlcc.errors import InputError
+from dlcc.io.output import (
+    MANIFEST,
+    atomic_write,
+    check_output_folder,
+    save_figure,
+    staged_folder,
+    write_json,
+)
+from dlcc.io.rundir import read_result_json
+from dlcc.outcomes import PointStatus, StudyStatus
+
+STUDY_JSON, POINTS_CSV, FIGURE = "study.json", "points.csv", "study.png"
+_FIXED = ("index", "status", "attempts", "varied")
+_TEXT = {"limited_by"}
+_INTEGER = {"binding_joint", "max_torque_ratio_joint"}
+
+
+def header(spec: StudySpec, constraint_names) -> list[str]:
+    """points.csv columns: index, status, draws, the varied side, the parameters' numbers,
+    the measures and the reason a point failed."""
+    return [*_FIXED, *spec.columns(), *measure_columns(spec.compute, constraint_names), "reason"]
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def point_row(point: PointResult, spec: StudySpec, constraint_names) -> list[str]:
+    """A point's points.csv row."""
+    measures = [point.measures.get(c) for c in measure_columns(spec.compute, constraint_names)]
+    return [_cell(v) for v in (point.index, point.status.value, point.attempts, point.varied,
+                               *point.numbers, *measures, point.reason)]
+
+
+def _parse(column: str, text: str):
+    if text == "":
+        return None
+    if column in _TEXT:
+        return text
+    if text in ("true", "false"):
+        return text == "true"
+    if column in _INTEGER:
+        return int(text)
+    return float(text)
+
+
+def point_from_row(row: dict[str, str], spec: StudySpec, constraint_names) -> PointResult:
+    """A point back from its points.csv row (a dict by column)."""
+    measures = {}
+    status = PointStatus(row["status"])
+    for column in measure_columns(spec.compute, constraint_names):
+        if row[column] != "" or status in (PointStatus.FOUND, PointStatus.ZERO,
+                                           PointStatus.ABOVE_CEILING, PointStatus.OK,
+                                           PointStatus.DIVERGED):
+            measures[column] = _parse(column, row[column])
+    if "limited_by" in measures and measures["limited_by"] is None:
+        measures["limited_by"] = ""
+    return PointResult(index=int(row["index"]), status=status,
+                       numbers=tuple(float(row[c]) for c in spec.columns()), measures=measures,
+                       attempts=int(row["attempts"]), varied=row["varied"], reason=row["reason"])
+
+
+def _csv_line(cells: list[str]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(cells)
+    return buffer.getvalue()
+
+
+def _read_points(path: Path, spec: StudySpec, constraint_names) -> dict[int, PointResult]:
+    """The complete rows of a points.csv (a partial last line is dropped)."""
+    text = path.read_text(encoding="utf-8")
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]
+    rows = list(csv.DictReader(io.StringIO(text)))
+    expected = header(spec, constraint_names)
+    if rows and list(rows[0].keys()) != expected:
+        raise InputError(path, "line 1 (header)", list(rows[0].keys())[:6],
+                         "not the columns of this study: was the study file changed?")
+    try:
+        return {int(r["index"]): point_from_row(r, spec, constraint_names) for r in rows}
+    except (KeyError, ValueError, TypeError) as exc:
+        raise InputError(path, "<rows>", str(exc), "not a dlcc points table") from None
+
+
+def _comparable(spec_dict: dict) -> dict:
+    return {k: v for k, v in json.loads(json.dumps(spec_dict)).items() if k != "file"}
+
+
+class StudyLog:
+    """The live folder of a running study: finished points appended as they come."""
+
+    def __init__(self, out: Path, spec: StudySpec, constraint_names, resume: bool):
+        self.out, self.spec, self.names = Path(out), spec, tuple(constraint_names)
+        self.finished: dict[int, PointResult] = {}
+        check_output_folder(self.out)
+        points, summary = self.out / POINTS_CSV, self.out / STUDY_JSON
+        if resume:
+            if not points.is_file() or not summary.is_file():
+                raise InputError("command line", "--resume", str(self.out),
+                                 "holds no study to resume (no points.csv and study.json)")
+            recorded = read_result_json(summary)
+            if _comparable(recorded.get("spec", {})) != _comparable(spec.as_dict()):
+                raise InputError(summary, "spec", recorded.get("spec", {}).get("name"),
+                                 "the study file differs from the one this folder was "
+                                 "started with; resume with that file, or start anew "
+                                 "in another folder")
+            self.finished = _read_points(points, spec, self.names)
+            self._rewrite_points()  # drops a partial last line before appending again
+        else:
+            if summary.is_file() and read_result_json(summary).get("status") != \
+                    StudyStatus.COMPLETE.value and points.is_file():
+                raise InputError("command line", "--out", str(self.out),
+                                 "holds an unfinished study; add --resume to continue it, or "
+                                 "give another folder")
+            if self.out.exists():
+                shutil.rmtree(self.out)
+            self.out.mkdir(parents=True)
+            self._manifest(False)
+            self._write_json(StudyStatus.INTERRUPTED, None, running=True)
+            self._rewrite_points()
+        self._handle = open(points, "a", encoding="utf-8")  # noqa: SIM115 (held open)
+
+    def _manifest(self, complete: bool) -> None:
+        files = sorted(e.name for e in self.out.iterdir() if e.name != MANIFEST) \
+            if complete else []
+        write_json(self.out / MANIFEST, {"complete": complete, "kind": "study", "files": files})
+
+    def _write_json(self, status: StudyStatus, result: StudyResult | None,
+                    running: bool = False) -> None:
+        record = {"spec": self.spec.as_dict(), "status": "running" if running else status.value,
+                  "constraints": list(self.names)}
+        if result is not None:
+            record["nominal"] = None if result.nominal is None else _point_dict(result.nominal)
+            record["summary"] = result.summary()
+        write_json(self.out / STUDY_JSON, record)
+
+    def _rewrite_points(self) -> None:
+        lines = [_csv_line(header(self.spec, self.names))]
+        lines += [_csv_line(point_row(self.finished[i], self.spec, self.names))
+                  for i in sorted(self.finished)]
+        atomic_write(self.out / POINTS_CSV,
+                     lambda temp: temp.write_text("".join(lines), encoding="utf-8"))
+
+    def append(self, point: PointResult) -> None:
+        """Record a finished point: one complete line, flushed to the file at once."""
+        self.finished[point.index] = point
+        self._handle.write(_csv_line(point_row(point, self.spec, self.names)))
+        self._handle.flush()
+        os.fsync(self._handle.fileno())
+
+    def close(self, result: StudyResult) -> None:
+        """Points in index order, the summary, the figure and a complete manifest."""
+        self._handle.close()
+        self._rewrite_points()
+        self._write_json(result.status, result)
+        if result.status == StudyStatus.COMPLETE:
+            _write_figure(self.out / FIGURE, result)
+            self._manifest(True)
+
+
+def _point_dict(point: PointResult) -> dict:
+    return {"index": point.index, "status": point.status.value, "numbers": list(point.numbers),
+            "measures": dict(point.measures), "attempts": point.attempts,
+            "varied": point.varied, "reason": point.reason}
+
+
+def _write_figure(path: Path, result: StudyResult) -> None:
+    from dlcc import plots
+
+    figure = plots.study_figure(result)
+    if figure is None:
+        return
+    try:
+        save_figure(path, figure)
+    finally:
+        plots.close(figure)
+
+
+def write_study(result: StudyResult, out: Path) -> list[Path]:
+    """study.json, points.csv and study.png of a study result into folder out (as a unit)."""
+    names = result.constraint_names
+    with staged_folder(out) as stage:
+        nominal = [] if result.nominal is None else [result.nominal]
+        lines = [_csv_line(header(result.spec, names))]
+        lines += [_csv_line(point_row(p, result.spec, names))
+                  for p in nominal + list(result.points)]
+        atomic_write(stage / POINTS_CSV,
+                     lambda temp: temp.write_text("".join(lines), encoding="utf-8"))
+        write_json(stage / STUDY_JSON, {
+            "spec": result.spec.as_dict(), "status": result.status.value,
+            "constraints": list(names),
+            "nominal": None if result.nominal is None else _point_dict(result.nominal),
+            "summary": result.summary()})
+        if result.points:
+            _write_figure(stage / FIGURE, result)
+        written = sorted(e.name for e in stage.iterdir())
+    return [Path(out) / name for name in written]
+
+
+def read_study(folder: Path) -> StudyResult:
+    """A study folder back into a StudyResult."""
+    record = read_result_json(folder / STUDY_JSON)
+    try:
+        spec = StudySpec.from_dict(record["spec"])
+        names = tuple(record["constraints"])
+        status = StudyStatus(record["status"]) if record["status"] != "running" \
+            else StudyStatus.INTERRUPTED
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(folder / STUDY_JSON, "<record>", str(exc),
+                         "not a dlcc study record") from None
+    points = _read_points(folder / POINTS_CSV, spec, names)
+    nominal = points.pop(NOMINAL_INDEX, None)
+    return StudyResult(spec=spec, status=status, nominal=nominal,
+                       points=tuple(points[i] for i in sorted(points)), constraint_names=names)

@@ -1,0 +1,336 @@
+"""Studies: grids with known monotone effects, seeded Monte Carlo identical on every executor,
+resume after an interruption, invalid samples reported and never simulated, outputs that
+round-trip, and study files refused with file, field, value and rule."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import dlcc.analysis.study as study_module
+from dlcc.analysis.study import StudyResult, run_study
+from dlcc.analysis.study_spec import bundled_studies, load_study, study_points
+from dlcc.cli import main
+from dlcc.errors import InputError
+from dlcc.outcomes import PointStatus, StudyStatus
+
+FAST = """
+[set]
+"capacity.resolution_kg" = 0.01
+"capacity.step_kg" = 0.2
+"""
+
+
+def write_study(folder: Path, body: str, name: str = "study.toml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+def monte_carlo(folder: Path, samples: int = 6, invalid: str = "redraw") -> Path:
+    return write_study(folder, f"""
+        name = "mc"
+        scenario = "twolink-ptp"
+        type = "monte-carlo"
+        {FAST}
+        [monte_carlo]
+        samples = {samples}
+        seed = 7
+        invalid = "{invalid}"
+
+        [[parameters]]
+        path = "robot.links[*].mass"
+        spread = "factor"
+        distribution = "uniform"
+        low = 0.7
+        high = 1.3
+
+        [[parameters]]
+        path = "robot.motors.stall_torque"
+        spread = "factor"
+        distribution = "normal"
+        std = 0.1
+        """)
+
+
+def test_payload_grid_error_grows_with_the_unknown_payload(tmp_path):
+    # The controller does not know the load: the larger it is, the larger the tracking error.
+    spec = write_study(tmp_path, """
+        name = "payload"
+        scenario = "twolink-ptp"
+        type = "grid"
+        compute = "simulation"
+        [[parameters]]
+        path = "payload_kg"
+        start = 0.0
+        stop = 1.0
+        count = 5
+        """)
+    result = run_study(spec)
+    errors = result.values("max_error_m")
+    assert [p.status for p in result.points] == [PointStatus.OK] * 5
+    assert np.all(np.diff(errors) > 0)
+    assert result.nominal.measures["max_error_m"] == pytest.approx(errors[0], rel=0, abs=0)
+
+
+def test_dlcc_never_falls_as_the_error_bound_is_relaxed(tmp_path):
+    spec = write_study(tmp_path, f"""
+        name = "bound"
+        scenario = "twolink-ptp"
+        type = "grid"
+        {FAST}
+        [[parameters]]
+        path = "error_bound_m"
+        values = [0.005, 0.010, 0.020, 0.040]
+        """)
+    result = run_study(spec, workers=2, executor="threads")
+    dlcc = result.values()
+    assert np.all(np.diff(dlcc) >= 0) and dlcc[-1] > dlcc[0]
+    assert np.ptp(result.values("capacity_torque_kg")) == 0.0  # the bound does not touch torque
+    assert result.nominal.measures["dlcc_kg"] == dlcc[1]  # 10 mm is the scenario's own
+
+
+def test_monte_carlo_is_identical_on_every_executor(tmp_path):
+    from distributed import LocalCluster
+
+    spec = load_study(monte_carlo(tmp_path))
+    serial = run_study(spec)
+    processes = run_study(spec, workers=2)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        dask = run_study(spec, scheduler=cluster.scheduler_address)
+    assert serial == processes == dask
+    assert len({p.numbers for p in serial.points}) == spec.samples  # distinct draws
+    assert all(p.computed for p in serial.points)
+
+
+def test_a_sample_does_not_depend_on_the_others(tmp_path):
+    few = run_study(load_study(monte_carlo(tmp_path, samples=3)))
+    more = run_study(load_study(monte_carlo(tmp_path, samples=5)))
+    assert few.points == more.points[:3]
+
+
+def test_interrupted_study_resumed_gives_the_same_points(tmp_path):
+    spec = load_study(monte_carlo(tmp_path))
+    whole = tmp_path / "whole"
+    run_study(spec, out=whole)
+
+    calls = []
+
+    def stop_after_three(done, total):
+        calls.append(done)
+        if done == 3:
+            raise KeyboardInterrupt
+
+    part = tmp_path / "part"
+    interrupted = run_study(spec, out=part, progress=stop_after_three)
+    assert interrupted.status == StudyStatus.INTERRUPTED
+    assert len(interrupted.points) == 2  # the nominal and two samples
+    with open(part / "points.csv", "a") as handle:
+        handle.write("5,found,1,,0.9")  # a run killed in the middle of a line
+    with pytest.raises(InputError, match="--resume"):
+        run_study(spec, out=part)  # an unfinished study is never overwritten by accident
+
+    computed = []
+    original = study_module.compute_point
+
+    def counting(spec_, constraints, item):
+        computed.append(item)
+        return original(spec_, constraints, item)
+
+    study_module.compute_point = counting
+    try:
+        resumed = run_study(spec, out=part, resume=True)
+    finally:
+        study_module.compute_point = original
+    assert sorted(computed) == [2, 3, 4, 5]  # only what was missing
+    assert (part / "points.csv").read_bytes() == (whole / "points.csv").read_bytes()
+    assert resumed == StudyResult.load(whole)
+
+
+def test_resume_refuses_a_changed_study(tmp_path):
+    spec = load_study(monte_carlo(tmp_path, samples=2))
+    run_study(spec, out=tmp_path / "out")
+    changed = load_study(monte_carlo(tmp_path, samples=3))
+    with pytest.raises(InputError, match="differs"):
+        run_study(changed, out=tmp_path / "out", resume=True)
+
+
+def test_invalid_samples_are_reported_and_never_simulated(tmp_path, monkeypatch):
+    path = write_study(tmp_path, f"""
+        name = "negative-mass"
+        scenario = "twolink-ptp"
+        type = "monte-carlo"
+        compute = "simulation"
+        {FAST}
+        [monte_carlo]
+        samples = 12
+        seed = 3
+        invalid = "report"
+
+        [[parameters]]
+        path = "robot.links[1].mass"
+        spread = "offset"
+        distribution = "normal"
+        std = 1.0
+        """)
+    simulated = []
+    original = study_module.evaluate
+
+    def recording(scenario, gains, payload_kg, constraints=None):
+        simulated.append(scenario.robot_overrides.get("links[1].mass", 1.0))
+        return original(scenario, gains, payload_kg, constraints)
+
+    monkeypatch.setattr(study_module, "evaluate", recording)
+    result = run_study(load_study(path))
+    invalid = [p for p in result.points if p.status == PointStatus.INVALID]
+    masses = [1.0 + p.numbers[0] for p in result.points]
+    assert invalid and len(invalid) == sum(m < 0 for m in masses)
+    assert all("mass" in p.reason and not p.measures for p in invalid)
+    assert all(m >= 0 for m in simulated) and len(simulated) == 12 - len(invalid) + 1
+
+    redrawn = run_study(load_study(write_study(tmp_path, path.read_text().replace(
+        '"report"', '"redraw"'))))
+    assert all(p.computed for p in redrawn.points)
+    assert any(p.attempts > 1 for p in redrawn.points)
+    assert all(p.numbers[0] > -1.0 for p in redrawn.points)
+    again = redrawn.point_scenario(next(p.index for p in redrawn.points if p.attempts > 1))
+    assert again.robot_overrides["links[1].mass"] >= 0  # the kept draw, replayed
+
+
+def test_unreachable_points_are_outcomes_not_crashes(tmp_path):
+    spec = write_study(tmp_path, """
+        name = "fast"
+        scenario = "twolink-ptp"
+        type = "grid"
+        compute = "simulation"
+        [[parameters]]
+        path = ["trajectory.duration", "duration"]
+        values = [0.2, 2.0]
+        """)
+    result = run_study(spec)
+    assert result.points[0].status == PointStatus.UNREACHABLE
+    assert "speed" in result.points[0].reason
+    assert result.points[1].status == PointStatus.OK
+
+
+def test_sensitivity_moves_each_parameter_alone(tmp_path):
+    spec = load_study(write_study(tmp_path, f"""
+        name = "sens"
+        scenario = "twolink-ptp"
+        type = "sensitivity"
+        {FAST}
+        [sensitivity]
+        change = 0.5
+
+        [[parameters]]
+        path = "error_bound_m"
+        spread = "factor"
+
+        [[parameters]]
+        path = "robot.motors.stall_torque"
+        spread = "factor"
+        """))
+    points = study_points(spec)
+    assert [p.varied for p in points] == ["error_bound_m low", "error_bound_m high",
+                                          "robot.motors.stall_torque low",
+                                          "robot.motors.stall_torque high"]
+    assert points[0].overrides == {"error_bound_m": pytest.approx(0.005)}
+    assert points[3].overrides["robot.motors.stall_torque"] == pytest.approx([90.0, 30.0])
+    result = run_study(spec)
+    ranking = result.summary()["ranking"]
+    effects = [row["effect"] for row in ranking]
+    assert effects == sorted(effects, reverse=True)
+    bound = next(r for r in ranking if r["parameter"] == "error_bound_m")
+    assert bound["low"] <= result.summary()["nominal"] <= bound["high"]
+
+
+def test_wildcard_gives_one_parameter_per_row(tmp_path):
+    spec = load_study(monte_carlo(tmp_path))
+    assert [p.name for p in spec.parameters] == ["robot.links[0].mass", "robot.links[1].mass",
+                                                 "robot.motors.stall_torque"]
+    assert spec.parameters[0].nominal == 1.0
+
+
+def test_result_round_trips_through_its_folder(tmp_path):
+    result = run_study(load_study(monte_carlo(tmp_path, samples=3)), out=tmp_path / "out")
+    assert StudyResult.load(tmp_path / "out") == result
+    result.save(tmp_path / "saved")
+    assert StudyResult.load(tmp_path / "saved") == result
+    assert (tmp_path / "saved" / "study.png").is_file()
+    summary = result.summary()
+    assert summary["dlcc_kg"]["count"] == 3 and summary["of"] == 3
+    assert sum(summary["limited_by_share"].values()) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("name", sorted(bundled_studies()))
+def test_bundled_studies_load(name):
+    spec = load_study(name)
+    assert spec.point_count >= 1 and spec.description
+
+
+@pytest.mark.parametrize(("body", "field", "says"), [
+    ('path = "robot.links[0].mas"\nvalues = [1.0]', "parameters[0].path",
+     "robot.links[0].mass"),
+    ('path = "controller.natural_frequncy"\nvalues = [1.0]', "parameters[0].path",
+     "controller.natural_frequency"),
+    ('path = "robot.links[*].mass"\nspread = "factor"\nvalues = [-1.0]\nvector = "elementwise"',
+     "parameters[0].vector", "monte-carlo"),
+    ('path = "payload_kg"\nspread = "factor"\nvalues = [1.0]\ndistribution = "normal"',
+     "parameters[0].distribution", "not used"),
+])
+def test_bad_grid_entries_are_refused(tmp_path, body, field, says):
+    path = write_study(tmp_path, """
+        name = "bad"
+        scenario = "twolink-ptp"
+        type = "grid"
+        [[parameters]]
+        """ + body)
+    with pytest.raises(InputError) as caught:
+        load_study(path)
+    assert caught.value.field == field and says in str(caught.value)
+    assert str(path) in str(caught.value)
+
+
+@pytest.mark.parametrize(("entry", "field", "rule"), [
+    ('distribution = "uniform"\nlow = 1.2\nhigh = 0.8', "high", "must be > low"),
+    ('distribution = "normal"\nstd = 0.0', "std", "must be > 0"),
+    ('distribution = "normal"\nstd = -0.1', "std", "must be > 0"),
+    ('distribution = "lognormal"\nstd = 0.1', "distribution", "uniform, normal"),
+    ('distribution = "normal"\nstd = nan', "std", "finite"),
+    ('distribution = "normal"\nstd = "wide"', "std", "number"),
+])
+def test_bad_distributions_are_refused_with_exit_2(tmp_path, capsys, entry, field, rule):
+    path = write_study(tmp_path, """
+        name = "bad"
+        scenario = "twolink-ptp"
+        type = "monte-carlo"
+        [monte_carlo]
+        samples = 2
+        seed = 1
+        [[parameters]]
+        path = "payload_kg"
+        spread = "value"
+        mean = 0.5
+        """ + entry)
+    assert main(["study", str(path), "--out", str(tmp_path / "out")]) == 2
+    message = capsys.readouterr().err
+    assert message.count("\n") == 1 and str(path) in message
+    assert f"parameters[0].{field}" in message and rule in message
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_study_writes_outputs_and_resumes(tmp_path, capsys):
+    path = monte_carlo(tmp_path, samples=2)
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--out", str(out), "--workers", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "2 of 2 points" in printed and "limited by" in printed
+    assert {p.name for p in out.iterdir()} == {"study.json", "points.csv", "study.png",
+                                              "dlcc-manifest.json"}
+    assert main(["study", str(path), "--out", str(out), "--resume"]) == 0  # nothing left
+    assert main(["studies"]) == 0
+    assert "seed6r-uncertainty" in capsys.readouterr().out
