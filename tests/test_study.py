@@ -334,3 +334,60 @@ def test_cli_study_writes_outputs_and_resumes(tmp_path, capsys):
     assert main(["study", str(path), "--out", str(out), "--resume"]) == 0  # nothing left
     assert main(["studies"]) == 0
     assert "seed6r-uncertainty" in capsys.readouterr().out
+
+
+def test_offsets_along_directions_add_up_on_one_path(tmp_path):
+    spec = load_study(write_study(tmp_path, """
+        name = "plane"
+        scenario = "paper-ptp"
+        type = "grid"
+        [[parameters]]
+        name = "s"
+        path = "trajectory.goal.position"
+        spread = "offset"
+        direction = [0.6, 0.8, 0.0]
+        values = [-0.1, 0.2]
+        [[parameters]]
+        name = "h"
+        path = "trajectory.goal.position"
+        spread = "offset"
+        direction = [0.0, 0.0, 1.0]
+        values = [0.05]
+        """))
+    goal = np.array([0.5253, -0.3212, 0.3092])  # paper-ptp.toml's P_f
+    moved = [np.array(p.overrides["trajectory.goal.position"]) for p in study_points(spec)]
+    np.testing.assert_allclose(moved[0], goal + [-0.06, -0.08, 0.05], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(moved[1], goal + [0.12, 0.16, 0.05], rtol=0, atol=1e-15)
+
+
+def test_goals_near_a_singularity_are_marked_and_not_computed(tmp_path):
+    from dlcc.simulation.runner import prepare
+    from dlcc.simulation.scenario import load_scenario
+
+    direction = np.array([-0.1029, 0.4893, 0.45])  # towards a goal near a singularity
+    steps = (0.0, 1.0)
+    conditions = []
+    for step in steps:
+        scenario = load_scenario("paper-ptp", {
+            "trajectory.goal.position": (np.array([0.5253, -0.3212, 0.3092])
+                                         + step * direction).tolist()})
+        prepared = prepare(scenario)
+        conditions.append(max(np.linalg.cond(prepared.robot.jacobian(q)) for q in (
+            prepared.trajectory.q_start, prepared.trajectory.q_goal)))
+    threshold = float(np.sqrt(conditions[0] * conditions[1]))  # between the two
+    result = run_study(write_study(tmp_path, f"""
+        name = "singular"
+        scenario = "paper-ptp"
+        type = "grid"
+        compute = "simulation"
+        singularity_condition = {threshold!r}
+        [[parameters]]
+        path = "trajectory.goal.position"
+        spread = "offset"
+        direction = {direction.tolist()}
+        values = [{steps[0]}, {steps[1]}]
+        """))
+    marked = [p.status == PointStatus.SINGULAR for p in result.points]
+    assert marked == [c > threshold for c in conditions] and any(marked) and not all(marked)
+    singular = result.points[marked.index(True)]
+    assert "singularity" in singular.reason and not singular.measures

@@ -31,6 +31,7 @@ class PointStatus(StrEnum):
     DIVERGED = "diverged"  # simulation: diverged
     INVALID = "invalid"  # its scenario or robot was refused (not simulated)
     UNREACHABLE = "unreachable"  # its motion could not be built (IK, joint limits)
+    SINGULAR = "singular"  # its motion starts or ends near a singularity (not computed)
     ERROR = "error"  # an unforeseen failure (its message is kept)
 
 

@@ -510,7 +510,9 @@ def study_line(result) -> Figure:
         ax.axhline(nominal, color="k", lw=0.8, ls=":", label=f"nominal {nominal:.4g}")
     ax.set_xlabel(_axis_label(result.spec.parameters[0]))
     ax.set_ylabel(_MEASURE_LABELS[result.measure])
-    ax.set_ylim(bottom=0.0)
+    finite = y[np.isfinite(y)]
+    top = 2.0 * float(np.max(finite)) if finite.size and np.max(finite) > 0 else None
+    ax.set_ylim(0.0, top)  # the capacities far above the DLCC may leave the frame
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(_study_title(result, f"{_MEASURE_LABELS[result.measure]} against "
@@ -519,7 +521,7 @@ def study_line(result) -> Figure:
 
 
 def _axis_label(parameter) -> str:
-    spread = {"factor": " (factor on nominal)", "offset": " (offset from nominal)"}
+    spread = {"factor": " (factor on nominal)", "offset": " (offset)"}
     return parameter.name + spread.get(parameter.spread, "")
 
 
@@ -544,16 +546,34 @@ def study_map(result) -> Figure:
                               linewidths=0.8)
         ax.clabel(contours, fontsize=7, fmt="%.3g")
     if np.any(failed):
-        ax.contourf(xs, ys, failed.astype(float), levels=[0.5, 1.5], colors="0.75",
-                    hatches=["//"], alpha=0.9)
+        from matplotlib.patches import Rectangle
+
+        x_edges, y_edges = _cell_edges(xs), _cell_edges(ys)
+        for i, j in zip(*np.nonzero(failed), strict=True):
+            ax.add_patch(Rectangle((x_edges[j], y_edges[i]), x_edges[j + 1] - x_edges[j],
+                                   y_edges[i + 1] - y_edges[i], facecolor="0.8",
+                                   edgecolor="0.45", hatch="//", lw=0.5))
         statuses = sorted({p.status.value for p in result.points if not p.computed})
-        ax.plot([], [], "s", color="0.75", ms=10, label="not computed: " + ", ".join(statuses))
-        ax.legend(fontsize=8, loc="upper right")
+        ax.add_patch(Rectangle((0, 0), 0, 0, facecolor="0.8", edgecolor="0.45", hatch="//",
+                               label="not computed: " + ", ".join(statuses)))
+    nominal = result.nominal
+    if nominal is not None and np.all(np.isfinite(nominal.numbers[:2])):
+        ax.plot(*nominal.numbers[:2], "*", color="white", mec="k", ms=14,
+                label="nominal (the base scenario)")
+    ax.legend(fontsize=8, loc="upper right", framealpha=0.9)
     ax.set_xlabel(_axis_label(result.spec.parameters[0]))
     ax.set_ylabel(_axis_label(result.spec.parameters[-1]) if len(result.spec.parameters) > 1
                   else result.spec.columns()[1])
     ax.set_title(_study_title(result, _MEASURE_LABELS[result.measure]), fontsize=10)
     return figure
+
+
+def _cell_edges(centres: np.ndarray) -> np.ndarray:
+    """Edges of the cells around sorted centres (half way between neighbours)."""
+    if len(centres) == 1:
+        return np.array([centres[0] - 0.5, centres[0] + 0.5])
+    middle = 0.5 * (centres[1:] + centres[:-1])
+    return np.concatenate([[2 * centres[0] - middle[0]], middle, [2 * centres[-1] - middle[-1]]])
 
 
 def study_histogram(result) -> Figure:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from dlcc.analysis.capacity_search import scenario_capacity
-from dlcc.analysis.evaluation import evaluate
+from dlcc.analysis.evaluation import evaluate, prepared_for
 from dlcc.analysis.executors import SerialExecutor, make_executor
 from dlcc.analysis.study_spec import (
     StudyPoint,
@@ -32,6 +32,7 @@ from dlcc.analysis.study_spec import (
     monte_carlo_point,
     study_points,
 )
+from dlcc.control.trajectory import PointToPoint
 from dlcc.errors import InputError, KernelUnavailable, UnreachableError
 from dlcc.outcomes import PointStatus, SearchStatus, StudyStatus
 from dlcc.records import value_type
@@ -92,6 +93,10 @@ def compute_point(spec: StudySpec, constraints: Sequence[Constraint] | None,
                 return _failed(point, PointStatus.INVALID, f"{exc}{note}", attempts)
     names = [c.name for c in constraints or paper_constraints(scenario.error_bound_m)]
     try:
+        if spec.singularity_condition is not None:
+            near = _near_singularity(scenario, spec.singularity_condition)
+            if near:
+                return _failed(point, PointStatus.SINGULAR, near, attempts)
         if spec.compute == "capacity":
             result = scenario_capacity(scenario, None, SerialExecutor(), None, constraints)
             return _capacity_point(point, result, names, attempts)
@@ -113,6 +118,20 @@ def compute_point(spec: StudySpec, constraints: Sequence[Constraint] | None,
                        measures=measures, attempts=attempts, varied=point.varied,
                        reason="the simulation diverged" if status == PointStatus.DIVERGED
                        else "")
+
+
+def _near_singularity(scenario, threshold: float) -> str:
+    """Why the motion's start or goal is near a singularity (cond(J) > threshold), or ""."""
+    trajectory = prepared_for(scenario).trajectory
+    robot = prepared_for(scenario).robot
+    if not isinstance(trajectory, PointToPoint):
+        return ""  # a circle checks its own path (CircleSpec.singularity_condition)
+    for end, q in (("start", trajectory.q_start), ("goal", trajectory.q_goal)):
+        condition = float(np.linalg.cond(robot.jacobian(q)))
+        if condition > threshold:
+            return (f"the motion's {end} is near a singularity: Jacobian condition number "
+                    f"{condition:.3g} > {threshold:g}")
+    return ""
 
 
 def _capacity_point(point: StudyPoint, result, names: list[str], attempts: int) -> PointResult:

@@ -13,7 +13,9 @@ every row: `robot.links[*].mass` is one parameter per link). Three kinds of stud
 A parameter's numbers mean, by its `spread`: "value" (the value itself), "factor" (times the
 nominal value in the file) or "offset" (added to it). Vector and matrix parameters (a
 centre of mass, an inertia tensor, per-joint motor torques) take one number for the whole
-array (`vector = "together"`) or, in Monte Carlo, one draw per element ("elementwise").
+array (`vector = "together"`) or, in Monte Carlo, one draw per element ("elementwise"); an
+offset can move a vector along a `direction` (a goal position along a line), and offsets of
+several parameters on one path add up (a goal moved over a plane).
 Point i of a Monte Carlo study is drawn from a random generator seeded by (seed, i, attempt),
 so a point never depends on the order, the executor or the worker count that computes it.
 """
@@ -65,6 +67,7 @@ class Parameter:
     high: float | None = None
     mean: float | None = None  # normal
     std: float | None = None
+    direction: np.ndarray | None = None  # offset spread on a vector: number * direction
 
     @property
     def elementwise(self) -> bool:
@@ -78,13 +81,19 @@ class Parameter:
         return [self.name + "".join(f"[{i}]" for i in index)
                 for index in np.ndindex(self.nominal.shape)]
 
-    def apply(self, number: float | np.ndarray) -> Any:
-        """The value set at the paths for this parameter's number (a TOML-like value)."""
+    def apply(self, number: float | np.ndarray, base: Any = None) -> Any:
+        """The value set at the paths for this parameter's number (a TOML-like value); an
+        offset adds to `base` when another offset parameter already moved the same path."""
         if self.spread == "value":
             if self.nominal is not None and self.nominal.ndim > 0:
                 return np.broadcast_to(np.asarray(number, float), self.nominal.shape).tolist()
             return number.tolist() if isinstance(number, np.ndarray) else number
-        value = self.nominal * number if self.spread == "factor" else self.nominal + number
+        if self.spread == "factor":
+            value = self.nominal * number
+        else:
+            start = self.nominal if base is None else np.asarray(base, float)
+            step = number if self.direction is None else number * self.direction
+            value = start + step
         return value.tolist() if value.ndim > 0 else float(value)
 
 
@@ -105,6 +114,8 @@ class StudySpec:
     invalid: str = "redraw"
     max_redraws: int = 100
     change: float = 0.1  # sensitivity: default relative change (factor 1 -/+ change)
+    # a point whose motion starts or ends where cond(J) exceeds this is marked singular
+    singularity_condition: float | None = None
     file: str = "<memory>"
 
     def base_scenario(self):
@@ -130,12 +141,14 @@ class StudySpec:
             "name": self.name, "description": self.description, "kind": self.kind,
             "compute": self.compute, "scenario": self.scenario, "set": dict(self.fixed),
             "samples": self.samples, "seed": self.seed, "invalid": self.invalid,
-            "max_redraws": self.max_redraws, "change": self.change, "file": self.file,
+            "max_redraws": self.max_redraws, "change": self.change,
+            "singularity_condition": self.singularity_condition, "file": self.file,
             "parameters": [{
                 "name": p.name, "paths": list(p.paths), "spread": p.spread,
                 "nominal": None if p.nominal is None else p.nominal.tolist(),
                 "vector": p.vector, "values": list(p.values), "distribution": p.distribution,
-                "low": p.low, "high": p.high, "mean": p.mean, "std": p.std}
+                "low": p.low, "high": p.high, "mean": p.mean, "std": p.std,
+                "direction": None if p.direction is None else p.direction.tolist()}
                 for p in self.parameters],
         }
 
@@ -144,13 +157,15 @@ class StudySpec:
         """The spec back from its `as_dict` record."""
         parameters = tuple(Parameter(**{
             **p, "paths": tuple(p["paths"]), "values": tuple(p["values"]),
-            "nominal": None if p["nominal"] is None else np.asarray(p["nominal"], float)})
+            "nominal": None if p["nominal"] is None else np.asarray(p["nominal"], float),
+            "direction": None if p["direction"] is None else np.asarray(p["direction"], float)})
             for p in data["parameters"])
         return cls(name=data["name"], description=data["description"], kind=data["kind"],
                    compute=data["compute"], scenario=data["scenario"], parameters=parameters,
                    fixed=dict(data["set"]), samples=data["samples"], seed=data["seed"],
                    invalid=data["invalid"], max_redraws=data["max_redraws"],
-                   change=data["change"], file=data["file"])
+                   change=data["change"], singularity_condition=data["singularity_condition"],
+                   file=data["file"])
 
 
 @dataclass(frozen=True)
@@ -235,7 +250,10 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         seed=mc.integer("seed", minimum=0) if mc else 0,
         invalid=mc.string("invalid", "redraw", INVALID_POLICIES) if mc else "redraw",
         max_redraws=mc.integer("max_redraws", 100, minimum=1, maximum=MAX_REDRAWS) if mc else 100,
-        change=change, file=str(source))
+        change=change,
+        singularity_condition=(root.number("singularity_condition", exclusive_minimum=1.0)
+                               if root.has("singularity_condition") else None),
+        file=str(source))
     for table in (mc, sens):
         if table is not None:
             table.finish()
@@ -377,6 +395,13 @@ def _parameter(table: Table, kind: str, tables: _Tables, paths: tuple[str, ...],
                               "spread = \"value\"; valid paths are like: "
                               f"{tables.nearest(paths[0])}")
         _check_path_accepted(table, tables, paths)
+    direction = None
+    if table.has("direction"):
+        if spread != "offset" or nominal is None or nominal.ndim != 1:
+            raise table.error("direction", table.data["direction"], 'moves a vector parameter '
+                              'along a direction: needs spread = "offset" on a path that holds '
+                              "a vector")
+        direction = table.array("direction", nominal.shape)
     vector = table.string("vector", "together", VECTOR_MODES)
     if vector == "elementwise" and kind != "monte-carlo":
         raise table.error("vector", vector, 'one draw per element is for type = '
@@ -409,7 +434,7 @@ def _parameter(table: Table, kind: str, tables: _Tables, paths: tuple[str, ...],
     _check_kind_keys(table, kind)
     return Parameter(name=name, paths=paths, spread=spread, nominal=nominal, vector=vector,
                      values=values, distribution=distribution, low=low, high=high, mean=mean,
-                     std=std)
+                     std=std, direction=direction)
 
 
 _KIND_KEYS = {"grid": {"values", "start", "stop", "count"},
@@ -495,9 +520,8 @@ def _point(spec: StudySpec, index: int, numbers, varied: str = "") -> StudyPoint
         if isinstance(number, float) and np.isnan(number):  # nominal, spread "value" array
             flat.append(number)
             continue
-        value = parameter.apply(number)
         for path in parameter.paths:
-            overrides[path] = value
+            overrides[path] = parameter.apply(number, overrides.get(path))
         flat += list(np.ravel(number)) if parameter.elementwise else [float(number)]
     return StudyPoint(index=index, numbers=tuple(float(v) for v in flat), overrides=overrides,
                       varied=varied)
