@@ -391,3 +391,16 @@ def test_goals_near_a_singularity_are_marked_and_not_computed(tmp_path):
     assert marked == [c > threshold for c in conditions] and any(marked) and not all(marked)
     singular = result.points[marked.index(True)]
     assert "singularity" in singular.reason and not singular.measures
+
+
+def test_readme_example_is_the_bundled_file():
+    import re
+    import tomllib
+
+    from dlcc.analysis.study_spec import resolve_study_path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    shown = next(block for block in re.findall(r"^```toml\n(.*?)^```", readme, re.S | re.M)
+                 if 'name = "seed6r-wrist-gains"' in block)
+    bundled = tomllib.loads(resolve_study_path("seed6r-wrist-gains").read_text())
+    assert tomllib.loads(shown) == bundled

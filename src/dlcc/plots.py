@@ -481,38 +481,47 @@ def _study_title(result, what: str) -> str:
 
 
 def study_line(result) -> Figure:
-    """Headline measure against the one grid parameter; for DLCC studies each constraint's
-    capacity too and the markers coloured by the binding constraint; failed points marked."""
+    """Headline measure against the one grid parameter, markers coloured by the binding
+    constraint; for DLCC studies a second panel with each constraint's own capacity; points
+    not computed marked on the axis."""
     x = np.array([p.numbers[0] for p in result.points])
     y = result.values()
-    figure, ax = plt.subplots(figsize=(8, 5), layout="constrained")
-    ax.plot(x, y, "-", color="0.3", lw=1.5, label=_MEASURE_LABELS[result.measure], zorder=2)
-    if result.spec.compute == "capacity":
-        for name, style in zip(result.constraint_names, (":", "--", "-."), strict=False):
-            ax.plot(x, result.values(f"capacity_{name}_kg"), style, lw=1, color="0.55",
-                    label=f"capacity under the {name} bound")
+    capacity = result.spec.compute == "capacity"
+    figure, axes = plt.subplots(2 if capacity else 1, 1, figsize=(8, 7.5 if capacity else 5),
+                                sharex=True, layout="constrained", squeeze=False)
+    ax = axes[0, 0]
+    ax.plot(x, y, "-", color="0.3", lw=1.5, zorder=2)
+    if capacity:
         bindings = [p.measures.get("limited_by", "") if p.computed else None
                     for p in result.points]
         for name in dict.fromkeys(b for b in bindings if b is not None):
             mask = np.array([b == name for b in bindings])
             ax.plot(x[mask], y[mask], "o", ms=6, zorder=3, label=_binding_label(name),
                     color=_BINDING_COLOURS.get(name, "tab:gray"))
+        below = axes[1, 0]
+        for name, marker in zip(result.constraint_names, "sD^v", strict=False):
+            below.plot(x, result.values(f"capacity_{name}_kg"), "-" + marker, ms=4, lw=1,
+                       color=_BINDING_COLOURS.get(name, "tab:gray"),
+                       label=f"capacity under the {name} bound alone")
+        below.plot(x, y, "-", color="0.3", lw=1.5, label="DLCC (the smaller)")
+        below.set_ylabel("capacity (kg)")
+        below.set_ylim(bottom=0.0)
+        below.grid(alpha=0.3)
+        below.legend(fontsize=8)
     else:
         ax.plot(x, y, "o", ms=5, color="tab:blue")
     failed = np.array([not p.computed for p in result.points])
     if np.any(failed):
-        ax.plot(x[failed], np.zeros(int(failed.sum())), "x", color="k", ms=8, zorder=4,
-                label="not computed (" + ", ".join(sorted({p.status.value for p in
-                                                           result.points if not p.computed}))
-                + ")")
+        for row in axes[:, 0]:
+            row.plot(x[failed], np.zeros(int(failed.sum())), "x", color="k", ms=8, zorder=4,
+                     clip_on=False, label="not computed (" + ", ".join(sorted(
+                         {p.status.value for p in result.points if not p.computed})) + ")")
     nominal = result.summary()["nominal"]
     if nominal is not None:
         ax.axhline(nominal, color="k", lw=0.8, ls=":", label=f"nominal {nominal:.4g}")
-    ax.set_xlabel(_axis_label(result.spec.parameters[0]))
+    axes[-1, 0].set_xlabel(_axis_label(result.spec.parameters[0]))
     ax.set_ylabel(_MEASURE_LABELS[result.measure])
-    finite = y[np.isfinite(y)]
-    top = 2.0 * float(np.max(finite)) if finite.size and np.max(finite) > 0 else None
-    ax.set_ylim(0.0, top)  # the capacities far above the DLCC may leave the frame
+    ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(_study_title(result, f"{_MEASURE_LABELS[result.measure]} against "
@@ -619,18 +628,15 @@ def study_tornado(result, top: int = 20) -> Figure:
     rows = [r for r in summary["ranking"] if r["effect"] is not None][:top][::-1]
     figure, ax = plt.subplots(figsize=(8, 1.2 + 0.32 * max(len(rows), 1)),
                               layout="constrained")
-    spec = result.spec
     for i, row in enumerate(rows):
         for side, colour in (("low", "tab:blue"), ("high", "tab:red")):
             if row[side] is not None:
                 ax.barh(i, row[side] - nominal, left=nominal, color=colour, alpha=0.8,
-                        label=side if i == 0 else None)
+                        label=f"{side} value" if i == 0 else None)
     ax.set_yticks(range(len(rows)), [r["parameter"] for r in rows], fontsize=8)
     ax.axvline(nominal, color="k", lw=1)
     ax.set_xlabel(_MEASURE_LABELS[result.measure])
-    change = f"factor 1 -/+ {spec.change:g}" if any(p.spread == "factor"
-                                                    for p in spec.parameters) else "low/high"
-    ax.legend(title=f"parameter at ({change})", fontsize=8, title_fontsize=8,
+    ax.legend(title="each parameter alone at its", fontsize=8, title_fontsize=8,
               loc="lower right")
     ax.grid(alpha=0.3, axis="x")
     ax.set_title(_study_title(result, f"sensitivity of the {_MEASURE_LABELS[result.measure]}, "

@@ -313,6 +313,8 @@ def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | N
               constraints: Sequence[Constraint] | None = None) -> StudyResult:
     """Compute a study (spec, bundled name or file) on local processes or threads, or Dask.
 
+    `progress(done, total)` counts the points this call computes (the nominal among them).
+
     With `out`, every finished point is appended to out/points.csv at once and the complete
     result written there at the end; `resume` continues the study already in out (its spec
     must be unchanged), computing only the points it lacks. Ctrl-C stops the study, keeps every
@@ -334,17 +336,16 @@ def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | N
             if (item.index if isinstance(item, StudyPoint) else item) not in done]
     task = partial(compute_point, spec, constraints)
     status = StudyStatus.COMPLETE
-    total = len(items)
     try:
         with make_executor(workers, scheduler, executor) as pool:
-            if progress is not None:
-                progress(len(done), total)
-            for _, outcome in pool.as_completed(task, todo):
+            if progress is not None:  # this run's points only, so its rate and ETA are true
+                progress(0, len(todo))
+            for finished, (_, outcome) in enumerate(pool.as_completed(task, todo), 1):
                 done[outcome.index] = outcome
                 if log is not None:
                     log.append(outcome)
                 if progress is not None:
-                    progress(len(done), total)
+                    progress(finished, len(todo))
     except KeyboardInterrupt:
         status = StudyStatus.INTERRUPTED
     result = StudyResult(spec=spec, status=status, nominal=done.pop(NOMINAL_INDEX, None),
