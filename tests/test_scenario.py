@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from importlib import resources
 
 import numpy as np
@@ -385,3 +386,111 @@ def test_replace_refuses_a_scenario_changed_behind_its_file():
     changed = scenario.with_payload(0.5).with_gains(np.full(6, 100.0), np.full(6, 20.0))
     moved = changed.replace("trajectory.duration", 4.0)
     assert moved.payload_kg == 0.5 and moved.controller.kd[0] == 20.0
+
+
+# ---------------------------------------------------------------- payload shape, hold motion
+
+SPHERE_PER_KG = (0.4 * 0.05**2 * np.eye(3)).tolist()  # solid sphere of radius 5 cm, m^2
+
+
+def test_payload_table_is_optional_and_defaults_to_a_point_load():
+    scenario = parse_scenario(copy.deepcopy(BASE), "case.toml")
+    np.testing.assert_array_equal(scenario.payload.com, np.zeros(3))
+    np.testing.assert_array_equal(scenario.payload.inertia_per_kg, np.zeros((3, 3)))
+    shaped = parse_scenario(edited(("payload",), {"com": [0.0, 0.02, 0.1],
+                                                  "inertia_per_kg": SPHERE_PER_KG}), "case.toml")
+    np.testing.assert_array_equal(shaped.payload.com, [0.0, 0.02, 0.1])
+    # the load keeps its shape as its mass changes: inertia = mass * inertia_per_kg
+    np.testing.assert_allclose(shaped.payload.inertia(2.0), 2.0 * 0.4 * 0.05**2 * np.eye(3))
+    assert shaped.payload_kg == 0.5 and shaped != scenario
+
+
+NOT_SYMMETRIC = [[1e-3, 1e-4, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, 1e-3]]
+NOT_PSD = [[1e-3, 0.0, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, -1e-4]]
+NO_TRIANGLE = [[1e-4, 0.0, 0.0], [0.0, 1e-4, 0.0], [0.0, 0.0, 1e-3]]  # 1e-4 + 1e-4 < 1e-3
+
+
+@pytest.mark.parametrize(("table", "field", "rule"), [
+    ({"com": [0.0, 0.0, 6.0]}, "payload.com", "within +-5 m"),
+    ({"com": [math.nan, 0.0, 0.0]}, "payload.com", "finite"),
+    ({"com": [0.0, 0.1]}, "payload.com", "3 numbers"),
+    ({"com": 0.1}, "payload.com", "3 numbers"),
+    ({"inertia_per_kg": NOT_SYMMETRIC}, "payload.inertia_per_kg", "symmetric"),
+    ({"inertia_per_kg": NOT_PSD}, "payload.inertia_per_kg", "positive semi-definite"),
+    ({"inertia_per_kg": NO_TRIANGLE}, "payload.inertia_per_kg", "triangle inequality"),
+    ({"inertia_per_kg": [[math.nan, 0, 0], [0, 1, 0], [0, 0, 1]]}, "payload.inertia_per_kg",
+     "finite"),
+    ({"inertia_per_kg": [1e-3, 1e-3, 1e-3]}, "payload.inertia_per_kg", "3 x 3 numbers"),
+    ({"inertia_per_kg": (30.0 * np.eye(3)).tolist()}, "payload.inertia_per_kg", "+-25 m^2"),
+    ({"mass": 1.0}, "payload.mass", "unknown key"),
+    ({"inertia": SPHERE_PER_KG}, "payload.inertia", "unknown key"),
+], ids=["com-far", "com-nan", "com-short", "com-scalar", "not-symmetric", "not-psd",
+        "triangle", "inertia-nan", "inertia-shape", "inertia-huge", "mass-key", "inertia-key"])
+def test_bad_payload_shape_is_refused_naming_file_field_value_and_rule(table, field, rule):
+    error = rejected(edited(("payload",), table))
+    assert error.source == "case.toml" and error.field == field and rule in error.rule
+    (_, value), = table.items()
+    np.testing.assert_array_equal(error.value, value)  # NaN compares equal here
+    assert str(error).startswith("case.toml: field '" + field + "' = ")
+
+
+def test_payload_com_elements_are_replaceable_by_index(tmp_path):
+    text = (resources.files("dlcc.scenarios") / "seed6r-hold.toml").read_text()
+    path = tmp_path / "shaped.toml"
+    path.write_text(text + "\n[payload]\ncom = [0.0, 0.0, 0.1]\n")
+    scenario = load_scenario(path)
+    moved = scenario.replace("payload.com[0]", 0.1)
+    np.testing.assert_array_equal(moved.payload.com, [0.1, 0.0, 0.1])
+    np.testing.assert_array_equal(scenario.payload.com, [0.0, 0.0, 0.1])
+    assert moved.overrides == {"payload.com[0]": 0.1}
+    with pytest.raises(InputError) as caught:  # validated like the file, naming the override
+        scenario.replace("payload.com[2]", 9.0)
+    assert "with override payload.com[2] = 9.0" in str(caught.value)
+    assert caught.value.field == "payload.com" and "within +-5 m" in caught.value.rule
+    with pytest.raises(InputError, match="names no existing element"):
+        scenario.replace("payload.com[3]", 0.0)
+
+
+def test_cli_refuses_a_bad_payload_with_exit_2_and_one_line(tmp_path, capsys):
+    from dlcc.cli import main
+
+    text = (resources.files("dlcc.scenarios") / "seed6r-hold.toml").read_text()
+    path = tmp_path / "bad-payload.toml"
+    path.write_text(text + "\n[payload]\ninertia_per_kg = " + str(NO_TRIANGLE) + "\n")
+    status = main(["capacity", str(path), "--out", str(tmp_path / "out")])
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert status == 2 and len(lines) == 1 and captured.out == ""
+    assert str(path) in lines[0] and "payload.inertia_per_kg" in lines[0]
+    assert "triangle inequality" in lines[0] and "0.0001" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("at", [{"q": [0.0, -0.3, 0.3, 0.0, -1.0, 0.0]},
+                                {"position": [0.5253, -0.3212, 0.3092],
+                                 "seed": [-0.6623, 0.0942, 0.5652, -0.5338, -1.0965, 0.3954]}],
+                         ids=["q", "position"])
+def test_hold_reference_is_the_pose_with_exactly_zero_rates(at):
+    data = edited(("trajectory",), {"type": "hold", "duration": 1.0, "at": at})
+    prepared = prepare(parse_scenario(data, "case.toml"))
+    reference = prepared.reference
+    pose = reference.q[0]
+    assert np.array_equal(reference.q, np.broadcast_to(pose, reference.q.shape))
+    assert not np.any(reference.qd) and not np.any(reference.qdd)
+    if "q" in at:
+        np.testing.assert_array_equal(pose, at["q"])
+    else:  # IK of the position, to the solver's tolerance
+        np.testing.assert_allclose(prepared.robot.tool_position(pose), at["position"], atol=1e-9)
+    np.testing.assert_allclose(prepared.goal_position, prepared.tool_desired[0], atol=0)
+
+
+@pytest.mark.parametrize(("trajectory", "field", "rule"), [
+    ({"type": "hold", "duration": 1.0}, "trajectory.at", "required"),
+    ({"type": "hold", "at": {"q": [0.0] * 6}}, "trajectory.duration", "required"),
+    ({"type": "hold", "duration": 1.0, "at": {"q": [0.0] * 5}}, "trajectory.at.q", "6 numbers"),
+    ({"type": "hold", "duration": 1.0, "at": {"q": [0.0] * 6}, "goal": {"q": [0.0] * 6}},
+     "trajectory.goal", "unknown key"),
+])
+def test_bad_hold_is_refused(trajectory, field, rule):
+    error = rejected(edited(("trajectory",), trajectory))
+    assert error.field == field and rule in str(error)

@@ -229,17 +229,17 @@ def _shape_error(source: str, field: str, value: Any, shape: tuple[int, ...]) ->
 
 
 def _check_nested(source: str, field: str, value: Any, item: Any,
-                  shape: tuple[int, ...]) -> None:
+                  shape: tuple[int, ...], depth: int = 0) -> None:
     """Walk nested lists exactly len(shape) deep: every leaf a number, every length as asked."""
-    if not shape:
+    if depth == len(shape):
         if not is_number(item):
             raise InputError(source, field, value,
                              f"must be an array of numbers ({item!r} is not a number)")
         return
-    if not isinstance(item, list | tuple) or shape[0] not in (-1, len(item)):
-        raise _shape_error(source, field, value, shape)
+    if not isinstance(item, list | tuple) or shape[depth] not in (-1, len(item)):
+        raise _shape_error(source, field, value, shape)  # the whole shape: "3 x 3 numbers"
     for element in item:
-        _check_nested(source, field, value, element, shape[1:])
+        _check_nested(source, field, value, element, shape, depth + 1)
 
 
 def check_array(source: str, field: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:

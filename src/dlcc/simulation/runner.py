@@ -28,7 +28,7 @@ from dlcc.simulation.closedloop import (
 )
 from dlcc.simulation.constraints import ErrorBound, TorqueBound
 from dlcc.simulation.metrics import Metrics, cartesian_error, compute_metrics
-from dlcc.simulation.scenario import CircleSpec, Endpoint, Scenario, load_scenario
+from dlcc.simulation.scenario import CircleSpec, Endpoint, HoldSpec, Scenario, load_scenario
 
 RUN_FIGURES = ("tracking_error", "path_3d", "joint_torques", "joint_angles")
 
@@ -166,6 +166,9 @@ def build_trajectory(robot: Robot, scenario: Scenario) -> PointToPoint | Cartesi
             orientation=robot.fk(spec.orientation_q)[:3, :3], q_seed=spec.orientation_q,
             start_angle=spec.start_angle, ramp_time=spec.ramp_time,
             singularity_condition=spec.singularity_condition)
+    if isinstance(spec, HoldSpec):  # a motion to itself: q_d constant, rates exactly zero
+        pose = _endpoint_q(robot, spec.at, "at", scenario)
+        return PointToPoint(q_start=pose, q_goal=pose, duration=spec.duration)
     return PointToPoint(
         q_start=_endpoint_q(robot, spec.start, "start", scenario),
         q_goal=_endpoint_q(robot, spec.goal, "goal", scenario),
@@ -214,9 +217,17 @@ def prepare(scenario: Scenario | str) -> Prepared:
                     limits=MotorLimits.from_motors(robot.description.motors), goal_position=goal)
 
 
+def _true_load(prepared: Prepared, payload_kg: float) -> Robot:
+    """The robot carrying the scenario's payload: mass (kg), centre of mass and inertia."""
+    shape = prepared.scenario.payload
+    return prepared.robot.with_payload(payload_kg, shape.com, shape.inertia(payload_kg))
+
+
 def _controller_model(prepared: Prepared, payload_kg: float) -> Robot:
     spec = prepared.scenario.controller
     if spec.model_payload == "true":
+        return _true_load(prepared, payload_kg)
+    if spec.model_payload == "mass":  # a point mass at the tool point
         return prepared.robot.with_payload(payload_kg)
     if spec.model_payload == "nominal":
         return prepared.robot.with_payload(spec.nominal_payload_kg)
@@ -246,7 +257,7 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
     scenario = prepared.scenario
     payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
     gains = gains or Gains(kp=scenario.controller.kp, kd=scenario.controller.kd)
-    plant_model = prepared.robot.with_payload(payload)
+    plant_model = _true_load(prepared, payload)
     controller_model = _controller_model(prepared, payload)
     reference = prepared.reference
     q0 = reference.q[0] + (scenario.initial_joint_offset

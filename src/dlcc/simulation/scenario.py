@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -20,21 +20,29 @@ import numpy as np
 
 from dlcc.control.controller import first_unstable_joint, frequency_gains
 from dlcc.errors import InputError
-from dlcc.model.description import load_description, resolve_robot_path
+from dlcc.model.description import (
+    breaks_triangle_inequality,
+    check_inertia,
+    load_description,
+    resolve_robot_path,
+)
 from dlcc.records import value_type
 from dlcc.schema import Table, apply_overrides, path_exists, read_toml
 from dlcc.simulation.sensors import Sensors
 
-CONTROLLER_MODELS = ("none", "true", "nominal")
+CONTROLLER_MODELS = ("none", "true", "mass", "nominal")
 ENGINES = ("auto", "compiled", "python")  # auto: compiled where the scenario allows it
 INTEGRATORS = ("rk4", "adaptive")
 PLANTS = ("dlcc", "mujoco")
-TRAJECTORIES = ("point-to-point", "circle")
+TRAJECTORIES = ("point-to-point", "circle", "hold")
 # Every sample costs about 350 bytes of arrays and 1 KB of timeseries.csv: 1e6 steps (1000 s
 # at 1 ms) is about 0.35 GB in memory, refused before anything is allocated.
 MAX_STEPS = 1_000_000
 MAX_MOTION_S = 1e6  # s: longest motion (PTP duration, circle period, ramp)
 MAX_NAME_LENGTH = 200
+# m: the largest payload centre-of-mass offset per axis and radius of gyration (sqrt of a
+# principal moment of inertia_per_kg): a load far larger than any arm is a typo
+MAX_PAYLOAD_EXTENT_M = 5.0
 MAX_TRADEOFF_POINTS = 1000
 MIN_RESOLUTION_KG = 1e-6
 MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
@@ -48,7 +56,9 @@ class ControllerSpec:
 
     kp: np.ndarray
     kd: np.ndarray
-    model_payload: str = "none"  # none: unknown load (paper); true: knows it; nominal: stated
+    # none: unknown load (paper); true: knows mass, com and inertia; mass: knows the mass only
+    # (a point mass at the tool point); nominal: nominal_payload_kg as a point mass
+    model_payload: str = "none"
     nominal_payload_kg: float = 0.0
 
 
@@ -83,6 +93,29 @@ class CircleSpec:
     start_angle: float = 0.0
     ramp_time: float = 0.0
     singularity_condition: float = 1e3
+
+
+@dataclass(frozen=True)
+@value_type
+class HoldSpec:
+    """The arm held still at one pose for `duration` s (q_d constant, qd_d = qdd_d = 0)."""
+
+    at: Endpoint
+    duration: float
+
+
+@dataclass(frozen=True)
+@value_type
+class PayloadShape:
+    """The load's shape, kept as the search changes its mass: centre of mass in the tool frame
+    (m) and inertia about it per kg of load (m^2; a solid sphere of radius r: 0.4 r^2 I)."""
+
+    com: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    inertia_per_kg: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
+
+    def inertia(self, mass_kg: float) -> np.ndarray:
+        """The load's inertia about its centre of mass (kg m^2) at a mass (kg)."""
+        return mass_kg * self.inertia_per_kg
 
 
 @dataclass(frozen=True)
@@ -130,7 +163,7 @@ class Scenario:
     integrator: str
     error_bound_m: float
     controller: ControllerSpec
-    trajectory: PointToPointSpec | CircleSpec
+    trajectory: PointToPointSpec | CircleSpec | HoldSpec
     plant: PlantSpec = field(default_factory=PlantSpec)
     sensors: Sensors = field(default_factory=Sensors)
     control_delay_samples: int = 0
@@ -139,6 +172,7 @@ class Scenario:
     capacity: CapacitySpec = field(default_factory=CapacitySpec)
     tradeoff: TradeoffSpec = field(default_factory=TradeoffSpec)
     engine: str = "auto"  # fixed-step loop: compiled (C++), python (its twin), or auto
+    payload: PayloadShape = field(default_factory=PayloadShape)  # payload_kg is its mass
     file: str = "<memory>"
     # dotted key -> value, as loaded: how it was made, not what it is (left out of equality)
     overrides: dict[str, Any] = field(default_factory=dict, compare=False)
@@ -226,7 +260,8 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def _names_override(field_name: str, key: str) -> bool:
     return (field_name == key or field_name.startswith(key + ".")
-            or field_name.startswith(key + "[") or key.startswith(field_name + "."))
+            or field_name.startswith(key + "[") or key.startswith(field_name + ".")
+            or key.startswith(field_name + "["))
 
 
 def load_scenario(name_or_path: str | Path,
@@ -321,6 +356,7 @@ def parse_scenario(data: dict, source: str | Path,
         capacity=_capacity(root.sub("capacity", required=False)),
         tradeoff=_tradeoff(root.sub("tradeoff", required=False)),
         engine=root.string("engine", _default(Scenario, "engine"), ENGINES),
+        payload=_payload_shape(root.sub("payload", required=False)),
         file=str(source),
     )
     scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
@@ -330,7 +366,8 @@ def parse_scenario(data: dict, source: str | Path,
 
 def _default(spec: type, name: str):
     """A spec field's default, as its dataclass declares it (so it is written only there)."""
-    return {f.name: f for f in fields(spec)}[name].default
+    declared = {f.name: f for f in fields(spec)}[name]
+    return declared.default_factory() if declared.default is MISSING else declared.default
 
 
 def _name(root: Table) -> str:
@@ -407,9 +444,13 @@ def _endpoint(table: Table, key: str, dof: int) -> Endpoint:
     return point
 
 
-def _trajectory(table: Table, step: float, dof: int) -> PointToPointSpec | CircleSpec:
+def _trajectory(table: Table, step: float, dof: int
+                ) -> PointToPointSpec | CircleSpec | HoldSpec:
     kind = table.string("type", choices=TRAJECTORIES)
-    if kind == "point-to-point":
+    if kind == "hold":
+        spec = HoldSpec(at=_endpoint(table, "at", dof),
+                        duration=table.number("duration", minimum=step, maximum=MAX_MOTION_S))
+    elif kind == "point-to-point":
         spec = PointToPointSpec(
             start=_endpoint(table, "start", dof), goal=_endpoint(table, "goal", dof),
             duration=table.number("duration", minimum=step, maximum=MAX_MOTION_S),
@@ -438,6 +479,26 @@ def _trajectory(table: Table, step: float, dof: int) -> PointToPointSpec | Circl
         )
     table.finish()
     return spec
+
+
+def _payload_shape(table: Table | None) -> PayloadShape:
+    if table is None:
+        return PayloadShape()
+    com = table.array("com", (3,), _default(PayloadShape, "com"))
+    if np.any(np.abs(com) > MAX_PAYLOAD_EXTENT_M):
+        raise table.error("com", com.tolist(), f"every component must be within "
+                          f"+-{MAX_PAYLOAD_EXTENT_M:g} m of the tool frame's origin")
+    per_kg = table.array("inertia_per_kg", (3, 3), _default(PayloadShape, "inertia_per_kg"))
+    if np.any(np.abs(per_kg) > MAX_PAYLOAD_EXTENT_M**2):
+        raise table.error("inertia_per_kg", per_kg.tolist(), f"every entry must be within "
+                          f"+-{MAX_PAYLOAD_EXTENT_M**2:g} m^2 (a radius of gyration of at most "
+                          f"{MAX_PAYLOAD_EXTENT_M:g} m)")
+    check_inertia(table.source, table.name("inertia_per_kg"), per_kg)
+    if breaks_triangle_inequality(per_kg):
+        raise table.error("inertia_per_kg", per_kg.tolist(), "the principal moments must "
+                          "satisfy the triangle inequality I1 + I2 >= I3 (a rigid body's do)")
+    table.finish()
+    return PayloadShape(com=com, inertia_per_kg=per_kg)
 
 
 def _plant(table: Table | None, dof: int) -> PlantSpec:
