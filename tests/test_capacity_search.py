@@ -7,6 +7,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -15,6 +16,7 @@ from dlcc.analysis.capacity_search import capacity, search_capacity
 from dlcc.analysis.evaluation import Evaluation, evaluate
 from dlcc.outcomes import RunStatus
 from dlcc.simulation.constraints import Check, paper_constraints
+from dlcc.simulation.runner import prepare
 from dlcc.simulation.scenario import CapacitySpec, load_scenario
 
 WEAKEN = 0.6  # stall torques of the weakened seed6r, as a fraction of the paper's Table 1
@@ -368,3 +370,78 @@ def test_zero_capacity_when_the_motors_saturate_unloaded():
     # The error bound alone would allow a payload: it is searched all the same.
     assert result.error.status == "found" and result.error.capacity_kg > 0.3
     assert_constraint_consistent(scenario, result, "error")
+
+
+# ---------------------------------------------------------------- static capacity (hold still)
+
+SPHERE_PER_KG = (0.4 * 0.04**2 * np.eye(3)).tolist()  # solid sphere of radius 4 cm, m^2
+HOLD_RESOLUTION_KG = 0.01
+
+
+def gravity_capacity(robot, q: np.ndarray, stall_torque: np.ndarray,
+                     com: tuple[float, ...] = (0.0, 0.0, 0.0)) -> tuple[float, int]:
+    """The point load (kg) at `com` (m, tool frame) at which some joint's gravity torque
+    |G_i(q) + m b_i| reaches its stall torque Us_i, b = J_com(q)^T (-g), and that joint
+    (1-based); straight from Pinocchio: the bare arm's G(q), the load point's frame Jacobian."""
+    model = pin.Model(robot.model)
+    tool = model.frames[robot.tool_id]
+    point = model.addFrame(pin.Frame("load", tool.parentJoint, robot.tool_id,
+                                     tool.placement * pin.SE3(np.eye(3), np.asarray(com)),
+                                     pin.FrameType.OP_FRAME))
+    data = model.createData()
+    bare = pin.computeGeneralizedGravity(model, data, q)
+    jacobian = pin.computeFrameJacobian(model, data, q, point, pin.LOCAL_WORLD_ALIGNED)[:3]
+    per_kg = jacobian.T @ -model.gravity.linear  # N m per kg of load
+    loads = []
+    for g, b, limit in zip(bare, per_kg, stall_torque, strict=True):
+        assert abs(g) < limit  # the bare arm holds itself
+        roots = [(sign * limit - g) / b for sign in (1.0, -1.0)] if abs(b) > 1e-12 else []
+        loads.append(min([m for m in roots if m > 0.0], default=math.inf))
+    joint = int(np.argmin(loads))
+    return loads[joint], joint + 1
+
+
+def assert_static_capacity(found, expected_kg: float, joint: int) -> None:
+    """Torque-bound on the grid at the gravity limit; the exact model keeps the error at 0."""
+    assert found.status == "found" and found.limited_by == "torque"
+    assert found.dlcc_kg - 1e-9 <= expected_kg < found.dlcc_kg + HOLD_RESOLUTION_KG + 1e-9
+    assert found.torque.joint == joint
+    held = [e for e in found.evaluations if e.payload_kg <= found.dlcc_kg]
+    assert held and all(e.max_error_m < 1e-9 and not e.saturated for e in held)
+
+
+@pytest.mark.filterwarnings("ignore:.*triangle inequality")  # puma560's published inertias
+@pytest.mark.parametrize(("name", "shape"), [
+    ("seed6r-hold", {}),
+    ("seed6r-hold", {"payload.com": [0.05, -0.03, 0.1], "payload.inertia_per_kg": SPHERE_PER_KG}),
+    ("puma560-hold", {}),
+    ("puma560-hold", {"payload.com": [0.0, 0.0, 0.15]}),
+], ids=["seed6r", "seed6r-offset", "puma560", "puma560-offset"])
+def test_static_capacity_is_the_load_where_gravity_reaches_a_stall_torque(name, shape):
+    """Hold still, exact controller model, no offset: the DLCC search finds, to one grid step,
+    the smallest load at which |G_i(q) + m J_com^T (-g)| = Us_i for some joint."""
+    scenario = load_scenario(name, {"capacity.resolution_kg": HOLD_RESOLUTION_KG, **shape})
+    assert scenario.controller.model_payload == "true" and scenario.initial_joint_offset is None
+    prepared = prepare(scenario)
+    q = prepared.reference.q[0]
+    stall = prepared.robot.description.motors.stall_torque
+    expected, joint = gravity_capacity(prepared.robot, q, stall, scenario.payload.com)
+    assert_static_capacity(capacity(scenario), expected, joint)
+    if shape:  # the offset matters: a point load at the tool point has another capacity
+        assert abs(gravity_capacity(prepared.robot, q, stall)[0] - expected) > 0.5
+
+
+@pytest.mark.parametrize("factor", [0.75, 1.5])
+def test_motor_scaling_scales_the_static_capacity_as_gravity_and_jacobian_say(factor):
+    """Us -> k Us: the capacity is (k Us_i - G_i) / b_i at the binding joint, not k times the
+    old one, since the arm's own weight G_i takes the same share of every motor."""
+    base = load_scenario("seed6r-hold", {"capacity.resolution_kg": HOLD_RESOLUTION_KG})
+    stall = prepare(base).robot.description.motors.stall_torque
+    scaled = base.replace("robot.motors.stall_torque", (factor * stall).tolist())
+    prepared = prepare(scaled)
+    np.testing.assert_allclose(prepared.robot.description.motors.stall_torque, factor * stall)
+    q = prepared.reference.q[0]
+    expected, joint = gravity_capacity(prepared.robot, q, factor * stall)
+    unscaled, _ = gravity_capacity(prepared.robot, q, stall)
+    assert abs(expected - factor * unscaled) > 1.0  # kg: far from simple proportion
+    assert_static_capacity(capacity(scaled), expected, joint)

@@ -7,6 +7,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -341,3 +342,48 @@ def test_joint_origins_run_from_the_base_to_the_tool(seed6r):
     turned = seed6r.joint_origins([Q[0] + 1.0, *Q[1:]])
     assert turned[2][2] == pytest.approx(points[2][2], abs=1e-12)
     assert np.hypot(*turned[2][:2]) == pytest.approx(np.hypot(*points[2][:2]), abs=1e-12)
+
+
+# -- payload shape ------------------------------------------------------------------------------
+@SETTINGS
+@given(q=angles, mass=st.floats(0.1, 10.0), along=st.floats(-0.3, 0.3), off=st.floats(0.02, 0.3))
+def test_a_load_on_joint_6s_axis_leaves_joint_6s_gravity_torque_unchanged(robot, q, mass, along,
+                                                                           off):
+    """Joint 6 turns about the tool z axis through the tool point (both bundled 6R arms): a
+    load whose centre of mass is on it has no lever about joint 6; off it, its lever gives
+    G_6 = axis . (r x m (-g)) more, r from the tool point to the load."""
+    pose = robot.fk(q)
+    rotation, origin = pose[:3, :3], pose[:3, 3]
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q)
+    joint6 = data.oMi[6]  # joint 6 turns about its own z axis
+    axis = joint6.rotation[:, 2]
+    np.testing.assert_allclose(np.abs(axis @ rotation[:, 2]), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(axis, origin - joint6.translation), 0.0, atol=1e-12)
+    bare = robot.gravity(q)
+    inertia = mass * 0.4 * 0.05**2 * np.eye(3)  # a 5 cm solid sphere: inertia adds no torque
+    on_axis = robot.with_payload(mass, [0.0, 0.0, along], inertia).gravity(q)
+    assert on_axis[5] == pytest.approx(bare[5], abs=1e-9)
+    com = np.array([off, 0.0, along])  # off the axis by `off` m along the tool x axis
+    off_axis = robot.with_payload(mass, com, inertia).gravity(q)
+    lever = rotation @ com
+    weight = -mass * robot.model.gravity.linear
+    np.testing.assert_allclose(off_axis[5] - bare[5], axis @ np.cross(lever, weight), atol=1e-9)
+
+
+def test_a_load_off_joint_6s_axis_does_change_its_gravity_torque(robot):
+    """2 kg 0.1 m off the axis, along tool x and along tool y: the two changes of G_6 are the
+    weight's moment about the axis in two perpendicular directions, so together they are
+    m g 0.1 sin(angle of the axis from the vertical); along the axis there is none."""
+    q = np.array([0.3, -0.5, 0.6, 0.4, -1.0, 0.0])  # rad
+    mass, offset, g = 2.0, 0.1, np.linalg.norm(robot.model.gravity.linear)
+    axis = robot.fk(q)[:3, 2]
+    sine = np.linalg.norm(np.cross(axis, [0.0, 0.0, 1.0]))
+    assert sine > 0.5  # the axis is tilted: a lever exists
+    bare = robot.gravity(q)
+    change = {name: robot.with_payload(mass, com).gravity(q) - bare for name, com in
+              (("x", [offset, 0.0, 0.0]), ("y", [0.0, offset, 0.0]), ("z", [0.0, 0.0, offset]))}
+    assert np.hypot(change["x"][5], change["y"][5]) == pytest.approx(mass * g * offset * sine,
+                                                                     rel=1e-9)
+    assert abs(change["z"][5]) < 1e-9
+    assert np.max(np.abs(change["z"][:5])) > 0.5  # N m: the other joints carry it anyway

@@ -368,8 +368,13 @@ def test_replace_validates_exactly_like_the_file(tmp_path):
 def test_replace_reaches_the_robot_file():
     from dlcc.simulation.runner import prepare
 
-    scenario = load_scenario("paper-ptp").replace("robot.links[4].armature", 0.09)
+    base = load_scenario("paper-ptp")
+    scenario = base.replace("robot.links[4].armature", 0.09)
     assert scenario.robot_overrides == {"links[4].armature": 0.09}
+    # another robot is another scenario (capacity searches cache preparations by scenario)
+    assert scenario != base and hash(scenario) != hash(base)
+    assert base.replace("robot.links[4].armature", 0.2) == base.replace(
+        "robot.links[4].armature", np.float64(0.2)) != base
     armature = prepare(scenario).robot.model.armature
     assert armature[4] == 0.09 and armature[3] == 0.18
     with pytest.raises(InputError, match="no row 9"):

@@ -176,6 +176,9 @@ class Scenario:
     file: str = "<memory>"
     # dotted key -> value, as loaded: how it was made, not what it is (left out of equality)
     overrides: dict[str, Any] = field(default_factory=dict, compare=False)
+    # the overrides that address the robot file, without their "robot." prefix: part of what
+    # the scenario is (its robot), so compared
+    robot_overrides: dict[str, Any] = field(default_factory=dict)
 
     @property
     def compiled_allowed(self) -> bool:
@@ -192,12 +195,6 @@ class Scenario:
                              'integrator = "rk4" on the dlcc plant; use engine = "auto" or '
                              '"python" here')
         return self.engine
-
-    @property
-    def robot_overrides(self) -> dict[str, Any]:
-        """The overrides that address the robot file, without their "robot." prefix."""
-        return {k[len(ROBOT_PREFIX):]: v for k, v in self.overrides.items()
-                if k.startswith(ROBOT_PREFIX)}
 
     def replace(self, path: str, value: Any) -> Scenario:
         """A copy with the parameter at a dotted path changed, validated as its file is.
@@ -287,7 +284,8 @@ def load_scenario(name_or_path: str | Path,
             path = Path(resolved)
     overrides = dict(overrides or {})
     own = {k: v for k, v in overrides.items() if not k.startswith(ROBOT_PREFIX)}
-    robot = {k[len(ROBOT_PREFIX):]: v for k, v in overrides.items() if k.startswith(ROBOT_PREFIX)}
+    robot = {k[len(ROBOT_PREFIX):]: v.tolist() if isinstance(v, np.ndarray) else v
+             for k, v in overrides.items() if k.startswith(ROBOT_PREFIX)}  # lists compare
     try:
         scenario = parse_scenario(apply_overrides(read_toml(path), own, path), path, robot)
     except InputError as exc:
@@ -299,7 +297,7 @@ def load_scenario(name_or_path: str | Path,
         shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
         raise InputError(f"{exc.source} with override {shown}", exc.field, exc.value,
                          exc.rule) from None
-    return replace(scenario, overrides=overrides)
+    return replace(scenario, overrides=overrides, robot_overrides=robot)
 
 
 def parse_scenario(data: dict, source: str | Path,
