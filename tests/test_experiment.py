@@ -62,3 +62,23 @@ def test_measured_log_is_encoder_quantised(experiment_out):
     residual = counts - np.round(counts)
     assert 0 < np.abs(residual).max() < 0.5
     assert len(data) == 4341
+
+
+def test_closed_loop_on_mujoco_carries_the_shaped_payload_too():
+    """seed6r held at P_f with 3 kg 10 cm off the tool point, the controller knowing the mass
+    only: the offset pulls the arm away and the FL law pulls it back, the same on both plants
+    (asserted as the point-load comparison above), unlike the run of a point load."""
+    shape = {"payload.com": [0.06, 0.0, 0.08],
+             "payload.inertia_per_kg": (0.4 * 0.05**2 * np.eye(3)).tolist()}
+    runs = {}
+    for name, extra in (("shaped", shape), ("point", {})):
+        scenario = load_scenario("seed6r-hold", {"payload_kg": 3.0,
+                                                 "controller.model_payload": "mass", **extra})
+        mujoco = replace(scenario, plant=PlantSpec(kind="mujoco"))
+        runs[name] = (simulate(scenario), simulate(mujoco))
+    ours, theirs = runs["shaped"]
+    assert not ours.metrics.saturated and ours.metrics.max_error_m > 1e-4
+    np.testing.assert_allclose(theirs.q, ours.q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(theirs.tool_position, ours.tool_position, rtol=0, atol=1e-9)
+    assert runs["point"][0].metrics.max_error_m < 1e-6  # the point load is known exactly
+    assert np.max(np.abs(runs["point"][1].q - theirs.q)) > 1e-5

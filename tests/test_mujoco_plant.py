@@ -242,3 +242,25 @@ def test_mujoco_enforces_joint_position_limits_and_dlcc_does_not() -> None:
         assert m.left_position_limits == (excess > 0.0)
         if expected:
             assert m.position_limit_joint == 6 and m.position_limit_time_s == t[-1]
+
+
+def test_a_shaped_payload_reaches_mujoco_as_dlcc_has_it():
+    """1.5 kg 10 cm off the tool point with a 5 cm sphere's inertia: MuJoCo's gravity torque,
+    mass matrix and free fall equal dlcc's, and differ from those of a point load."""
+    shaped = robot_of("seed6r").with_payload(1.5, [0.06, -0.04, 0.08],
+                                             1.5 * 0.4 * 0.05**2 * np.eye(3))
+    point = robot_of("seed6r", 1.5)
+    limits = motor_limits(shaped)
+    plant = MujocoPlant(shaped, limits, TIMESTEP, joint_limits=False)
+    q = np.array([0.3, -0.5, 0.6, 0.4, -1.0, 0.2])
+    zero = np.zeros(6)
+    np.testing.assert_allclose(plant.bias(q, zero), shaped.gravity(q), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(plant.mass_matrix(q), shaped.mass_matrix(q), rtol=0, atol=1e-9)
+    assert np.max(np.abs(shaped.gravity(q) - point.gravity(q))) > 0.5  # N m
+    assert np.max(np.abs(shaped.mass_matrix(q) - point.mass_matrix(q))) > 0.01  # kg m^2
+    plant.reset(q, zero)
+    for _ in range(60):
+        q_end, qd_end, _ = plant.step(zero, CONTROL_DT)
+    q_ref, qd_ref = rk4_reference(shaped, limits, q, zero, zero, 300)
+    np.testing.assert_allclose(q_end, q_ref, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(qd_end, qd_ref, rtol=0.0, atol=1e-9)

@@ -69,3 +69,54 @@ def test_result_plot_returns_a_figure_of_the_run():
         plots.close(figure)
     with pytest.raises(InputError, match="must be one of"):
         result.plot("nonsense")
+
+
+# ---------------------------------------------------------------- payload shape, controller models
+
+SPHERE_PER_KG = 0.4 * 0.04**2 * np.eye(3)  # solid sphere of radius 4 cm, m^2
+OFFSET = [0.05, -0.03, 0.1]  # m, tool frame
+SHAPED = {"payload.com": OFFSET, "payload.inertia_per_kg": SPHERE_PER_KG.tolist()}
+
+
+@pytest.mark.parametrize("model", ["none", "true", "mass", "nominal"])
+def test_the_controller_model_holds_the_load_it_knows(model):
+    """Held still and at rest at t = 0 the FL command is the model's gravity torque G^(q): the
+    bare arm (none), the load with its shape (true), a point load of the true mass at the tool
+    point (mass), or of nominal_payload_kg (nominal)."""
+    scenario = load_scenario("seed6r-hold", {
+        "payload_kg": 2.0, "controller.model_payload": model,
+        "controller.nominal_payload_kg": 0.7, "duration": 0.01, "trajectory.duration": 0.01,
+        **SHAPED})
+    result = simulate(scenario)
+    prepared = prepare(scenario)
+    bare, pose = prepared.robot, prepared.reference.q[0]
+    gravity = {"none": bare.gravity(pose),
+               "true": bare.with_payload(2.0, OFFSET, 2.0 * SPHERE_PER_KG).gravity(pose),
+               "mass": bare.with_payload(2.0).gravity(pose),
+               "nominal": bare.with_payload(0.7).gravity(pose)}
+    np.testing.assert_array_equal(result.q[0], pose)  # the arm starts at the pose, at rest
+    np.testing.assert_array_equal(result.qd[0], np.zeros(6))
+    np.testing.assert_allclose(result.tau_command[0], gravity[model], rtol=0, atol=1e-10)
+    assert all(np.max(np.abs(gravity[model] - other)) > 0.1  # N m: the four differ
+               for name, other in gravity.items() if name != model)
+
+
+def test_knowing_more_of_the_load_tracks_better():
+    """paper-ptp with 1 kg 12 cm off the tool point: knowing mass, com and inertia the FL law
+    cancels the dynamics (what remains is the sampled loop's own error, the command held over
+    each 1 ms: measured 4.3 um, 3.9 um with a point load); knowing the mass only leaves the
+    offset's torques unmodelled (5.0 mm); knowing nothing leaves the whole load (22 mm)."""
+    errors = {}
+    for model in ("true", "mass", "none"):
+        result = simulate(load_scenario("paper-ptp", {
+            "payload_kg": 1.0, "controller.model_payload": model, **SHAPED}))
+        assert result.status == "ok" and not result.metrics.saturated
+        errors[model] = result.metrics.max_error_m
+    assert errors["true"] < 1e-5 and 100 * errors["true"] < errors["mass"] < 0.5 * errors["none"]
+
+
+def test_without_a_payload_table_mass_and_true_are_the_same_point_load():
+    runs = [simulate(load_scenario("paper-ptp", {"payload_kg": 1.0, "duration": 1.0,
+                                                 "controller.model_payload": model}))
+            for model in ("true", "mass")]
+    assert runs[0] == runs[1]
