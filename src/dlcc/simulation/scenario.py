@@ -40,8 +40,8 @@ TRAJECTORIES = ("point-to-point", "circle", "hold")
 MAX_STEPS = 1_000_000
 MAX_MOTION_S = 1e6  # s: longest motion (PTP duration, circle period, ramp)
 MAX_NAME_LENGTH = 200
-# m: the largest payload centre-of-mass offset per axis and radius of gyration (sqrt of a
-# principal moment of inertia_per_kg): a load far larger than any arm is a typo
+# m: the largest payload centre-of-mass offset per axis; inertia_per_kg entries are bounded by
+# its square (a radius of gyration of that size). A load far larger than any arm is a typo.
 MAX_PAYLOAD_EXTENT_M = 5.0
 MAX_TRADEOFF_POINTS = 1000
 MIN_RESOLUTION_KG = 1e-6
@@ -297,7 +297,7 @@ def load_scenario(name_or_path: str | Path,
         shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
         raise InputError(f"{exc.source} with override {shown}", exc.field, exc.value,
                          exc.rule) from None
-    return replace(scenario, overrides=overrides, robot_overrides=robot)
+    return replace(scenario, overrides=overrides)
 
 
 def parse_scenario(data: dict, source: str | Path,
@@ -356,6 +356,7 @@ def parse_scenario(data: dict, source: str | Path,
         engine=root.string("engine", _default(Scenario, "engine"), ENGINES),
         payload=_payload_shape(root.sub("payload", required=False)),
         file=str(source),
+        robot_overrides=dict(robot_overrides or {}),
     )
     scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
     root.finish()
@@ -489,7 +490,7 @@ def _payload_shape(table: Table | None) -> PayloadShape:
     per_kg = table.array("inertia_per_kg", (3, 3), _default(PayloadShape, "inertia_per_kg"))
     if np.any(np.abs(per_kg) > MAX_PAYLOAD_EXTENT_M**2):
         raise table.error("inertia_per_kg", per_kg.tolist(), f"every entry must be within "
-                          f"+-{MAX_PAYLOAD_EXTENT_M**2:g} m^2 (a radius of gyration of at most "
+                          f"+-{MAX_PAYLOAD_EXTENT_M**2:g} m^2 (a radius of gyration of "
                           f"{MAX_PAYLOAD_EXTENT_M:g} m)")
     check_inertia(table.source, table.name("inertia_per_kg"), per_kg)
     if breaks_triangle_inequality(per_kg):
