@@ -176,8 +176,8 @@ class Scenario:
     file: str = "<memory>"
     # dotted key -> value, as loaded: how it was made, not what it is (left out of equality)
     overrides: dict[str, Any] = field(default_factory=dict, compare=False)
-    # the overrides that address the robot file, without their "robot." prefix: part of what
-    # the scenario is (its robot), so compared
+    # the robot-file paths set (without "robot."): part of what the scenario is, since the
+    # robot is named by file, so two arms from one file differ only here
     robot_overrides: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -297,7 +297,7 @@ def load_scenario(name_or_path: str | Path,
         shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
         raise InputError(f"{exc.source} with override {shown}", exc.field, exc.value,
                          exc.rule) from None
-    return replace(scenario, overrides=overrides)
+    return replace(scenario, overrides=overrides, robot_overrides=robot)
 
 
 def parse_scenario(data: dict, source: str | Path,
@@ -356,7 +356,6 @@ def parse_scenario(data: dict, source: str | Path,
         engine=root.string("engine", _default(Scenario, "engine"), ENGINES),
         payload=_payload_shape(root.sub("payload", required=False)),
         file=str(source),
-        robot_overrides=dict(robot_overrides or {}),
     )
     scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
     root.finish()
