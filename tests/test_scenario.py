@@ -337,62 +337,6 @@ def test_directory_as_scenario_is_refused(tmp_path):
         load_scenario(tmp_path)
 
 
-# ---------------------------------------------------------------- replace by dotted path
-
-
-def test_replace_by_path_changes_one_parameter_and_keeps_the_rest():
-    scenario = load_scenario("paper-ptp")
-    slower = scenario.replace("trajectory.duration", 3.0)
-    assert slower.trajectory.duration == 3.0 and scenario.trajectory.duration == 4.5
-    assert dataclasses.replace(slower, trajectory=scenario.trajectory,
-                               overrides=scenario.overrides) == scenario
-    again = slower.replace("controller.natural_frequency", 20.0)
-    np.testing.assert_allclose(again.controller.kp, 400.0)
-    assert again.trajectory.duration == 3.0  # earlier replacements are kept
-
-
-def test_replace_validates_exactly_like_the_file(tmp_path):
-    text = (resources.files("dlcc.scenarios") / "paper-ptp.toml").read_text()
-    assert "error_bound_m = 0.010" in text
-    path = tmp_path / "bad.toml"
-    path.write_text(text.replace("error_bound_m = 0.010", "error_bound_m = -1.0"))
-    with pytest.raises(InputError) as from_file:
-        load_scenario(path)
-    with pytest.raises(InputError) as from_replace:
-        load_scenario("paper-ptp").replace("error_bound_m", -1.0)
-    assert (from_replace.value.field, from_replace.value.value, from_replace.value.rule) == \
-        (from_file.value.field, from_file.value.value, from_file.value.rule)
-    assert "with override error_bound_m = -1.0" in str(from_replace.value)
-
-
-def test_replace_reaches_the_robot_file():
-    from dlcc.simulation.runner import prepare
-
-    base = load_scenario("paper-ptp")
-    scenario = base.replace("robot.links[4].armature", 0.09)
-    assert scenario.robot_overrides == {"links[4].armature": 0.09}
-    # another robot is another scenario (capacity searches cache preparations by scenario)
-    assert scenario != base and hash(scenario) != hash(base)
-    assert base.replace("robot.links[4].armature", 0.2) == base.replace(
-        "robot.links[4].armature", np.float64(0.2)) != base
-    armature = prepare(scenario).robot.model.armature
-    assert armature[4] == 0.09 and armature[3] == 0.18
-    with pytest.raises(InputError, match="no row 9"):
-        scenario.replace("robot.links[9].mass", 1.0)
-    with pytest.raises(InputError, match="mass"):
-        scenario.replace("robot.links[0].mass", -1.0)
-
-
-def test_replace_refuses_a_scenario_changed_behind_its_file():
-    scenario = load_scenario("paper-ptp")
-    with pytest.raises(InputError, match="changed in Python"):
-        dataclasses.replace(scenario, duration=1.0).replace("payload_kg", 0.5)
-    # with_payload and with_gains record themselves, so they stay replaceable
-    changed = scenario.with_payload(0.5).with_gains(np.full(6, 100.0), np.full(6, 20.0))
-    moved = changed.replace("trajectory.duration", 4.0)
-    assert moved.payload_kg == 0.5 and moved.controller.kd[0] == 20.0
-
-
 # ---------------------------------------------------------------- payload shape, hold motion
 
 SPHERE_PER_KG = (0.4 * 0.05**2 * np.eye(3)).tolist()  # solid sphere of radius 5 cm, m^2
@@ -499,3 +443,60 @@ def test_hold_reference_is_the_pose_with_exactly_zero_rates(at):
 def test_bad_hold_is_refused(trajectory, field, rule):
     error = rejected(edited(("trajectory",), trajectory))
     assert error.field == field and rule in str(error)
+
+
+# ---------------------------------------------------------------- replace by dotted path
+
+
+def test_replace_by_path_changes_one_parameter_and_keeps_the_rest():
+    scenario = load_scenario("paper-ptp")
+    slower = scenario.replace("trajectory.duration", 3.0)
+    assert slower.trajectory.duration == 3.0 and scenario.trajectory.duration == 4.5
+    assert dataclasses.replace(slower, trajectory=scenario.trajectory,
+                               overrides=scenario.overrides) == scenario
+    again = slower.replace("controller.natural_frequency", 20.0)
+    np.testing.assert_allclose(again.controller.kp, 400.0)
+    assert again.trajectory.duration == 3.0  # earlier replacements are kept
+
+
+def test_replace_validates_exactly_like_the_file(tmp_path):
+    text = (resources.files("dlcc.scenarios") / "paper-ptp.toml").read_text()
+    assert "error_bound_m = 0.010" in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace("error_bound_m = 0.010", "error_bound_m = -1.0"))
+    with pytest.raises(InputError) as from_file:
+        load_scenario(path)
+    with pytest.raises(InputError) as from_replace:
+        load_scenario("paper-ptp").replace("error_bound_m", -1.0)
+    assert (from_replace.value.field, from_replace.value.value, from_replace.value.rule) == \
+        (from_file.value.field, from_file.value.value, from_file.value.rule)
+    assert "with override error_bound_m = -1.0" in str(from_replace.value)
+
+
+def test_replace_reaches_the_robot_file():
+    from dlcc.simulation.runner import prepare
+
+    base = load_scenario("paper-ptp")
+    scenario = base.replace("robot.links[4].armature", 0.09)
+    assert scenario.robot_overrides == {"links[4].armature": 0.09}
+    # another robot is another scenario (capacity searches cache preparations by scenario)
+    assert scenario != base and hash(scenario) != hash(base)
+    assert base.replace("robot.links[4].armature", 0.2) == base.replace(
+        "robot.links[4].armature", np.float64(0.2)) != base
+    armature = prepare(scenario).robot.model.armature
+    assert armature[4] == 0.09 and armature[3] == 0.18
+    with pytest.raises(InputError, match="no row 9"):
+        scenario.replace("robot.links[9].mass", 1.0)
+    with pytest.raises(InputError, match="mass"):
+        scenario.replace("robot.links[0].mass", -1.0)
+
+
+def test_replace_refuses_a_scenario_changed_behind_its_file():
+    scenario = load_scenario("paper-ptp")
+    with pytest.raises(InputError, match="changed in Python"):
+        dataclasses.replace(scenario, duration=1.0).replace("payload_kg", 0.5)
+    # with_payload and with_gains record themselves, so they stay replaceable
+    changed = scenario.with_payload(0.5).with_gains(np.full(6, 100.0), np.full(6, 20.0))
+    moved = changed.replace("trajectory.duration", 4.0)
+    assert moved.payload_kg == 0.5 and moved.controller.kd[0] == 20.0
+
