@@ -499,4 +499,3 @@ def test_replace_refuses_a_scenario_changed_behind_its_file():
     changed = scenario.with_payload(0.5).with_gains(np.full(6, 100.0), np.full(6, 20.0))
     moved = changed.replace("trajectory.duration", 4.0)
     assert moved.payload_kg == 0.5 and moved.controller.kd[0] == 20.0
-
