@@ -257,8 +257,10 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
 def _cmd_studies(args: argparse.Namespace) -> int:
     from dlcc.analysis.study_spec import bundled_studies
 
-    for name, description in bundled_studies().items():
-        print(f"{name:24s} {description}")
+    studies = bundled_studies()
+    width = max(map(len, studies), default=0)
+    for name, description in studies.items():
+        print(f"{name:{width}s}  {description}")
     return 0
 
 
@@ -276,6 +278,10 @@ def _print_study(result, folder: Path) -> None:
         print(f"  {measure}: mean {stats['mean']:.4g}, std {stats['std']:.3g}, 5/50/95 % "
               f"{stats['q05']:.4g} / {stats['q50']:.4g} / {stats['q95']:.4g}, range "
               f"{stats['min']:.4g} to {stats['max']:.4g} {unit}")
+    for key in (k for k in summary if k.startswith("capacity_")):
+        if summary[key].get("at_ceiling"):
+            print(f"  {key}: {summary[key]['at_ceiling']} points at the search ceiling "
+                  f"(>= {summary[key]['max']:.4g} kg)")
     if summary.get("limited_by_share"):
         print("  limited by: " + ", ".join(f"{name} {100 * share:.0f} %" for name, share
                                           in summary["limited_by_share"].items()))

@@ -49,7 +49,7 @@ def measure_columns(compute: str, constraint_names: Sequence[str]) -> list[str]:
     """The points.csv columns of a point's outcome, for a study's compute kind."""
     if compute == "capacity":
         return ["dlcc_kg", "limited_by", *(f"capacity_{c}_kg" for c in constraint_names),
-                "binding_joint", "binding_time_s", "non_monotonic"]
+                "binding_joint", "binding_time_s", "non_monotonic", "ceiling_kg"]
     return ["max_error_m", "max_error_time_s", "max_torque_ratio", "max_torque_ratio_joint",
             "saturated", *(f"passes_{c}" for c in constraint_names)]
 
@@ -140,7 +140,7 @@ def _capacity_point(point: StudyPoint, result, names: list[str], attempts: int) 
                 **{f"capacity_{c}_kg": result.capacity_under(c).capacity_kg for c in names},
                 "binding_joint": binding.joint if binding else None,
                 "binding_time_s": binding.time_s if binding else None,
-                "non_monotonic": result.non_monotonic}
+                "non_monotonic": result.non_monotonic, "ceiling_kg": result.ceiling_kg}
     reason = ""
     if result.status == SearchStatus.ZERO:
         failing = [c for c in names if result.capacity_under(c).status == SearchStatus.ZERO]
@@ -243,7 +243,8 @@ def _stats(values: np.ndarray) -> dict:
 
 def summarise(result: StudyResult) -> dict:
     """Counts by status, statistics of the headline measure and of each constraint's
-    capacity (mean, std, min, max, 5/50/95 % quantiles), and by kind: for Monte Carlo the
+    capacity (mean, std, min, max, 5/50/95 % quantiles; `at_ceiling` counts the points whose
+    value is the search ceiling, a lower bound only), and by kind: for Monte Carlo the
     share of points limited by each constraint, for sensitivity the parameters ranked by
     their effect, for a grid the best and worst points."""
     spec, points = result.spec, result.points
@@ -253,8 +254,11 @@ def summarise(result: StudyResult) -> dict:
         "by_status": {k: v for k, v in statuses.items() if v},
         result.measure: _stats(result.values())}
     if spec.compute == "capacity":
-        for c in result.constraint_names:
-            summary[f"capacity_{c}_kg"] = _stats(result.values(f"capacity_{c}_kg"))
+        ceiling = result.values("ceiling_kg")
+        for key in (result.measure, *(f"capacity_{c}_kg" for c in result.constraint_names)):
+            values = result.values(key)
+            summary[key] = {**_stats(values),  # a value at the ceiling is only a lower bound
+                            "at_ceiling": int(np.sum(values >= ceiling))}
         limited = [p.measures.get("limited_by") or "none (above ceiling)" for p in points
                    if p.computed]
         summary["limited_by_share"] = {name: limited.count(name) / len(limited)
