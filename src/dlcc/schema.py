@@ -14,6 +14,7 @@ import os
 import re
 import stat
 import tomllib
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -318,3 +319,29 @@ def _show_path(parts: list[str | int]) -> str:
     for part in parts:
         text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else part)
     return text
+
+
+def bundled_descriptions(package: str) -> dict[str, str]:
+    """The .toml files bundled in a data package ("dlcc.scenarios") by name, with their
+    one-line descriptions."""
+    found = {}
+    for entry in sorted(resources.files(package).iterdir(), key=lambda p: p.name):
+        if entry.name.endswith(".toml"):
+            with resources.as_file(entry) as path:
+                found[entry.name[:-5]] = str(read_toml(path).get("description", ""))
+    return found
+
+
+def resolve_bundled(package: str, kind: str, name_or_path: str | Path) -> Path:
+    """The path of a bundled `kind` ("scenario", "study") by name, or of a file given by path
+    (which read_toml then checks)."""
+    candidate = Path(name_or_path)
+    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
+        return candidate
+    names = sorted(bundled_descriptions(package))
+    if str(name_or_path) not in names:
+        raise InputError(kind, "name", str(name_or_path), f"not a bundled {kind} "
+                         f"({', '.join(names)}) nor an existing .toml file")
+    with resources.as_file(resources.files(package) / f"{name_or_path}.toml") as path:
+        return Path(path)
+

@@ -26,7 +26,6 @@ import difflib
 import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +34,16 @@ import numpy as np
 from dlcc.errors import InputError
 from dlcc.model.description import resolve_robot_path
 from dlcc.records import value_type
-from dlcc.schema import Table, apply_overrides, is_number, path_exists, read_toml, split_path
+from dlcc.schema import (
+    Table,
+    apply_overrides,
+    bundled_descriptions,
+    is_number,
+    path_exists,
+    read_toml,
+    resolve_bundled,
+    split_path,
+)
 from dlcc.simulation.scenario import ROBOT_PREFIX, load_scenario, resolve_scenario_path
 
 KINDS = ("grid", "monte-carlo", "sensitivity")
@@ -181,25 +189,12 @@ class StudyPoint:
 
 def bundled_studies() -> dict[str, str]:
     """Bundled study names with their one-line descriptions."""
-    found = {}
-    for entry in sorted(resources.files("dlcc.studies").iterdir(), key=lambda p: p.name):
-        if entry.name.endswith(".toml"):
-            with resources.as_file(entry) as path:
-                found[entry.name[:-5]] = str(read_toml(path).get("description", ""))
-    return found
+    return bundled_descriptions("dlcc.studies")
 
 
 def resolve_study_path(name_or_path: str | Path) -> Path:
     """Path of a bundled study by name, or of a study file given by path."""
-    candidate = Path(name_or_path)
-    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
-        return candidate
-    names = sorted(bundled_studies())
-    if str(name_or_path) not in names:
-        raise InputError("study", "name", str(name_or_path), f"not a bundled study "
-                         f"({', '.join(names)}) nor an existing .toml file")
-    with resources.as_file(resources.files("dlcc.studies") / f"{name_or_path}.toml") as path:
-        return Path(path)
+    return resolve_bundled("dlcc.studies", "study", name_or_path)
 
 
 def load_study(name_or_path: str | Path) -> StudySpec:

@@ -12,7 +12,6 @@ import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, field, fields, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +26,14 @@ from dlcc.model.description import (
     resolve_robot_path,
 )
 from dlcc.records import value_type
-from dlcc.schema import Table, apply_overrides, path_exists, read_toml
+from dlcc.schema import (
+    Table,
+    apply_overrides,
+    bundled_descriptions,
+    path_exists,
+    read_toml,
+    resolve_bundled,
+)
 from dlcc.simulation.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "mass", "nominal")
@@ -229,12 +235,7 @@ class Scenario:
 
 def bundled_scenarios() -> dict[str, str]:
     """Bundled scenario names with their one-line descriptions."""
-    found = {}
-    for entry in sorted(resources.files("dlcc.scenarios").iterdir(), key=lambda p: p.name):
-        if entry.name.endswith(".toml"):
-            with resources.as_file(entry) as path:
-                found[entry.name[:-5]] = str(read_toml(path).get("description", ""))
-    return found
+    return bundled_descriptions("dlcc.scenarios")
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -263,17 +264,7 @@ def _names_override(field_name: str, key: str) -> bool:
 
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     """Path of a bundled scenario by name, or of a scenario file given by path."""
-    candidate = Path(name_or_path)
-    if str(name_or_path) and (candidate.suffix == ".toml" or path_exists(candidate)):
-        return candidate  # read_toml says what is wrong with it, if anything
-    names = [e.name[:-5] for e in resources.files("dlcc.scenarios").iterdir()
-             if e.name.endswith(".toml")]
-    if str(name_or_path) not in names:
-        raise InputError("scenario", "name", str(name_or_path),
-                         f"not a bundled scenario ({', '.join(sorted(names))}) "
-                         "nor an existing .toml file")
-    with resources.as_file(resources.files("dlcc.scenarios") / f"{name_or_path}.toml") as path:
-        return Path(path)
+    return resolve_bundled("dlcc.scenarios", "scenario", name_or_path)
 
 
 def load_scenario(name_or_path: str | Path,
