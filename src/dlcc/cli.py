@@ -320,6 +320,52 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sized_folder(args: argparse.Namespace, suffix: str):
+    """The validated scenario and its checked output folder dlcc-out/<scenario>-<suffix>."""
+    from dlcc.io.output import check_output_folder, result_folder_name
+
+    scenario = _scenario(args)
+    out = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(
+        f"{scenario.name}-{suffix}")
+    check_output_folder(out)
+    return scenario, out
+
+
+def _cmd_threshold(args: argparse.Namespace) -> int:
+    from dlcc.analysis.sizing import threshold
+
+    scenario, folder = _sized_folder(args, "threshold")
+    progress = _Progress(f"threshold {args.scenario}")
+    try:
+        result = threshold(scenario, args.path, args.low, args.high, args.payload_kg,
+                           spread=args.spread, tolerance=args.tolerance, progress=progress)
+    finally:
+        progress.close()
+    result.save(folder)
+    print(result.describe())
+    print(f"  outputs in {folder}/")
+    return 0
+
+
+def _cmd_motor_sizing(args: argparse.Namespace) -> int:
+    from dlcc.analysis.sizing import motor_sizing
+
+    _check_workers(args)
+    scenario, folder = _sized_folder(args, "motor-sizing")
+    progress = _Progress(f"motor sizing {args.scenario}", unit="search")
+    try:
+        result = motor_sizing(scenario, args.target_kg, scale_speed=args.scale_speed,
+                              gain_factor=args.gain_factor, workers=args.workers,
+                              scheduler=args.scheduler, executor=args.executor,
+                              progress=progress)
+    finally:
+        progress.close()
+    result.save(folder)
+    print(result.describe())
+    print(f"  outputs in {folder}/")
+    return 0
+
+
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     from dlcc.dynamics.robot import load_robot
     from dlcc.simulation.mjcf import export_mjcf, write_mjcf
@@ -488,6 +534,34 @@ def build_parser() -> argparse.ArgumentParser:
                        help="continue the unfinished study in --out, keeping its points")
     _add_workers(study, EXECUTORS)
     study.set_defaults(run=_cmd_study)
+    limit = commands.add_parser("threshold", help="smallest value of a parameter at which "
+                                "a payload passes every constraint (bisection)")
+    limit.add_argument("scenario")
+    limit.add_argument("--path", action="append", required=True,
+                       help="dotted path of the parameter (repeat to link paths, e.g. "
+                       "--path duration --path trajectory.duration)")
+    limit.add_argument("--low", type=float, required=True, help="lower end of the search")
+    limit.add_argument("--high", type=float, required=True, help="upper end of the search")
+    limit.add_argument("--payload-kg", type=float, required=True, help="payload (kg)")
+    limit.add_argument("--spread", choices=("value", "factor"), default="value",
+                       help="the numbers are values, or factors on the nominal value")
+    limit.add_argument("--tolerance", type=float,
+                       help="bisection tolerance (default (high - low) / 1000)")
+    limit.add_argument("--out", help="output folder (default dlcc-out/<scenario>-threshold)")
+    _add_set(limit)
+    limit.set_defaults(run=_cmd_threshold)
+    sizing = commands.add_parser("motor-sizing", help="smallest motor scaling that carries a "
+                                 "target payload, and the DLCC gained per joint")
+    sizing.add_argument("scenario")
+    sizing.add_argument("--target-kg", type=float, required=True, help="target payload (kg)")
+    sizing.add_argument("--scale-speed", action="store_true",
+                        help="scale the no-load speed ws with the stall torque Us")
+    sizing.add_argument("--gain-factor", type=float, default=1.25,
+                        help="factor on one joint's motor for the DLCC gained (default 1.25)")
+    sizing.add_argument("--out", help="output folder (default dlcc-out/<scenario>-motor-sizing)")
+    _add_workers(sizing, EXECUTORS)
+    _add_set(sizing)
+    sizing.set_defaults(run=_cmd_motor_sizing)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
     mjcf.add_argument("out", help="output .xml file")
