@@ -320,50 +320,44 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sized_folder(args: argparse.Namespace, suffix: str):
-    """The validated scenario and its checked output folder dlcc-out/<scenario>-<suffix>."""
+def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, compute) -> int:
+    """Run compute(scenario, progress) on the command's scenario, save the result into
+    --out (default dlcc-out/<scenario>-<suffix>, checked first) and print its findings."""
     from dlcc.io.output import check_output_folder, result_folder_name
 
     scenario = _scenario(args)
-    out = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(
+    folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(
         f"{scenario.name}-{suffix}")
-    check_output_folder(out)
-    return scenario, out
-
-
-def _cmd_threshold(args: argparse.Namespace) -> int:
-    from dlcc.analysis.sizing import threshold
-
-    scenario, folder = _sized_folder(args, "threshold")
-    progress = _Progress(f"threshold {args.scenario}")
+    check_output_folder(folder)
+    progress = _Progress(f"{label} {args.scenario}", unit=unit)
     try:
-        result = threshold(scenario, args.path, args.low, args.high, args.payload_kg,
-                           spread=args.spread, tolerance=args.tolerance, progress=progress)
+        result = compute(scenario, progress)
     finally:
         progress.close()
     result.save(folder)
     print(result.describe())
     print(f"  outputs in {folder}/")
     return 0
+
+
+def _cmd_threshold(args: argparse.Namespace) -> int:
+    from dlcc.analysis.sizing import threshold
+
+    return _run_sizing(args, "threshold", "threshold", "sim", lambda scenario, progress: threshold(
+        scenario, args.path, args.low, args.high, args.payload_kg, spread=args.spread,
+        tolerance=args.tolerance, progress=progress))
 
 
 def _cmd_motor_sizing(args: argparse.Namespace) -> int:
     from dlcc.analysis.sizing import motor_sizing
 
     _check_workers(args)
-    scenario, folder = _sized_folder(args, "motor-sizing")
-    progress = _Progress(f"motor sizing {args.scenario}", unit="search")
-    try:
-        result = motor_sizing(scenario, args.target_kg, scale_speed=args.scale_speed,
-                              gain_factor=args.gain_factor, workers=args.workers,
-                              scheduler=args.scheduler, executor=args.executor,
-                              progress=progress)
-    finally:
-        progress.close()
-    result.save(folder)
-    print(result.describe())
-    print(f"  outputs in {folder}/")
-    return 0
+    return _run_sizing(args, "motor-sizing", "motor sizing", "search",
+                       lambda scenario, progress: motor_sizing(
+                           scenario, args.target_kg, scale_speed=args.scale_speed,
+                           gain_factor=args.gain_factor, workers=args.workers,
+                           scheduler=args.scheduler, executor=args.executor,
+                           progress=progress))
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:

@@ -694,9 +694,9 @@ def motor_sizing_figure(result) -> Figure:
     top = 1.35 * max(shown)
     for j, part in zip(joints, result.per_joint, strict=True):
         if part.threshold is None:
-            need.bar(j, top, color="none", edgecolor="0.6", hatch="//")
-            need.text(j, 0.5 * top, "not reachable\nby this joint\nalone", ha="center",
-                      va="center", fontsize=8, backgroundcolor="white")
+            need.bar(j, top, color="none", edgecolor="0.75", hatch="//")
+            need.text(j, 0.95 * top, "not\nalone", ha="center", va="top", fontsize=7,
+                      backgroundcolor="white")
         else:
             need.bar(j, part.threshold, color="tab:blue", alpha=0.8)
             text = (f"<= {part.threshold:.3g}" if part.status == "passes-at-low"
@@ -707,7 +707,7 @@ def motor_sizing_figure(result) -> Figure:
         need.axhline(result.factor, color="tab:red", lw=1.5)
     need.axhline(1.0, color="k", lw=0.8, ls=":")
     handles = [Patch(color="tab:blue", alpha=0.8, label="this joint alone (others nominal)"),
-               Patch(facecolor="none", edgecolor="0.6", hatch="//",
+               Patch(facecolor="none", edgecolor="0.75", hatch="//",
                      label="not reachable by this joint alone"),
                plt.Line2D([], [], marker="D", color="k", ls="none",
                           label="max commanded / available torque (unsaturated run)"),
@@ -720,7 +720,7 @@ def motor_sizing_figure(result) -> Figure:
     need.set_xlabel("joint")
     what = "Us and ws" if result.scale_speed else "Us (ws fixed)"
     need.set_ylabel(f"factor on {what} to carry {result.target_kg:g} kg")
-    need.set_ylim(0.0, top * 1.25)
+    need.set_ylim(0.0, top * 1.6)  # room for the legend above the bars
     need.grid(alpha=0.3, axis="y")
     gains = np.array([np.nan if g is None else g for g in result.dlcc_gain_kg])
     colours = [_BINDING_COLOURS.get(g.limited_by or "", "tab:gray") for g in result.gained]
@@ -729,13 +729,17 @@ def motor_sizing_figure(result) -> Figure:
         gain.text(j, max(np.nan_to_num(value), 0.0), "?" if np.isnan(value) else
                   f"{value:+.3f}", ha="center", va="bottom", fontsize=8)
     nominal = result.nominal.dlcc_kg
-    gain.axhline(result.target_kg - nominal, color="k", ls="--", lw=1)
+    needed = result.target_kg - nominal
+    drawn = needed <= 2.0 * max(np.nanmax(gains, initial=0.0), 0.0)  # else it flattens the bars
+    if drawn:
+        gain.axhline(needed, color="k", ls="--", lw=1)
     gain.axhline(0.0, color="k", lw=0.8)
     handles = [Patch(color=_BINDING_COLOURS.get(name, "tab:gray"),
                      label=_binding_label(name) + " then")
                for name in dict.fromkeys(g.limited_by or "" for g in result.gained)]
-    handles.append(plt.Line2D([], [], color="k", ls="--", lw=1, label=f"needed for the "
-                              f"target: {result.target_kg - nominal:+.3g} kg"))
+    handles.append(plt.Line2D([], [], color="k", ls="--" if drawn else "none", lw=1,
+                              label=f"needed for the target: {needed:+.3g} kg"
+                              + ("" if drawn else " (off scale)")))
     gain.legend(handles=handles, fontsize=7, loc="upper right")
     gain.set_xticks(joints)
     gain.set_xlabel(f"joint whose motor alone is scaled by {result.gain_factor:g}")

@@ -550,9 +550,13 @@ def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool =
     gain_factor. The searches run in parallel (each serially in one worker)."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    # checked here, not in the workers (whose errors would reach us as other exceptions)
     target_kg = check_number("motor_sizing", "target_kg", target_kg, exclusive_minimum=0.0)
     gain_factor = check_number("motor_sizing", "gain_factor", gain_factor,
                                exclusive_minimum=0.0)
+    low = check_number("motor_sizing", "low", low, exclusive_minimum=0.0)
+    high = check_number("motor_sizing", "high", high, exclusive_minimum=low)
+    tolerance = check_number("motor_sizing", "tolerance", tolerance, exclusive_minimum=0.0)
     dof = len(nominal_values(scenario, [STALL])[0])
     search = partial(threshold, scenario, low=low, high=high, payload_kg=target_kg,
                      spread="factor", tolerance=tolerance)
