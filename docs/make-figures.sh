@@ -11,6 +11,10 @@ dlcc plot "$work/torque-ramp" "$work/accuracy-ramp" --out "$work/circle-ramp"
 dlcc animate "$work/accuracy-ramp" --frames 12 --out "$work/arm.gif"
 # docs/tradeoff.png is dlcc-out/paper-circle-torque/tradeoff.png of
 # `dlcc tradeoff paper-circle-torque --workers 2` (about 2.5 min), shrunk the same way.
+# docs/paper-ptp-threshold.png and docs/puma560-motor-sizing.png are threshold.png and
+# motor_sizing.png of the `dlcc threshold paper-ptp ...` and `dlcc motor-sizing puma560-ptp
+# --target-kg 52.9 ...` commands of the README's "Motor sizing and the shortest motion"
+# (about 1 min together), shrunk the same way.
 python - "$work" <<'PY'
 import sys
 from pathlib import Path

@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
-from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator  # noqa: E402
 
 from dlcc.outcomes import RunStatus  # noqa: E402
 
@@ -668,6 +668,7 @@ def threshold_figure(result) -> Figure:
             ax.axvline(result.threshold, color="tab:green", lw=1.2, ls="--")
         bottom.plot([], [], "--", color="tab:green", label=f"threshold {result.threshold:.4g}")
     bottom.set_ylabel("evaluation (in order)")
+    bottom.yaxis.set_major_locator(MaxNLocator(integer=True))
     bottom.invert_yaxis()
     bottom.grid(alpha=0.3)
     bottom.legend(fontsize=8)
