@@ -118,7 +118,7 @@ class ThresholdResult:
     error_bound_m: float  # the base scenario's (m)
     status: ThresholdStatus
     threshold: float | None  # the smallest passing value found (None: none passes)
-    below: float | None  # the largest failing value under it (FOUND: threshold - tolerance)
+    below: float | None  # the largest failing value under it (FOUND: within tolerance)
     evaluations: tuple[ThresholdPoint, ...]  # in the order they were computed
     non_monotonic_notes: tuple[str, ...] = ()
 
@@ -236,11 +236,11 @@ def _save(folder: str | Path, stem: str, record: dict, plot: Callable) -> list[P
 
 
 def _apply(spread: str, nominal, number: float):
-    """The value a number sets at a path of this nominal value (TOML-like: lists)."""
-    if spread == "value":
-        return float(number)
-    scaled = np.asarray(nominal, float) * number
-    return scaled.tolist() if scaled.ndim else float(scaled)
+    """The value a number sets at a path of this nominal value (TOML-like: an array path
+    gets an array of its shape): the number itself, or times the nominal value."""
+    nominal = np.asarray(nominal, float)
+    value = np.full(nominal.shape, float(number)) if spread == "value" else nominal * number
+    return value.tolist() if value.ndim else float(value)
 
 
 def nominal_values(scenario: Scenario, paths: Sequence[str]) -> tuple:
