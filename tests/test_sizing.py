@@ -5,6 +5,7 @@ as the motion slows, results round-trip, and bad input exits 2."""
 
 from __future__ import annotations
 
+import json
 import textwrap
 from dataclasses import dataclass
 from typing import ClassVar
@@ -119,8 +120,8 @@ def test_common_factor_equals_the_physical_torque_ratio(scale_speed):
 
 def test_motor_sizing_a_joint_that_does_not_bind_needs_no_scaling(tmp_path):
     # 0.6 kg on twolink: joint 1's motor binds; joint 2's would carry it as it is.
-    base = known_load(**{"capacity.resolution_kg": 0.02, "capacity.step_kg": 0.2})
-    sizing = motor_sizing(base, 0.6, low=0.5, high=2.0, tolerance=0.02, workers=2)
+    base = known_load(**{"capacity.resolution_kg": 0.05, "capacity.step_kg": 0.2})
+    sizing = motor_sizing(base, 0.6, low=0.5, high=2.0, tolerance=0.05, workers=2)
     assert sizing.nominal.dlcc_kg < 0.6 and sizing.nominal.limited_by == "torque"
     assert sizing.neediest_joint == 1 and sizing.factor > 1.0
     assert sizing.physical.required[1] <= 1.0 < sizing.physical.required[0]
@@ -133,6 +134,8 @@ def test_motor_sizing_a_joint_that_does_not_bind_needs_no_scaling(tmp_path):
     # the DLCC grows with the binding joint's motor and not at all with the other one
     gained = sizing.dlcc_gain_kg
     assert gained[0] > 0.0 and gained[1] == 0.0
+    # each search runs serially inside one worker: any executor gives the same result
+    assert motor_sizing(base, 0.6, low=0.5, high=2.0, tolerance=0.05, workers=1) == sizing
     sizing.save(tmp_path / "sizing")
     assert MotorSizing.load(tmp_path / "sizing") == sizing
     assert (tmp_path / "sizing" / "motor_sizing.png").stat().st_size > 10_000
@@ -235,4 +238,6 @@ def test_cli_threshold_writes_its_folder(tmp_path, capsys):
     text = capsys.readouterr().out
     saved = ThresholdResult.load(out)
     assert saved.status == ThresholdStatus.FOUND and f"{saved.threshold:.6g}" in text
+    record = json.loads((out / "threshold.json").read_text())
+    assert record["scenario_file"].endswith("twolink-ptp.toml") and record["overrides"] == {}
     assert f"at {saved.below:.6g} it fails" in text

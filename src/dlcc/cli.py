@@ -335,6 +335,7 @@ def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, co
     finally:
         progress.close()
     result.save(folder)
+    _record_overrides(folder / f"{suffix.replace('-', '_')}.json", scenario)
     print(result.describe())
     print(f"  outputs in {folder}/")
     return 0
