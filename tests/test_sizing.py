@@ -13,6 +13,7 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
+from dlcc.analysis.capacity_search import capacity
 from dlcc.analysis.evaluation import evaluate
 from dlcc.analysis.sizing import (
     REFUSED,
@@ -56,6 +57,8 @@ def test_threshold_passes_and_one_tolerance_below_fails():
     assert passes_everything(at, 0.6)
     assert not passes_everything(under, 0.6)
     assert found.limit.binding == "torque"
+    # "0.6 kg passes" stands for "the DLCC reaches 0.6 kg": the DLCC searches agree
+    assert capacity(at).dlcc_kg >= 0.6 > capacity(under).dlcc_kg
 
 
 def test_a_refused_duration_counts_as_failing_with_its_reason():

@@ -483,12 +483,19 @@ class MotorSizing:
         physical = ", ".join(f"{v:.3f}" for v in self.physical.required)
         gains = ", ".join("?" if g is None else f"{g:+.3f}" for g in self.dlcc_gain_kg)
         base = self.nominal
+        searches = [("nominal motors", base), *((f"joint {j}'s motor x {self.gain_factor:g}", g)
+                                               for j, g in enumerate(self.gained, start=1))]
+        notes = "".join(f" Warning: with the {what} the capacity is not monotone in the "
+                        "payload, so a passing target need not mean a DLCC above it."
+                        for what, search in searches if search.non_monotonic)
+        notes += "".join(f" Warning: {n}." for r in (self.common, *self.per_joint)
+                         for n in r.non_monotonic_notes)
         return (f"{self.scenario}, target {self.target_kg:g} kg (nominal DLCC "
                 f"{base.dlcc_kg:.3f} kg, {base.limited_by or 'above the ceiling'}): {head}. "
                 f"Factor per joint alone (others nominal): {'; '.join(alone)}. Physically "
                 f"derived per joint (commanded over available torque, unsaturated run"
                 f"{', SATURATED' if self.physical.saturated else ''}): {physical}. DLCC "
-                f"gained per joint with its motor x {self.gain_factor:g}: {gains} kg.")
+                f"gained per joint with its motor x {self.gain_factor:g}: {gains} kg.{notes}")
 
     def plot(self):
         """Bar chart per joint: required factors and the DLCC gained (dlcc.plots)."""
