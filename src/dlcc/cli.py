@@ -356,9 +356,10 @@ def _cmd_motor_sizing(args: argparse.Namespace) -> int:
     return _run_sizing(args, "motor-sizing", "motor sizing", "search",
                        lambda scenario, progress: motor_sizing(
                            scenario, args.target_kg, scale_speed=args.scale_speed,
-                           gain_factor=args.gain_factor, workers=args.workers,
-                           scheduler=args.scheduler, executor=args.executor,
-                           progress=progress))
+                           workers=args.workers, scheduler=args.scheduler,
+                           executor=args.executor, progress=progress,
+                           **({} if args.gain_factor is None  # motor_sizing's default
+                              else {"gain_factor": args.gain_factor})))
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
@@ -551,7 +552,7 @@ def build_parser() -> argparse.ArgumentParser:
     sizing.add_argument("--target-kg", type=float, required=True, help="target payload (kg)")
     sizing.add_argument("--scale-speed", action="store_true",
                         help="scale the no-load speed ws with the stall torque Us")
-    sizing.add_argument("--gain-factor", type=float, default=1.25,
+    sizing.add_argument("--gain-factor", type=float,
                         help="factor on one joint's motor for the DLCC gained (default 1.25)")
     sizing.add_argument("--out", help="output folder (default dlcc-out/<scenario>-motor-sizing)")
     _add_workers(sizing, EXECUTORS)
