@@ -215,3 +215,21 @@ def test_a_closed_port_fails_at_once_and_bad_timeouts_are_refused(monkeypatch):
         with pytest.raises(InputError) as caught:
             DaskExecutor(f"tcp://127.0.0.1:{port}")
         assert caught.value.field == "DLCC_CONNECT_TIMEOUT_S"
+
+
+def _refuse(value):
+    from dlcc.errors import InputError
+
+    raise InputError("worker.toml", "links[1].mass", value, "must be >= 0.0")
+
+
+def test_an_input_error_in_a_worker_process_arrives_whole():
+    from dlcc.analysis.executors import ProcessExecutor
+    from dlcc.errors import InputError
+
+    with ProcessExecutor(2) as pool, pytest.raises(InputError) as caught:
+        pool.map(_refuse, [-1.0])
+    error = caught.value
+    assert (error.source, error.field, error.value, error.rule) == (
+        "worker.toml", "links[1].mass", -1.0, "must be >= 0.0")
+    assert str(error) == str(InputError("worker.toml", "links[1].mass", -1.0, "must be >= 0.0"))

@@ -19,7 +19,6 @@ from dlcc.analysis.sizing import (
     REFUSED,
     MotorSizing,
     ThresholdResult,
-    ThresholdStatus,
     motor_sizing,
     threshold,
     unsaturated_run,
@@ -27,6 +26,7 @@ from dlcc.analysis.sizing import (
 from dlcc.analysis.study import run_study
 from dlcc.cli import main
 from dlcc.errors import InputError
+from dlcc.outcomes import ThresholdStatus
 from dlcc.simulation.constraints import Check
 from dlcc.simulation.runner import prepare, run
 from dlcc.simulation.scenario import load_scenario

@@ -14,6 +14,10 @@ class InputError(ValueError):
         super().__init__(f"{_clip(self.source, 200)}: field '{_clip(field, 200)}' = "
                          f"{_clip(repr(value), 120)}: {rule}")
 
+    def __reduce__(self):
+        # rebuilt from its four parts, so it crosses process and Dask boundaries intact
+        return InputError, (self.source, self.field, self.value, self.rule)
+
 
 def _clip(text: str, length: int) -> str:
     """text shortened to length characters (a 5000-character name stays readable)."""

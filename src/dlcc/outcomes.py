@@ -40,3 +40,12 @@ class StudyStatus(StrEnum):
 
     COMPLETE = "complete"
     INTERRUPTED = "interrupted"  # Ctrl-C: the finished points are kept
+
+
+class ThresholdStatus(StrEnum):
+    """How a threshold search ended."""
+
+    FOUND = "found"  # passes at the threshold, fails one tolerance below
+    PASSES_AT_LOW = "passes-at-low"  # passes over the whole interval: threshold <= low
+    FAILS_AT_HIGH = "fails-at-high"  # fails even at high
+    INVALID = "invalid"  # the scenario is refused at high: no passing value to find

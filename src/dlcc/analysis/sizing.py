@@ -23,7 +23,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
-from enum import StrEnum
 from functools import partial
 from pathlib import Path
 
@@ -32,9 +31,10 @@ import numpy as np
 from dlcc.analysis.capacity_search import CapacityResult, scenario_capacity
 from dlcc.analysis.evaluation import Evaluation, evaluate, prepared_for
 from dlcc.analysis.executors import SerialExecutor, make_executor
-from dlcc.analysis.study_spec import _Tables
+from dlcc.analysis.study_spec import ParameterTables
 from dlcc.control.motors import MotorLimits
 from dlcc.errors import InputError, UnreachableError
+from dlcc.outcomes import ThresholdStatus
 from dlcc.records import json_float
 from dlcc.schema import check_number
 from dlcc.simulation.constraints import Constraint
@@ -46,15 +46,6 @@ REFUSED = "refused"  # the binding "constraint" of a value whose scenario is ref
 DEFAULT_STEPS = 1000  # default tolerance: the search interval / this
 UNSATURATED_FACTOR = 1000.0  # Us x this: motors that never saturate (physical cross-check)
 STALL, SPEED = "robot.motors.stall_torque", "robot.motors.no_load_speed"
-
-
-class ThresholdStatus(StrEnum):
-    """How a threshold search ended."""
-
-    FOUND = "found"  # passes at the threshold, fails one tolerance below
-    PASSES_AT_LOW = "passes-at-low"  # passes over the whole interval: threshold <= low
-    FAILS_AT_HIGH = "fails-at-high"  # fails even at high
-    INVALID = "invalid"  # the scenario is refused at high: no passing value to find
 
 
 @dataclass(frozen=True)
@@ -246,7 +237,7 @@ def _apply(spread: str, nominal, number: float):
 def nominal_values(scenario: Scenario, paths: Sequence[str]) -> tuple:
     """The scenario's (and its robot file's) values at dotted paths; InputError naming the
     valid paths most like one the files do not hold."""
-    tables = _Tables(scenario.file, scenario.overrides, scenario.file)
+    tables = ParameterTables(scenario.file, scenario.overrides, scenario.file)
     found = []
     for path in paths:
         value = tables.value(path)

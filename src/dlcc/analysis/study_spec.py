@@ -227,7 +227,7 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         raise InputError(source, f"set ({exc.field})", exc.value,
                          f"the base scenario {scenario} refuses it: {exc.rule}") from None
     kind = root.string("type", choices=KINDS)
-    tables = _Tables(scenario, fixed, str(source))
+    tables = ParameterTables(scenario, fixed, str(source))
     mc = root.sub("monte_carlo", required=kind == "monte-carlo")
     sens = root.sub("sensitivity", required=False)
     for key, table, owner in (("monte_carlo", mc, "monte-carlo"),
@@ -280,9 +280,9 @@ def _flatten_set(table: dict, prefix: str = "") -> dict[str, Any]:
     return flat
 
 
-class _Tables:
-    """The raw tables of the base scenario and its robot file (with [set] applied), for
-    nominal values and for suggesting valid paths."""
+class ParameterTables:
+    """The raw tables of a scenario file and its robot file (with overrides applied): the
+    nominal value at a dotted path, and the valid paths nearest a misspelled one."""
 
     def __init__(self, scenario: str, fixed: Mapping[str, Any], source: str):
         own = {k: v for k, v in fixed.items() if not k.startswith(ROBOT_PREFIX)}
@@ -348,7 +348,7 @@ def _numeric(value: Any) -> bool:
     return is_number(value)
 
 
-def _parameters(table: Table, index: int, kind: str, tables: _Tables) -> list[Parameter]:
+def _parameters(table: Table, index: int, kind: str, tables: ParameterTables) -> list[Parameter]:
     """The parameters of one [[parameters]] entry ("[*]" in its path expands to one per row)."""
     raw = table.raw("path")
     paths = [raw] if isinstance(raw, str) else raw
@@ -373,7 +373,7 @@ def _parameters(table: Table, index: int, kind: str, tables: _Tables) -> list[Pa
     return parameters
 
 
-def _parameter(table: Table, kind: str, tables: _Tables, paths: tuple[str, ...],
+def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[str, ...],
                name: str) -> Parameter:
     for path in paths:
         split_path(path.removeprefix(ROBOT_PREFIX), tables.source)  # malformed: refused here
@@ -460,7 +460,7 @@ def _grid_values(table: Table) -> tuple[float, ...]:
     return tuple(float(v) for v in np.linspace(start, stop, count))
 
 
-def _check_path_accepted(table: Table, tables: _Tables, paths: tuple[str, ...]) -> None:
+def _check_path_accepted(table: Table, tables: ParameterTables, paths: tuple[str, ...]) -> None:
     """A path the files do not hold must at least be one the scenario loader accepts."""
     probe = {"values": None}
     try:
