@@ -404,3 +404,31 @@ def test_readme_example_is_the_bundled_file():
                  if 'name = "seed6r-wrist-gains"' in block)
     bundled = tomllib.loads(resolve_study_path("seed6r-wrist-gains").read_text())
     assert tomllib.loads(shown) == bundled
+
+
+def test_motor_sizing_study_is_the_sizing_of_its_scenario(tmp_path):
+    from dlcc.analysis.sizing import MotorSizing, motor_sizing
+    from dlcc.simulation.scenario import load_scenario
+
+    path = write_study(tmp_path, """
+        name = "twolink-motors"
+        scenario = "twolink-ptp"
+        type = "motor-sizing"
+        [set]
+        "controller.model_payload" = "true"
+        "capacity.resolution_kg" = 0.01
+        [motor_sizing]
+        target_kg = 0.6
+        tolerance = 0.02
+        """)
+    result = run_study(path, out=tmp_path / "out")
+    direct = motor_sizing(load_scenario("twolink-ptp", {
+        "controller.model_payload": "true", "capacity.resolution_kg": 0.01}), 0.6,
+        tolerance=0.02)
+    assert result == direct and MotorSizing.load(tmp_path / "out") == result
+    with pytest.raises(InputError, match="resume"):
+        run_study(path, out=tmp_path / "out", resume=True)
+    with pytest.raises(InputError) as caught:
+        load_study(write_study(tmp_path, path.read_text() + "\n[[parameters]]\npath = "
+                               '"payload_kg"\nvalues = [1.0]\n'))
+    assert caught.value.field == "parameters"

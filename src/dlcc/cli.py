@@ -311,13 +311,17 @@ def _cmd_study(args: argparse.Namespace) -> int:
     _check_workers(args)
     spec = load_study(args.study)
     folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(spec.name)
-    progress = _Progress(f"study {spec.name}", unit="point")
+    progress = _Progress(f"study {spec.name}",
+                         unit="search" if spec.kind == "motor-sizing" else "point")
     try:
         result = run_study(spec, workers=args.workers, scheduler=args.scheduler,
                            executor=args.executor, out=folder, resume=args.resume,
                            progress=progress)
     finally:
         progress.close()
+    if spec.kind == "motor-sizing":
+        print(f"{spec.name}: {result.describe()}\n  outputs in {folder}/")
+        return 0
     if result.status == StudyStatus.INTERRUPTED:
         print(f"{spec.name}: interrupted; {len(result.points)} of {spec.point_count} points "
               f"kept in {folder}/ (dlcc study {args.study} --out {folder} --resume continues)")

@@ -25,6 +25,7 @@ import numpy as np
 from dlcc.analysis.capacity_search import scenario_capacity
 from dlcc.analysis.evaluation import evaluate, prepared_for
 from dlcc.analysis.executors import SerialExecutor, make_executor
+from dlcc.analysis.sizing import MotorSizing, motor_sizing
 from dlcc.analysis.study_spec import (
     StudyPoint,
     StudySpec,
@@ -314,10 +315,11 @@ def _items(spec: StudySpec) -> list[StudyPoint | int]:
 def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | None = None,
               executor: str = "processes", out: str | Path | None = None, resume: bool = False,
               progress: Callable[[int, int], None] | None = None,
-              constraints: Sequence[Constraint] | None = None) -> StudyResult:
+              constraints: Sequence[Constraint] | None = None) -> StudyResult | MotorSizing:
     """Compute a study (spec, bundled name or file) on local processes or threads, or Dask.
 
     `progress(done, total)` counts the points this call computes (the nominal among them).
+    A motor-sizing study returns its dlcc.analysis.sizing.MotorSizing instead.
 
     With `out`, every finished point is appended to out/points.csv at once and the complete
     result written there at the end; `resume` continues the study already in out (its spec
@@ -326,6 +328,8 @@ def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | N
     """
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
+    if spec.kind == "motor-sizing":
+        return _motor_sizing(spec, workers, scheduler, executor, out, resume, progress)
     if resume and out is None:
         raise InputError("study", "resume", True, "needs an output folder to resume from")
     names = tuple(c.name for c in constraints) if constraints else ("error", "torque")
@@ -356,6 +360,19 @@ def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | N
                          points=tuple(done[i] for i in sorted(done)), constraint_names=names)
     if log is not None:
         log.close(result)
+    return result
+
+
+def _motor_sizing(spec: StudySpec, workers: int, scheduler: str | None, executor: str,
+                  out: str | Path | None, resume: bool, progress) -> MotorSizing:
+    """A motor-sizing study: one answer (written to out), not a table of points."""
+    if resume:
+        raise InputError(spec.file, "type", spec.kind, "a motor-sizing study is one answer of "
+                         "a few dozen simulations; run it again instead of --resume")
+    result = motor_sizing(spec.base_scenario(), workers=workers, scheduler=scheduler,
+                          executor=executor, progress=progress, **spec.sizing)
+    if out is not None:
+        result.save(out)
     return result
 
 

@@ -8,7 +8,9 @@ every row: `robot.links[*].mass` is one parameter per link). Three kinds of stud
 
 - grid: every combination of the listed values (full factorial, the last parameter fastest);
 - monte-carlo: N seeded samples, each parameter drawn from its distribution;
-- sensitivity: one parameter at a time at its low and high value, the others nominal.
+- sensitivity: one parameter at a time at its low and high value, the others nominal;
+- motor-sizing: no parameters; `[motor_sizing]` (target_kg, scale_speed, gain_factor, low,
+  high, tolerance) for dlcc.analysis.sizing.motor_sizing on the base scenario.
 
 A parameter's numbers mean, by its `spread`: "value" (the value itself), "factor" (times the
 nominal value in the file) or "offset" (added to it). Vector and matrix parameters (a
@@ -46,7 +48,7 @@ from dlcc.schema import (
 )
 from dlcc.simulation.scenario import ROBOT_PREFIX, load_scenario, resolve_scenario_path
 
-KINDS = ("grid", "monte-carlo", "sensitivity")
+KINDS = ("grid", "monte-carlo", "sensitivity", "motor-sizing")
 COMPUTES = ("capacity", "simulation")  # a DLCC search per point, or one simulation's metrics
 SPREADS = ("value", "factor", "offset")
 DISTRIBUTIONS = ("uniform", "normal")
@@ -122,6 +124,7 @@ class StudySpec:
     invalid: str = "redraw"
     max_redraws: int = 100
     change: float = 0.1  # sensitivity: default relative change (factor 1 -/+ change)
+    sizing: dict[str, Any] = field(default_factory=dict)  # motor-sizing: its arguments
     # a point whose motion starts or ends where cond(J) exceeds this is marked singular
     singularity_condition: float | None = None
     file: str = "<memory>"
@@ -137,6 +140,8 @@ class StudySpec:
             return int(np.prod([len(p.values) for p in self.parameters]))
         if self.kind == "monte-carlo":
             return self.samples
+        if self.kind == "motor-sizing":
+            return 0  # one answer, not points
         return 2 * len(self.parameters)
 
     def columns(self) -> list[str]:
@@ -150,7 +155,8 @@ class StudySpec:
             "compute": self.compute, "scenario": self.scenario, "set": dict(self.fixed),
             "samples": self.samples, "seed": self.seed, "invalid": self.invalid,
             "max_redraws": self.max_redraws, "change": self.change,
-            "singularity_condition": self.singularity_condition, "file": self.file,
+            "singularity_condition": self.singularity_condition, "sizing": dict(self.sizing),
+            "file": self.file,
             "parameters": [{
                 "name": p.name, "paths": list(p.paths), "spread": p.spread,
                 "nominal": None if p.nominal is None else p.nominal.tolist(),
@@ -173,7 +179,7 @@ class StudySpec:
                    fixed=dict(data["set"]), samples=data["samples"], seed=data["seed"],
                    invalid=data["invalid"], max_redraws=data["max_redraws"],
                    change=data["change"], singularity_condition=data["singularity_condition"],
-                   file=data["file"])
+                   sizing=dict(data.get("sizing", {})), file=data["file"])
 
 
 @dataclass(frozen=True)
@@ -235,6 +241,8 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         if table is not None and kind != owner:
             raise root.error(key, table.data, f'belongs to type = "{owner}" studies')
     change = (sens.number("change", 0.1, exclusive_minimum=0.0) if sens is not None else 0.1)
+    if kind == "motor-sizing":
+        return _motor_sizing_study(root, name, scenario, fixed, source)
     spec = StudySpec(
         name=name, description=root.string("description", ""), kind=kind,
         compute=root.string("compute", "capacity", COMPUTES), scenario=scenario,
@@ -265,6 +273,24 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         twice = next(n for n in names if names.count(n) > 1)
         raise root.error("parameters", twice, "two parameters have this name; give each a "
                          "distinct name")
+    return spec
+
+
+def _motor_sizing_study(root: Table, name: str, scenario: str, fixed: dict[str, Any],
+                        source: str | Path) -> StudySpec:
+    """A motor-sizing study: the arguments of dlcc.analysis.sizing.motor_sizing."""
+    table = root.sub("motor_sizing")
+    low = table.number("low", 0.1, exclusive_minimum=0.0)
+    sizing = {"target_kg": table.number("target_kg", exclusive_minimum=0.0),
+              "scale_speed": table.boolean("scale_speed", False),
+              "gain_factor": table.number("gain_factor", 1.25, exclusive_minimum=0.0),
+              "low": low, "high": table.number("high", 10.0, exclusive_minimum=low),
+              "tolerance": table.number("tolerance", 0.005, exclusive_minimum=0.0)}
+    table.finish()
+    spec = StudySpec(name=name, description=root.string("description", ""),
+                     kind="motor-sizing", compute="capacity", scenario=scenario, parameters=(),
+                     fixed=fixed, sizing=sizing, file=str(source))
+    root.finish()
     return spec
 
 
