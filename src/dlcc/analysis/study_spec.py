@@ -486,15 +486,20 @@ def _grid_values(table: Table) -> tuple[float, ...]:
     return tuple(float(v) for v in np.linspace(start, stop, count))
 
 
+# what the loaders say about a path that names nothing (as opposed to a bad value there)
+_PATH_REFUSALS = ("unknown key", "has no row", "is not a table", "names no existing element")
+
+
 def _check_path_accepted(table: Table, tables: ParameterTables, paths: tuple[str, ...]) -> None:
-    """A path the files do not hold must at least be one the scenario loader accepts."""
-    probe = {"values": None}
+    """A path the files do not hold must at least be one the scenario loader accepts (tried
+    with the parameter's first number; a bad number there is the point's own outcome)."""
+    first = next((table.data[k] for k in ("values", "start", "low", "mean") if k in table.data),
+                 None)
+    first = first[0] if isinstance(first, list) and first else first
     try:
-        sample = table.data.get("values", [table.data.get("start", table.data.get("low"))])
-        probe = {p: sample[0] if isinstance(sample, list) and sample else sample for p in paths}
-        load_scenario(tables.scenario_name, probe)
+        load_scenario(tables.scenario_name, {p: first for p in paths})
     except InputError as exc:
-        if "unknown key" in exc.rule or "has no row" in exc.rule or "is not a table" in exc.rule:
+        if any(text in exc.rule for text in _PATH_REFUSALS):
             raise table.error("path", paths[0], f"names no parameter of scenario "
                               f"{tables.scenario_name} or its robot; valid paths are like: "
                               f"{tables.nearest(paths[0])}") from None
