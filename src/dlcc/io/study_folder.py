@@ -5,14 +5,17 @@ points.csv has one row per point, the nominal scenario first (index -1).
 While a study runs its folder is live: study.json records the spec (status "running"),
 points.csv gains one complete line per finished point, written with a single append (a run
 killed mid-write leaves at most a partial last line, which resuming drops), and the manifest
-says the folder is incomplete. At the end (finished or Ctrl-C) points.csv is rewritten in index
-order, study.json gets the summary, the figure is drawn and the manifest is completed, each
-file atomically. Numbers are written with repr (exact round trip); empty cells are None.
+says the folder is incomplete; study.json also records the SHA-256 of the scenario and robot
+files, so resuming after either changed is refused. At the end (finished or Ctrl-C)
+points.csv is rewritten in index order, study.json gets the summary, the figure is drawn and
+the manifest is completed, each file atomically. Numbers are written with repr (exact round
+trip); empty cells are None.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import os
@@ -31,7 +34,9 @@ from dlcc.io.output import (
     write_json,
 )
 from dlcc.io.rundir import read_result_json
+from dlcc.model.description import resolve_robot_path
 from dlcc.outcomes import PointStatus, StudyStatus
+from dlcc.simulation.scenario import resolve_scenario_path
 
 STUDY_JSON, POINTS_CSV, FIGURE = "study.json", "points.csv", "study.png"
 _FIXED = ("index", "status", "attempts", "varied")
@@ -134,6 +139,12 @@ class StudyLog:
                                  "the study file differs from the one this folder was "
                                  "started with; resume with that file, or start anew "
                                  "in another folder")
+            changed = [name for name, digest in _inputs(spec).items()
+                       if recorded.get("inputs", {}).get(name) != digest]
+            if changed:
+                raise InputError(summary, "inputs", changed[0], "this file changed since the "
+                                 "study started, so its finished points no longer describe "
+                                 "it; start anew in another folder")
             self.finished = _read_points(points, spec, self.names)
             self._rewrite_points()  # drops a partial last line before appending again
         else:
@@ -158,7 +169,7 @@ class StudyLog:
     def _write_json(self, status: StudyStatus, result: StudyResult | None,
                     running: bool = False) -> None:
         record = {"spec": self.spec.as_dict(), "status": "running" if running else status.value,
-                  "constraints": list(self.names)}
+                  "constraints": list(self.names), "inputs": _inputs(self.spec)}
         if result is not None:
             record["nominal"] = None if result.nominal is None else _point_dict(result.nominal)
             record["summary"] = result.summary()
@@ -186,6 +197,13 @@ class StudyLog:
         if result.status == StudyStatus.COMPLETE:
             _write_figure(self.out / FIGURE, result)
             self._manifest(True)
+
+
+def _inputs(spec: StudySpec) -> dict[str, str]:
+    """SHA-256 of the files a study reads besides itself: its scenario and robot files."""
+    robot = resolve_robot_path(spec.base_scenario().robot)
+    return {str(path): hashlib.sha256(path.read_bytes()).hexdigest()
+            for path in (resolve_scenario_path(spec.scenario), robot)}
 
 
 def _point_dict(point: PointResult) -> dict:
