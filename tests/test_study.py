@@ -269,7 +269,8 @@ def test_result_round_trips_through_its_folder(tmp_path):
 @pytest.mark.parametrize("name", sorted(bundled_studies()))
 def test_bundled_studies_load(name):
     spec = load_study(name)
-    assert spec.point_count >= 1 and spec.description
+    assert spec.description
+    assert spec.point_count >= 1 if spec.kind != "motor-sizing" else spec.sizing["target_kg"] > 0
 
 
 @pytest.mark.parametrize(("body", "field", "says"), [
