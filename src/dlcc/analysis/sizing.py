@@ -31,7 +31,7 @@ import numpy as np
 from dlcc.analysis.capacity_search import CapacityResult, scenario_capacity
 from dlcc.analysis.evaluation import Evaluation, evaluate, prepared_for
 from dlcc.analysis.executors import SerialExecutor, make_executor
-from dlcc.analysis.study_spec import ParameterTables
+from dlcc.analysis.study_spec import ParameterTables, apply_spread
 from dlcc.control.motors import MotorLimits
 from dlcc.errors import InputError, UnreachableError
 from dlcc.outcomes import ThresholdStatus
@@ -227,11 +227,8 @@ def _save(folder: str | Path, stem: str, record: dict, plot: Callable) -> list[P
 
 
 def _apply(spread: str, nominal, number: float):
-    """The value a number sets at a path of this nominal value (TOML-like: an array path
-    gets an array of its shape): the number itself, or times the nominal value."""
-    nominal = np.asarray(nominal, float)
-    value = np.full(nominal.shape, float(number)) if spread == "value" else nominal * number
-    return value.tolist() if value.ndim else float(value)
+    """The value a number sets at a path of this nominal value (as studies apply it)."""
+    return apply_spread(spread, np.asarray(nominal, float), float(number))
 
 
 def nominal_values(scenario: Scenario, paths: Sequence[str]) -> tuple:

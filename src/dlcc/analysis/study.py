@@ -13,7 +13,6 @@ each outcome is appended to points.csv at once and `resume` skips the points alr
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
@@ -42,6 +41,9 @@ from dlcc.simulation.scenario import load_scenario
 
 NOMINAL_INDEX = -1  # the base scenario itself, computed with the points
 QUANTILES = (0.05, 0.50, 0.95)
+# the outcomes that carry measures to summarise (a capacity, or a run that ended)
+COMPUTED = frozenset({PointStatus.FOUND, PointStatus.ZERO, PointStatus.ABOVE_CEILING,
+                      PointStatus.OK, PointStatus.DIVERGED})
 _SEARCH_STATUS = {SearchStatus.FOUND: PointStatus.FOUND, SearchStatus.ZERO: PointStatus.ZERO,
                   SearchStatus.ABOVE_CEILING: PointStatus.ABOVE_CEILING}
 
@@ -72,8 +74,7 @@ class PointResult:
     @property
     def computed(self) -> bool:
         """Whether the point has a result to summarise (a capacity, or a finished run)."""
-        return self.status in (PointStatus.FOUND, PointStatus.ZERO, PointStatus.ABOVE_CEILING,
-                               PointStatus.OK, PointStatus.DIVERGED)
+        return self.status in COMPUTED
 
 
 def compute_point(spec: StudySpec, constraints: Sequence[Constraint] | None,
@@ -123,8 +124,8 @@ def compute_point(spec: StudySpec, constraints: Sequence[Constraint] | None,
 
 def _near_singularity(scenario, threshold: float) -> str:
     """Why the motion's start or goal is near a singularity (cond(J) > threshold), or ""."""
-    trajectory = prepared_for(scenario).trajectory
-    robot = prepared_for(scenario).robot
+    prepared = prepared_for(scenario)
+    trajectory, robot = prepared.trajectory, prepared.robot
     if not isinstance(trajectory, PointToPoint):
         return ""  # a circle checks its own path (CircleSpec.singularity_condition)
     for end, q in (("start", trajectory.q_start), ("goal", trajectory.q_goal)):
@@ -162,14 +163,8 @@ def _failed(point: StudyPoint, status: PointStatus, reason: str, attempts: int) 
 
 def nominal_point(spec: StudySpec) -> StudyPoint:
     """The base scenario as a point (numbers: each parameter's neutral value)."""
-    numbers = []
-    for parameter in spec.parameters:
-        neutral = {"factor": 1.0, "offset": 0.0}.get(parameter.spread)
-        if neutral is None:
-            neutral = (float(parameter.nominal) if parameter.nominal is not None
-                       and parameter.nominal.ndim == 0 else math.nan)
-        numbers += [neutral] * len(parameter.columns())
-    return StudyPoint(index=NOMINAL_INDEX, numbers=tuple(numbers), overrides={})
+    numbers = tuple(p.neutral for p in spec.parameters for _ in p.columns())
+    return StudyPoint(index=NOMINAL_INDEX, numbers=numbers, overrides={})
 
 
 @dataclass(frozen=True)

@@ -58,6 +58,25 @@ MAX_POINTS = 100_000
 MAX_PARAMETERS = 1000
 MAX_REDRAWS = 1000
 MAX_NEAREST = 4  # valid paths suggested for a misspelled one
+NEUTRAL = {"factor": 1.0, "offset": 0.0}  # the number that leaves the nominal value as filed
+
+
+def apply_spread(spread: str, nominal: np.ndarray | None, number: float | np.ndarray,
+                 base: Any = None, direction: np.ndarray | None = None) -> Any:
+    """The value a number sets at a path holding `nominal` (a TOML-like value): the number
+    itself (spread "value", spread over an array's shape), times the nominal ("factor"), or
+    added to it ("offset", along `direction` for a vector; to `base` when another offset
+    already moved the path)."""
+    if spread == "value":
+        if nominal is not None and nominal.ndim > 0:
+            return np.broadcast_to(np.asarray(number, float), nominal.shape).tolist()
+        return number.tolist() if isinstance(number, np.ndarray) else number
+    if spread == "factor":
+        value = nominal * number
+    else:
+        start = nominal if base is None else np.asarray(base, float)
+        value = start + (number if direction is None else number * direction)
+    return value.tolist() if value.ndim > 0 else float(value)
 
 
 @dataclass(frozen=True)
@@ -91,20 +110,20 @@ class Parameter:
         return [self.name + "".join(f"[{i}]" for i in index)
                 for index in np.ndindex(self.nominal.shape)]
 
+    @property
+    def neutral(self) -> float:
+        """The number that leaves the file's value as it is (NaN: a "value" spread on an
+        array, which no single number names)."""
+        if self.spread in NEUTRAL:
+            return NEUTRAL[self.spread]
+        if self.nominal is not None and self.nominal.ndim == 0:
+            return float(self.nominal)
+        return float("nan")
+
     def apply(self, number: float | np.ndarray, base: Any = None) -> Any:
         """The value set at the paths for this parameter's number (a TOML-like value); an
         offset adds to `base` when another offset parameter already moved the same path."""
-        if self.spread == "value":
-            if self.nominal is not None and self.nominal.ndim > 0:
-                return np.broadcast_to(np.asarray(number, float), self.nominal.shape).tolist()
-            return number.tolist() if isinstance(number, np.ndarray) else number
-        if self.spread == "factor":
-            value = self.nominal * number
-        else:
-            start = self.nominal if base is None else np.asarray(base, float)
-            step = number if self.direction is None else number * self.direction
-            value = start + step
-        return value.tolist() if value.ndim > 0 else float(value)
+        return apply_spread(self.spread, self.nominal, number, base, self.direction)
 
 
 @dataclass(frozen=True)
@@ -439,13 +458,11 @@ def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[st
             if not low < high:
                 raise table.error("high", high, f"must be > low = {low}")
         else:
-            default_mean = {"factor": 1.0, "offset": 0.0}.get(spread, ...)
-            mean = table.number("mean", default_mean)
+            mean = table.number("mean", NEUTRAL.get(spread, ...))
             std = table.number("std", exclusive_minimum=0.0)
     else:
-        default_change = None
-        low = table.number("low", default_change) if table.has("low") else None
-        high = table.number("high", default_change) if table.has("high") else None
+        low = table.number("low") if table.has("low") else None
+        high = table.number("high") if table.has("high") else None
         if (low is None) != (high is None):
             raise table.error("low" if low is None else "high", None,
                               "give both low and high, or neither (the study's change)")
@@ -517,7 +534,7 @@ def study_points(spec: StudySpec) -> list[StudyPoint]:
         for j, parameter in enumerate(spec.parameters):
             for side, number in (("low", _side(spec, parameter, -1)),
                                  ("high", _side(spec, parameter, +1))):
-                numbers = [_neutral(p) for p in spec.parameters]
+                numbers = [p.neutral for p in spec.parameters]
                 numbers[j] = number
                 point = _point(spec, len(points), numbers, varied=f"{parameter.name} {side}")
                 own = {path: point.overrides[path] for path in parameter.paths}
@@ -532,12 +549,6 @@ def _side(spec: StudySpec, parameter: Parameter, sign: int) -> float:
     if parameter.spread == "factor":
         return 1.0 + sign * spec.change
     return sign * spec.change  # offset
-
-
-def _neutral(parameter: Parameter) -> float:
-    return {"factor": 1.0, "offset": 0.0}[parameter.spread] if parameter.spread != "value" \
-        else float(parameter.nominal) if parameter.nominal is not None and \
-        parameter.nominal.ndim == 0 else np.nan
 
 
 def _point(spec: StudySpec, index: int, numbers, varied: str = "") -> StudyPoint:

@@ -22,7 +22,13 @@ import os
 import shutil
 from pathlib import Path
 
-from dlcc.analysis.study import NOMINAL_INDEX, PointResult, StudyResult, measure_columns
+from dlcc.analysis.study import (
+    COMPUTED,
+    NOMINAL_INDEX,
+    PointResult,
+    StudyResult,
+    measure_columns,
+)
 from dlcc.analysis.study_spec import StudySpec
 from dlcc.errors import InputError
 from dlcc.io.output import (
@@ -84,9 +90,7 @@ def point_from_row(row: dict[str, str], spec: StudySpec, constraint_names) -> Po
     measures = {}
     status = PointStatus(row["status"])
     for column in measure_columns(spec.compute, constraint_names):
-        if row[column] != "" or status in (PointStatus.FOUND, PointStatus.ZERO,
-                                           PointStatus.ABOVE_CEILING, PointStatus.OK,
-                                           PointStatus.DIVERGED):
+        if row[column] != "" or status in COMPUTED:
             measures[column] = _parse(column, row[column])
     if "limited_by" in measures and measures["limited_by"] is None:
         measures["limited_by"] = ""
