@@ -246,6 +246,10 @@ def test_sensitivity_moves_each_parameter_alone(tmp_path):
     assert effects == sorted(effects, reverse=True)
     bound = next(r for r in ranking if r["parameter"] == "error_bound_m")
     assert bound["low"] <= result.summary()["nominal"] <= bound["high"]
+    nominal = result.summary()["nominal"]
+    for row in ranking:  # factor 0.5 to 1.5: the relative change of the DLCC per unit factor
+        if row["low"] != row["high"]:
+            assert row["elasticity"] == pytest.approx((row["high"] - row["low"]) / nominal)
 
 
 def test_wildcard_gives_one_parameter_per_row(tmp_path):

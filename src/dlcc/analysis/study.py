@@ -282,6 +282,7 @@ def _ranking(result: StudyResult, nominal: float | None) -> list[dict]:
     the normalised sensitivity (relative change of the outcome per relative change of the
     parameter, for factor spreads), largest effect first."""
     by_side = {p.varied: p for p in result.points}
+    columns = result.spec.columns()
     rows = []
     for parameter in result.spec.parameters:
         low, high = by_side.get(f"{parameter.name} low"), by_side.get(f"{parameter.name} high")
@@ -295,7 +296,8 @@ def _ranking(result: StudyResult, nominal: float | None) -> list[dict]:
                "effect": max(changes) if changes else None}
         if (parameter.spread == "factor" and nominal and value["low"] is not None
                 and value["high"] is not None and low is not None and high is not None):
-            span = high.numbers[0] - low.numbers[0] if not parameter.elementwise else None
+            column = columns.index(parameter.name)  # this parameter's number, not the first's
+            span = high.numbers[column] - low.numbers[column]
             if span:
                 row["elasticity"] = (value["high"] - value["low"]) / nominal / span
         rows.append(row)
