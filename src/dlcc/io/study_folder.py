@@ -45,6 +45,7 @@ from dlcc.outcomes import PointStatus, StudyStatus
 from dlcc.simulation.scenario import resolve_scenario_path
 
 STUDY_JSON, POINTS_CSV, FIGURE = "study.json", "points.csv", "study.png"
+RUNNING = "running"  # study.json's status while the study runs (or was killed)
 _FIXED = ("index", "status", "attempts", "varied")
 _TEXT = {"limited_by"}
 _INTEGER = {"binding_joint", "max_torque_ratio_joint"}
@@ -161,7 +162,7 @@ class StudyLog:
                 shutil.rmtree(self.out)
             self.out.mkdir(parents=True)
             self._manifest(False)
-            self._write_json(StudyStatus.INTERRUPTED, None, running=True)
+            write_json(summary, _record(spec, self.names, RUNNING))
             self._rewrite_points()
         self._handle = open(points, "a", encoding="utf-8")  # noqa: SIM115 (held open)
 
@@ -170,21 +171,9 @@ class StudyLog:
             if complete else []
         write_json(self.out / MANIFEST, {"complete": complete, "kind": "study", "files": files})
 
-    def _write_json(self, status: StudyStatus, result: StudyResult | None,
-                    running: bool = False) -> None:
-        record = {"spec": self.spec.as_dict(), "status": "running" if running else status.value,
-                  "constraints": list(self.names), "inputs": _inputs(self.spec)}
-        if result is not None:
-            record["nominal"] = None if result.nominal is None else _point_dict(result.nominal)
-            record["summary"] = result.summary()
-        write_json(self.out / STUDY_JSON, record)
-
     def _rewrite_points(self) -> None:
-        lines = [_csv_line(header(self.spec, self.names))]
-        lines += [_csv_line(point_row(self.finished[i], self.spec, self.names))
-                  for i in sorted(self.finished)]
-        atomic_write(self.out / POINTS_CSV,
-                     lambda temp: temp.write_text("".join(lines), encoding="utf-8"))
+        _write_points(self.out / POINTS_CSV, self.spec, self.names,
+                      [self.finished[i] for i in sorted(self.finished)])
 
     def append(self, point: PointResult) -> None:
         """Record a finished point: one complete line, flushed to the file at once."""
@@ -197,10 +186,29 @@ class StudyLog:
         """Points in index order, the summary, the figure and a complete manifest."""
         self._handle.close()
         self._rewrite_points()
-        self._write_json(result.status, result)
+        write_json(self.out / STUDY_JSON, _record(self.spec, self.names, result.status, result))
         if result.status == StudyStatus.COMPLETE:
             _write_figure(self.out / FIGURE, result)
             self._manifest(True)
+
+
+def _write_points(path: Path, spec: StudySpec, constraint_names, points) -> None:
+    """points.csv: the header and a row per point, in the order given (written atomically)."""
+    text = "".join([_csv_line(header(spec, constraint_names)),
+                    *(_csv_line(point_row(p, spec, constraint_names)) for p in points)])
+    atomic_write(path, lambda temp: temp.write_text(text, encoding="utf-8"))
+
+
+def _record(spec: StudySpec, constraint_names, status: str,
+            result: StudyResult | None = None) -> dict:
+    """study.json: the spec, the status, the input hashes and, once there is a result, the
+    nominal outcome and the summary."""
+    record = {"spec": spec.as_dict(), "status": str(status),
+              "constraints": list(constraint_names), "inputs": _inputs(spec)}
+    if result is not None:
+        record["nominal"] = None if result.nominal is None else _point_dict(result.nominal)
+        record["summary"] = result.summary()
+    return record
 
 
 def _inputs(spec: StudySpec) -> dict[str, str]:
@@ -233,16 +241,8 @@ def write_study(result: StudyResult, out: Path) -> list[Path]:
     names = result.constraint_names
     with staged_folder(out) as stage:
         nominal = [] if result.nominal is None else [result.nominal]
-        lines = [_csv_line(header(result.spec, names))]
-        lines += [_csv_line(point_row(p, result.spec, names))
-                  for p in nominal + list(result.points)]
-        atomic_write(stage / POINTS_CSV,
-                     lambda temp: temp.write_text("".join(lines), encoding="utf-8"))
-        write_json(stage / STUDY_JSON, {
-            "spec": result.spec.as_dict(), "status": result.status.value,
-            "constraints": list(names),
-            "nominal": None if result.nominal is None else _point_dict(result.nominal),
-            "summary": result.summary()})
+        _write_points(stage / POINTS_CSV, result.spec, names, nominal + list(result.points))
+        write_json(stage / STUDY_JSON, _record(result.spec, names, result.status, result))
         if result.points:
             _write_figure(stage / FIGURE, result)
         written = sorted(e.name for e in stage.iterdir())
@@ -255,7 +255,7 @@ def read_study(folder: Path) -> StudyResult:
     try:
         spec = StudySpec.from_dict(record["spec"])
         names = tuple(record["constraints"])
-        status = StudyStatus(record["status"]) if record["status"] != "running" \
+        status = StudyStatus(record["status"]) if record["status"] != RUNNING \
             else StudyStatus.INTERRUPTED
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(folder / STUDY_JSON, "<record>", str(exc),
