@@ -30,20 +30,24 @@ PAPER_IK_TABLE = (  # seed paper, Sec. 3.1 and Eqs. 20-21
 )
 
 
+def _print_bundled(described: dict[str, str]) -> int:
+    """Bundled names, aligned, each with its one-line description."""
+    width = max(map(len, described), default=0)
+    for name, description in described.items():
+        print(f"{name:{width}s}  {description}")
+    return 0
+
+
 def _cmd_robots(args: argparse.Namespace) -> int:
     from dlcc.model.description import bundled_robots
 
-    for name, description in bundled_robots().items():
-        print(f"{name:12s} {description}")
-    return 0
+    return _print_bundled(bundled_robots())
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
     from dlcc.simulation.scenario import bundled_scenarios
 
-    for name, description in bundled_scenarios().items():
-        print(f"{name:24s} {description}")
-    return 0
+    return _print_bundled(bundled_scenarios())
 
 
 def print_ik_table() -> None:
@@ -257,11 +261,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
 def _cmd_studies(args: argparse.Namespace) -> int:
     from dlcc.analysis.study_spec import bundled_studies
 
-    studies = bundled_studies()
-    width = max(map(len, studies), default=0)
-    for name, description in studies.items():
-        print(f"{name:{width}s}  {description}")
-    return 0
+    return _print_bundled(bundled_studies())
 
 
 def _print_study(result, folder: Path) -> None:
