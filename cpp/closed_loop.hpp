@@ -1,7 +1,8 @@
-// The fixed-step closed loop of dlcc.closedloop.run_fixed_step, compiled.
+// The fixed-step closed loop of dlcc.simulation.closedloop.run_fixed_step, compiled.
 //
 // Plant: Pinocchio's ABA integrated by RK4 with the held command clipped to the motor bounds
-// of Eqs. 22-23 at every stage; the command sampled every `control_every` steps (zero-order
+// of Eqs. 22-23 at every stage; the law (control_law.hpp, with its own state) sampled every
+// `control_every` steps (zero-order
 // hold), optionally delayed by whole control samples and computed from quantised, noisy
 // measurements (noise drawn in Python from the seeded generator and passed in). A non-finite
 // state or a joint speed beyond `speed_limit` stops the run (status diverged). Every arithmetic
@@ -70,12 +71,11 @@ enum class Status { ok = 0, diverged = 1 };
 
 struct LoopLogs {
   RowMatrix q, qd, tau_command, tau_applied, tool_position;  // (rows, dof) / (rows, 3)
+  RowMatrix law_state;          // (rows, k): the law's state behind each row's command
   Eigen::Index filled = 0;      // rows filled (all unless diverged)
   Status status = Status::ok;
   Vector diverged_qd;           // the joint speeds that stopped a diverged run
 };
-
-using ConstRef = Eigen::Ref<const Vector>;
 
 // Pinocchio's ABA through the signature its library instantiates (the one its Python bindings
 // call), so both engines run the same machine code for the dynamics.
@@ -127,8 +127,10 @@ inline LoopLogs run_fixed_step(const pinocchio::Model& plant, const MotorLimits&
   logs.qd.resize(rows, dof);
   logs.tau_command.resize(rows, dof);
   logs.tau_applied.resize(rows, dof);
+  logs.law_state.resize(rows, law.state().size());
   logs.filled = rows;
   Vector q = q0, qd = qd0, q_meas(dof), qd_meas(dof), fresh(dof), command(dof), tau1(dof);
+  Vector used_state = law.state();
   Rk4Workspace workspace(dof);
   std::deque<Vector> pending;
   bool have_command = false;
@@ -149,6 +151,7 @@ inline LoopLogs run_fixed_step(const pinocchio::Model& plant, const MotorLimits&
         const double* noise = settings.velocity_noise + sample * dof;
         for (Eigen::Index j = 0; j < dof; ++j) qd_meas[j] = qd_meas[j] + noise[j];
       }
+      used_state = law.state();
       law.command(i, q_meas, qd_meas, fresh);
       ++sample;
       if (settings.delay_samples > 0) {
@@ -167,6 +170,7 @@ inline LoopLogs run_fixed_step(const pinocchio::Model& plant, const MotorLimits&
     logs.q.row(i) = q.transpose();
     logs.qd.row(i) = qd.transpose();
     logs.tau_command.row(i) = command.transpose();
+    logs.law_state.row(i) = used_state.transpose();
     if (i == settings.steps) {
       limits.saturate(command, qd, tau1);
       logs.tau_applied.row(i) = tau1.transpose();

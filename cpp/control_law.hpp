@@ -1,10 +1,23 @@
 // Control laws of the compiled closed loop: the command (N m) from the measured state.
 //
-// The loop (closed_loop.hpp) only sees the ControlLaw interface, so further laws (PD with
-// gravity compensation, PID, sliding mode) are added here beside the FL law without touching it.
+// The C++ twins of dlcc.control.laws (see its docstring for the equations and references).
+// Each keeps the operation order of its Python twin, so both round alike; each owns its model
+// of the arm and its own state (an integral, an estimate), which advances by its rate times the
+// control period after every command. The loop (closed_loop.hpp) only sees ControlLaw. A law
+// is built by make_law from LawParams, whose keys must be exactly the law's: a parameter the
+// Python side gained and this side does not know is refused, never ignored.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <set>
+#include <stdexcept>
+#include <string>
+
 #include <Eigen/Core>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody/data.hpp>
 #include <pinocchio/multibody/model.hpp>
@@ -14,12 +27,19 @@ namespace dlcc {
 using Vector = Eigen::VectorXd;
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using ConstRowMatrixMap = Eigen::Map<const RowMatrix>;
+using ConstRef = Eigen::Ref<const Vector>;  // the signature Pinocchio's library instantiates
 
 class ControlLaw {
  public:
   virtual ~ControlLaw() = default;
-  // Command tau (N m) at reference sample `sample` from the measured q (rad), qd (rad/s).
+  // Command tau (N m) at reference sample `sample` from the measured q (rad), qd (rad/s);
+  // then the law's state advances by one control period.
   virtual void command(Eigen::Index sample, const Vector& q, const Vector& qd, Vector& tau) = 0;
+  // The law's state (empty for a law without one).
+  virtual const Vector& state() const { return empty_; }
+
+ private:
+  Vector empty_;
 };
 
 // Joint references sampled on the simulation grid: (samples, dof) row-major views.
@@ -27,31 +47,237 @@ struct Reference {
   ConstRowMatrixMap q, qd, qdd;
 };
 
-// Input-output feedback linearization, the paper's Eqs. 16 and 19, with the controller's model:
-//   U = RNEA(q, qd, V),  V = qdd_d - Kd (qd - qd_d) - Kp (q - q_d).
-// The expressions keep the operation order of dlcc.controller (the Python twin) so that both
-// round alike.
-class FeedbackLinearization final : public ControlLaw {
- public:
-  FeedbackLinearization(const pinocchio::Model& model, Vector kp, Vector kd, Reference reference)
-      : model_(model), data_(model), kp_(std::move(kp)), kd_(std::move(kd)),
-        reference_(reference), outer_(model.nv) {}
+// A law's parameters by name, as the Python side sent them (dlcc.simulation.kernel).
+struct LawParams {
+  std::string name;
+  std::map<std::string, Vector> vectors;
+  std::map<std::string, double> scalars;
+  std::map<std::string, pinocchio::Model> models;
 
-  void command(Eigen::Index sample, const Vector& q, const Vector& qd, Vector& tau) override {
-    const auto q_d = reference_.q.row(sample).transpose();
-    const auto qd_d = reference_.qd.row(sample).transpose();
-    const auto qdd_d = reference_.qdd.row(sample).transpose();
-    outer_ = qdd_d - kd_.cwiseProduct(qd - qd_d) - kp_.cwiseProduct(q - q_d);
-    using ConstRef = Eigen::Ref<const Vector>;  // the signature Pinocchio's library instantiates
+  // Refuse any key beyond `allowed` and require each of them.
+  void expect(const std::set<std::string>& allowed) const {
+    std::set<std::string> given;
+    for (const auto& kv : vectors) given.insert(kv.first);
+    for (const auto& kv : scalars) given.insert(kv.first);
+    for (const auto& kv : models) given.insert(kv.first);
+    for (const auto& key : given)
+      if (allowed.count(key) == 0)
+        throw std::invalid_argument("the compiled engine's law " + name +
+                                    " does not implement parameter '" + key + "'");
+    for (const auto& key : allowed)
+      if (given.count(key) == 0)
+        throw std::invalid_argument("law " + name + ": parameter '" + key + "' missing");
+  }
+  const Vector& vector(const std::string& key, Eigen::Index size) const {
+    const Vector& v = vectors.at(key);
+    if (v.size() != size)
+      throw std::invalid_argument("law " + name + ": parameter '" + key + "' needs " +
+                                  std::to_string(size) + " values");
+    return v;
+  }
+};
+
+// M(q) qdd_r + C(q, qd) qd_r + G(q) (N m), as dlcc.control.laws.reference_torque.
+inline Vector reference_torque(const pinocchio::Model& model, pinocchio::Data& data,
+                               const Vector& q, const Vector& qd, const Vector& qd_r,
+                               const Vector& qdd_r) {
+  pinocchio::crba(model, data, ConstRef(q), pinocchio::Convention::LOCAL);
+  // Pinocchio fills the upper triangle; its Python binding copies it down, and so here.
+  data.M.triangularView<Eigen::StrictlyLower>() =
+      data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  const Vector inertial = data.M * qdd_r;
+  const Vector coriolis = pinocchio::computeCoriolisMatrix(model, data, ConstRef(q),
+                                                           ConstRef(qd)) * qd_r;
+  return inertial + coriolis + pinocchio::computeGeneralizedGravity(model, data, ConstRef(q));
+}
+
+// numpy.clip(x, -1, 1), NaN-propagating.
+inline double unit_clip(double x) {
+  if (std::isnan(x)) return x;
+  return std::min(std::max(x, -1.0), 1.0);
+}
+
+// Shared by the laws: the controller's model, its workspace and the reference.
+class ModelLaw : public ControlLaw {
+ protected:
+  ModelLaw(pinocchio::Model model, Reference reference)
+      : model_(std::move(model)), data_(model_), reference_(reference) {}
+  Vector q_d(Eigen::Index i) const { return reference_.q.row(i).transpose(); }
+  Vector qd_d(Eigen::Index i) const { return reference_.qd.row(i).transpose(); }
+  Vector qdd_d(Eigen::Index i) const { return reference_.qdd.row(i).transpose(); }
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  Reference reference_;
+};
+
+// fl: U = RNEA(q, qd, V), V = qdd_d - Kd (qd - qd_d) - Kp (q - q_d).
+class FeedbackLinearization final : public ModelLaw {
+ public:
+  FeedbackLinearization(pinocchio::Model model, Vector kp, Vector kd, Reference reference)
+      : ModelLaw(std::move(model), reference), kp_(std::move(kp)), kd_(std::move(kd)) {}
+
+  void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
+    outer_ = qdd_d(i) - kd_.cwiseProduct(qd - qd_d(i)) - kp_.cwiseProduct(q - q_d(i));
     tau = pinocchio::rnea(model_, data_, ConstRef(q), ConstRef(qd), ConstRef(outer_));
   }
 
  private:
-  const pinocchio::Model& model_;
-  pinocchio::Data data_;
-  Vector kp_, kd_;
-  Reference reference_;
-  Vector outer_;
+  Vector kp_, kd_, outer_;
 };
+
+// pd-gravity: U = G(q) - Kp (q - q_d) - Kd (qd - qd_d), torque gains.
+class PdGravity final : public ModelLaw {
+ public:
+  PdGravity(pinocchio::Model model, Vector kp, Vector kd, Reference reference)
+      : ModelLaw(std::move(model), reference), kp_(std::move(kp)), kd_(std::move(kd)) {}
+
+  void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
+    const Vector gravity = pinocchio::computeGeneralizedGravity(model_, data_, ConstRef(q));
+    tau = gravity - kp_.cwiseProduct(q - q_d(i)) - kd_.cwiseProduct(qd - qd_d(i));
+  }
+
+ private:
+  Vector kp_, kd_;
+};
+
+// pid-fl: V = qdd_d - Kd e' - Kp e - Ki z; z += T e except on joints whose command is beyond
+// the motor bounds at the measured speed (clamping anti-windup).
+class PidFeedbackLinearization final : public ModelLaw {
+ public:
+  PidFeedbackLinearization(pinocchio::Model model, Vector kp, Vector kd, Vector ki,
+                           Vector stall_torque, Vector slope, double control_period,
+                           Reference reference)
+      : ModelLaw(std::move(model), reference), kp_(std::move(kp)), kd_(std::move(kd)),
+        ki_(std::move(ki)), stall_torque_(std::move(stall_torque)), slope_(std::move(slope)),
+        period_(control_period), state_(Vector::Zero(kp_.size())), rate_(kp_.size()) {}
+
+  void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
+    const Vector error = q - q_d(i);
+    outer_ = qdd_d(i) - kd_.cwiseProduct(qd - qd_d(i)) - kp_.cwiseProduct(error) -
+             ki_.cwiseProduct(state_);
+    tau = pinocchio::rnea(model_, data_, ConstRef(q), ConstRef(qd), ConstRef(outer_));
+    for (Eigen::Index j = 0; j < tau.size(); ++j) {
+      const double drop = slope_[j] * qd[j];
+      const double low = -stall_torque_[j] - drop, high = stall_torque_[j] - drop;
+      rate_[j] = (tau[j] < low || tau[j] > high) ? 0.0 : error[j];
+    }
+    state_ = state_ + period_ * rate_;
+  }
+  const Vector& state() const override { return state_; }
+
+ private:
+  Vector kp_, kd_, ki_, stall_torque_, slope_;
+  double period_;
+  Vector state_, rate_, outer_;
+};
+
+// The reference velocity and acceleration of the sliding surface s = e' + Lambda e.
+struct Surface {
+  Vector qd_r, qdd_r, s;
+  void update(const Vector& lam, const Vector& q, const Vector& qd, const Vector& q_d,
+              const Vector& qd_d, const Vector& qdd_d) {
+    const Vector error = q - q_d, rate_error = qd - qd_d;
+    qd_r = qd_d - lam.cwiseProduct(error);
+    qdd_r = qdd_d - lam.cwiseProduct(rate_error);
+    s = rate_error + lam.cwiseProduct(error);
+  }
+};
+
+// sliding-mode: U = M qdd_r + C qd_r + G - K sat(s / phi).
+class SlidingMode final : public ModelLaw {
+ public:
+  SlidingMode(pinocchio::Model model, Vector lam, Vector switching_gain, Vector boundary_layer,
+              Reference reference)
+      : ModelLaw(std::move(model), reference), lam_(std::move(lam)),
+        switching_gain_(std::move(switching_gain)), boundary_layer_(std::move(boundary_layer)) {}
+
+  void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
+    surface_.update(lam_, q, qd, q_d(i), qd_d(i), qdd_d(i));
+    tau = reference_torque(model_, data_, q, qd, surface_.qd_r, surface_.qdd_r);
+    for (Eigen::Index j = 0; j < tau.size(); ++j)
+      tau[j] = tau[j] - switching_gain_[j] * unit_clip(surface_.s[j] / boundary_layer_[j]);
+  }
+
+ private:
+  Vector lam_, switching_gain_, boundary_layer_;
+  Surface surface_;
+};
+
+// adaptive: U = tau_r0 + m Y - K_D s, Y = tau_r1 - tau_r0; m += T (-gamma Y.s), m >= 0.
+class AdaptiveMass final : public ModelLaw {
+ public:
+  AdaptiveMass(pinocchio::Model model, pinocchio::Model unit_model, Vector lam, Vector damping,
+               double adaptation_gain, double initial_mass, double control_period,
+               Reference reference)
+      : ModelLaw(std::move(model), reference), unit_model_(std::move(unit_model)),
+        unit_data_(unit_model_), lam_(std::move(lam)), damping_(std::move(damping)),
+        gamma_(adaptation_gain), period_(control_period), state_(1) {
+    state_[0] = initial_mass;
+  }
+
+  void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
+    surface_.update(lam_, q, qd, q_d(i), qd_d(i), qdd_d(i));
+    const Vector tau_r0 = reference_torque(model_, data_, q, qd, surface_.qd_r, surface_.qdd_r);
+    const Vector regressor =
+        reference_torque(unit_model_, unit_data_, q, qd, surface_.qd_r, surface_.qdd_r) - tau_r0;
+    tau = tau_r0 + state_[0] * regressor - damping_.cwiseProduct(surface_.s);
+    double rate = -gamma_ * regressor.dot(surface_.s);
+    if (state_[0] <= 0.0 && rate < 0.0) rate = 0.0;
+    state_[0] = std::max(state_[0] + period_ * rate, 0.0);
+  }
+  const Vector& state() const override { return state_; }
+
+ private:
+  pinocchio::Model unit_model_;
+  pinocchio::Data unit_data_;
+  Vector lam_, damping_;
+  double gamma_, period_;
+  Vector state_;
+  Surface surface_;
+};
+
+// The law named by params, its parameter set checked exactly.
+inline std::unique_ptr<ControlLaw> make_law(const LawParams& p, Eigen::Index dof,
+                                            double control_period, Reference reference) {
+  auto model = [&](const std::string& key) {
+    const pinocchio::Model& m = p.models.at(key);
+    if (m.nv != dof)
+      throw std::invalid_argument("law " + p.name + ": model '" + key + "' has " +
+                                  std::to_string(m.nv) + " joints, the plant " +
+                                  std::to_string(dof));
+    return m;
+  };
+  if (p.name == "fl") {
+    p.expect({"model", "kp", "kd"});
+    return std::make_unique<FeedbackLinearization>(model("model"), p.vector("kp", dof),
+                                                   p.vector("kd", dof), reference);
+  }
+  if (p.name == "pd-gravity") {
+    p.expect({"model", "kp", "kd"});
+    return std::make_unique<PdGravity>(model("model"), p.vector("kp", dof), p.vector("kd", dof),
+                                       reference);
+  }
+  if (p.name == "pid-fl") {
+    p.expect({"model", "kp", "kd", "ki", "limits.stall_torque", "limits.slope"});
+    return std::make_unique<PidFeedbackLinearization>(
+        model("model"), p.vector("kp", dof), p.vector("kd", dof), p.vector("ki", dof),
+        p.vector("limits.stall_torque", dof), p.vector("limits.slope", dof), control_period,
+        reference);
+  }
+  if (p.name == "sliding-mode") {
+    p.expect({"model", "lam", "switching_gain", "boundary_layer"});
+    return std::make_unique<SlidingMode>(model("model"), p.vector("lam", dof),
+                                         p.vector("switching_gain", dof),
+                                         p.vector("boundary_layer", dof), reference);
+  }
+  if (p.name == "adaptive") {
+    p.expect({"model", "unit_model", "lam", "damping", "adaptation_gain", "initial_mass_kg"});
+    return std::make_unique<AdaptiveMass>(
+        model("model"), model("unit_model"), p.vector("lam", dof), p.vector("damping", dof),
+        p.scalars.at("adaptation_gain"), p.scalars.at("initial_mass_kg"), control_period,
+        reference);
+  }
+  throw std::invalid_argument("the compiled engine has no control law '" + p.name + "'");
+}
 
 }  // namespace dlcc

@@ -5,7 +5,9 @@
 // with the GIL released, so several simulations proceed on threads at once.
 #include <cstring>
 #include <memory>
+#include <map>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -59,15 +61,80 @@ OutArray to_numpy(dlcc::RowMatrix&& m, Eigen::Index rows) {
                   owner);
 }
 
-nb::dict run_feedback_linearization(
-    nb::bytes plant_model, nb::bytes controller_model, size_t tool_frame, Array1 kp, Array1 kd,
-    Array2 reference_q, Array2 reference_qd, Array2 reference_qdd, Array1 q0, Array1 qd0,
-    double step, int64_t steps, int control_every, int delay_samples, Array1 stall_torque,
-    Array1 slope, Array1 speed_limit, double encoder_resolution,
-    std::optional<Array2> position_noise, std::optional<Array2> velocity_noise,
-    std::optional<nb::callable> progress) {
-  const std::string plant_archive(plant_model.c_str(), plant_model.size());
-  const std::string controller_archive(controller_model.c_str(), controller_model.size());
+// The keys of the spec dict dlcc.simulation.kernel sends: exactly these, each required, so a
+// field the Python side gains cannot be dropped here without an error.
+const std::set<std::string> kSpecKeys = {
+    "plant_model", "tool_frame", "stall_torque", "slope", "speed_limit", "reference_q",
+    "reference_qd", "reference_qdd", "q0", "qd0", "step", "steps", "control_every",
+    "delay_samples", "encoder_resolution", "position_noise", "velocity_noise", "law"};
+
+void check_keys(const nb::dict& spec) {
+  std::set<std::string> given;
+  for (auto item : spec) {
+    const std::string key = nb::cast<std::string>(item.first);
+    if (kSpecKeys.count(key) == 0)
+      throw std::invalid_argument("the compiled engine does not implement spec field '" + key +
+                                  "'");
+    given.insert(key);
+  }
+  for (const auto& key : kSpecKeys)
+    if (given.count(key) == 0)
+      throw std::invalid_argument("spec field '" + key + "' missing");
+}
+
+std::string bytes_of(nb::handle value) {
+  const nb::bytes b = nb::cast<nb::bytes>(value);
+  return std::string(b.c_str(), b.size());
+}
+
+// The law's parameters with the GIL held; models stay archives until the GIL is released.
+struct LawArgs {
+  dlcc::LawParams params;
+  std::map<std::string, std::string> archives;
+};
+
+LawArgs law_args(const nb::dict& law) {
+  LawArgs out;
+  for (auto item : law) {
+    const std::string key = nb::cast<std::string>(item.first);
+    nb::handle value = item.second;
+    if (key == "name") {
+      out.params.name = nb::cast<std::string>(value);
+    } else if (nb::isinstance<nb::bytes>(value)) {
+      out.archives[key] = bytes_of(value);
+    } else if (nb::isinstance<nb::float_>(value) || nb::isinstance<nb::int_>(value)) {
+      out.params.scalars[key] = nb::cast<double>(value);
+    } else {
+      const Array1 a = nb::cast<Array1>(value);
+      out.params.vectors[key] = Eigen::Map<const dlcc::Vector>(a.data(), a.shape(0));
+    }
+  }
+  if (out.params.name.empty()) throw std::invalid_argument("law: name missing");
+  return out;
+}
+
+nb::dict run(nb::dict spec, std::optional<nb::callable> progress) {
+  check_keys(spec);
+  const std::string plant_archive = bytes_of(spec["plant_model"]);
+  LawArgs law = law_args(nb::cast<nb::dict>(spec["law"]));
+  const auto tool_frame = nb::cast<size_t>(spec["tool_frame"]);
+  const auto step = nb::cast<double>(spec["step"]);
+  const auto steps = nb::cast<int64_t>(spec["steps"]);
+  const auto control_every = nb::cast<int>(spec["control_every"]);
+  const auto delay_samples = nb::cast<int>(spec["delay_samples"]);
+  const auto encoder_resolution = nb::cast<double>(spec["encoder_resolution"]);
+  const Array1 stall_torque = nb::cast<Array1>(spec["stall_torque"]);
+  const Array1 slope = nb::cast<Array1>(spec["slope"]);
+  const Array1 speed_limit = nb::cast<Array1>(spec["speed_limit"]);
+  const Array1 q0 = nb::cast<Array1>(spec["q0"]), qd0 = nb::cast<Array1>(spec["qd0"]);
+  const Array2 reference_q = nb::cast<Array2>(spec["reference_q"]);
+  const Array2 reference_qd = nb::cast<Array2>(spec["reference_qd"]);
+  const Array2 reference_qdd = nb::cast<Array2>(spec["reference_qdd"]);
+  std::optional<Array2> position_noise, velocity_noise;
+  if (!spec["position_noise"].is_none())
+    position_noise = nb::cast<Array2>(spec["position_noise"]);
+  if (!spec["velocity_noise"].is_none())
+    velocity_noise = nb::cast<Array2>(spec["velocity_noise"]);
   if (steps < 1 || control_every < 1 || delay_samples < 0 || !(step > 0.0))
     throw std::invalid_argument("need steps >= 1, control_every >= 1, delay_samples >= 0, "
                                 "step > 0");
@@ -75,10 +142,8 @@ nb::dict run_feedback_linearization(
   {
     nb::gil_scoped_release unlocked;
     const pinocchio::Model plant = load_model(plant_archive);
-    const pinocchio::Model controller = load_model(controller_archive);
+    for (const auto& kv : law.archives) law.params.models[kv.first] = load_model(kv.second);
     const Eigen::Index dof = plant.nv, rows = steps + 1;
-    if (controller.nv != dof)
-      throw std::invalid_argument("plant and controller models differ in joint count");
     if (tool_frame >= plant.frames.size())
       throw std::invalid_argument("tool frame index out of range");
     const Eigen::Index samples = steps / control_every + 1;
@@ -103,12 +168,12 @@ nb::dict run_feedback_linearization(
       settings.velocity_noise = matrix(*velocity_noise, samples, dof, "velocity_noise").data();
     const dlcc::MotorLimits limits{vector(stall_torque, dof, "stall_torque"),
                                    vector(slope, dof, "slope")};
-    dlcc::FeedbackLinearization law(
-        controller, vector(kp, dof, "kp"), vector(kd, dof, "kd"),
-        dlcc::Reference{matrix(reference_q, rows, dof, "reference_q"),
-                        matrix(reference_qd, rows, dof, "reference_qd"),
-                        matrix(reference_qdd, rows, dof, "reference_qdd")});
-    logs = dlcc::run_fixed_step(plant, limits, law, settings, vector(q0, dof, "q0"),
+    const dlcc::Reference reference{matrix(reference_q, rows, dof, "reference_q"),
+                                    matrix(reference_qd, rows, dof, "reference_qd"),
+                                    matrix(reference_qdd, rows, dof, "reference_qdd")};
+    // The control period as the Python twin computes it: control_every * step.
+    auto controller = dlcc::make_law(law.params, dof, control_every * step, reference);
+    logs = dlcc::run_fixed_step(plant, limits, *controller, settings, vector(q0, dof, "q0"),
                                 vector(qd0, dof, "qd0"));
   }
   const Eigen::Index filled = logs.filled;
@@ -118,6 +183,7 @@ nb::dict run_feedback_linearization(
   out["tau_command"] = to_numpy(std::move(logs.tau_command), filled);
   out["tau_applied"] = to_numpy(std::move(logs.tau_applied), filled);
   out["tool_position"] = to_numpy(std::move(logs.tool_position), filled);
+  out["law_state"] = to_numpy(std::move(logs.law_state), filled);
   out["samples"] = static_cast<int64_t>(filled);
   out["diverged"] = logs.status == dlcc::Status::diverged;
   dlcc::RowMatrix last = logs.diverged_qd.transpose();
@@ -130,11 +196,7 @@ nb::dict run_feedback_linearization(
 NB_MODULE(_kernel, m) {
   m.doc() = "dlcc's compiled closed loop (see dlcc.kernel for the Python face)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  m.def("run_feedback_linearization", &run_feedback_linearization, "plant_model"_a,
-        "controller_model"_a, "tool_frame"_a, "kp"_a, "kd"_a, "reference_q"_a,
-        "reference_qd"_a, "reference_qdd"_a, "q0"_a, "qd0"_a, "step"_a, "steps"_a,
-        "control_every"_a, "delay_samples"_a, "stall_torque"_a, "slope"_a, "speed_limit"_a,
-        "encoder_resolution"_a, "position_noise"_a.none(), "velocity_noise"_a.none(),
-        "progress"_a.none() = nb::none(),
-        "Fixed-step closed loop under the FL law; see cpp/closed_loop.hpp.");
+  m.def("run", &run, "spec"_a, "progress"_a.none() = nb::none(),
+        "Fixed-step closed loop of a resolved spec (a dict from dlcc.simulation.kernel); see "
+        "cpp/closed_loop.hpp.");
 }

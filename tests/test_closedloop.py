@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from dlcc.control.controller import Gains
+from dlcc.control.laws import FeedbackLinearization
 from dlcc.control.motors import MotorLimits
 from dlcc.control.trajectory import PointToPoint
 from dlcc.dynamics.robot import load_robot
@@ -16,6 +17,7 @@ from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_fixed_step
 from dlcc.simulation.runner import prepare, run, simulate
 from dlcc.simulation.scenario import load_scenario
 from dlcc.simulation.sensors import Sensors
+from dlcc.simulation.spec import make_spec
 
 P_I = np.array([0.3501, 0.5119, 0.6501])  # paper Sec. 3.1, m
 P_F = np.array([0.5253, -0.3212, 0.3092])
@@ -167,9 +169,11 @@ def test_direct_fixed_step_divergence_is_reported(seed6r):
     q0 = np.array([0.9534, -0.3611, 0.0314, -0.0157, -1.4994, 0.0233])
     t = np.linspace(0.0, 2.0, 2001)
     reference = Reference.from_trajectory(PointToPoint(q0, q0, 2.0), t)
-    trace = run_fixed_step(RigidBodyPlant(seed6r.with_payload(50.0), unlimited), seed6r,
-                           Gains.from_frequency(40.0, 1.0), reference, q0, np.zeros(6),
-                           control_every=50, speed_limit=3.0)
+    gains = Gains.from_frequency(40.0, 1.0)
+    plant = seed6r.with_payload(50.0)
+    spec = make_spec(plant, unlimited, FeedbackLinearization(seed6r, gains.kp, gains.kd),
+                     reference, q0, control_every=50, speed_limit=3.0)
+    trace = run_fixed_step(spec, RigidBodyPlant(plant, unlimited))
     assert trace.status == "diverged"
     assert trace.samples == len(trace.t) == len(trace.q) < len(t)
     assert "diverged at t =" in trace.message

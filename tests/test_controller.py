@@ -13,10 +13,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.linalg import expm
 
-from dlcc.control.controller import Gains, fl_torque, outer_loop
+from dlcc.control.controller import Gains
+from dlcc.control.laws import FeedbackLinearization
 from dlcc.control.motors import MotorLimits
 from dlcc.control.trajectory import PointToPoint
 from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_adaptive, run_fixed_step
+from dlcc.simulation.spec import make_spec
 
 # The paper's IK answers at P_i and P_f (Eqs. 20-21): realistic configurations of seed6r.
 Q_I = np.array([0.9534, -0.3611, 0.0314, -0.0157, -1.4994, 0.0233])
@@ -61,8 +63,9 @@ def closed_loop_errors(seed6r, trajectory, duration: float, step: float) -> np.n
     gains = Gains.from_frequency(WN, ZETA)
     t = np.linspace(0.0, duration, int(round(duration / step)) + 1)
     reference = Reference.from_trajectory(trajectory, t)
-    trace = run_fixed_step(RigidBodyPlant(seed6r, UNLIMITED), seed6r, gains, reference,
-                           reference.q[0] + E0, np.zeros(6), control_every=1)
+    law = FeedbackLinearization(model=seed6r, kp=gains.kp, kd=gains.kd)
+    spec = make_spec(seed6r, UNLIMITED, law, reference, reference.q[0] + E0)
+    trace = run_fixed_step(spec, RigidBodyPlant(seed6r, UNLIMITED))
     assert trace.status == "ok"
     analytic = error_solution(t, E0, -reference.qd[0], gains.kp, gains.kd)
     return (trace.q - reference.q) - analytic
@@ -115,10 +118,10 @@ def test_gains_reject_shape_and_non_finite():
 def test_fl_torque_is_eq16(seed6r, q, qd, q_d, qd_d, qdd_d):
     """U = M V + C qd + G with V of Eq. 19, and with the exact model the arm's qdd = V."""
     gains = Gains.from_frequency(WN, ZETA)
-    v = outer_loop(gains, q, qd, q_d, qd_d, qdd_d)
-    np.testing.assert_allclose(v, qdd_d - gains.kd * (qd - qd_d) - gains.kp * (q - q_d),
-                               rtol=1e-14, atol=1e-12)
-    u = fl_torque(seed6r, gains, q, qd, q_d, qd_d, qdd_d)
+    v = qdd_d - gains.kd * (qd - qd_d) - gains.kp * (q - q_d)
+    law = FeedbackLinearization(model=seed6r, kp=gains.kp, kd=gains.kd)
+    u, rate = law.evaluate(q, qd, q_d, qd_d, qdd_d, law.initial_state())
+    assert rate.size == 0
     expected = (seed6r.mass_matrix(q) @ v + seed6r.coriolis_matrix(q, qd) @ qd
                 + seed6r.gravity(q))
     np.testing.assert_allclose(u, expected, rtol=1e-9, atol=1e-8)
@@ -155,8 +158,9 @@ def test_exact_model_continuous_controller_matches_tightly(seed6r, trajectory):
     gains = Gains.from_frequency(WN, ZETA)
     t = np.linspace(0.0, 1.0, 1001)
     q_d, qd_d, _ = trajectory.sample(t)
-    trace = run_adaptive(seed6r, UNLIMITED, seed6r, gains, trajectory, t, q_d[0] + E0,
-                         np.zeros(6))
+    law = FeedbackLinearization(model=seed6r, kp=gains.kp, kd=gains.kd)
+    trace = run_adaptive(make_spec(seed6r, UNLIMITED, law, Reference.from_trajectory(
+        trajectory, t), q_d[0] + E0, trajectory=trajectory))
     assert trace.status == "ok"
     analytic = error_solution(t, E0, -qd_d[0], gains.kp, gains.kd)
     deviation = np.abs((trace.q - q_d) - analytic)

@@ -1,16 +1,23 @@
 """The compiled closed loop (dlcc.simulation.kernel, C++) against its Python twin
 (closedloop.run_fixed_step).
 
-Both engines must give the same run to <= 1e-12 rad and <= 1e-9 N m: on every bundled scenario,
-while saturating, with sensor quantisation, noise and control delay, with a control period
-longer than the step, on both sides of a DLCC, and when the run diverges (same status, same
-step, same message). Measured: every difference is exactly 0.0 (the kernel calls the same
-Pinocchio library functions in the same order of operations).
+Both engines must give the same run to <= 1e-12 rad and <= 1e-9 N m: under every control law
+on every bundled scenario, while saturating, with sensor quantisation, noise and control delay,
+with a control period longer than the step, on both sides of a DLCC, and when the run diverges
+(same status, same step, same message). Measured: FL, PD+G and PID-FL differ by exactly 0.0
+(the kernel calls the same Pinocchio library functions in the same order of operations);
+sliding mode and the adaptive law, whose M qdd_r and C qd_r are matrix-vector products (numpy's
+BLAS against Eigen), by about 1e-14 N m.
+
+The compiled engine takes the whole resolved ClosedLoopSpec through one binding: every field is
+either sent or checked (kernel.SPEC_FIELDS, enumerated here), and the C++ side refuses keys it
+does not know, so no setting can be dropped silently.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import typing
 
 import numpy as np
 import pytest
@@ -20,17 +27,29 @@ from hypothesis import strategies as st
 from dlcc.analysis.capacity_search import capacity
 from dlcc.analysis.tradeoff import tradeoff
 from dlcc.control.controller import Gains
+from dlcc.control.laws import FeedbackLinearization
 from dlcc.control.motors import MotorLimits
 from dlcc.control.trajectory import PointToPoint
 from dlcc.errors import InputError, KernelUnavailable
+from dlcc.simulation import kernel as kernel_module
 from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_fixed_step
-from dlcc.simulation.kernel import load_kernel, run_compiled
+from dlcc.simulation.kernel import SPEC_FIELDS, load_kernel, run_compiled
 from dlcc.simulation.runner import prepare, run
-from dlcc.simulation.scenario import PlantSpec, bundled_scenarios, load_scenario, parse_scenario
+from dlcc.simulation.scenario import (
+    CONTROL_LAWS,
+    ControllerSpec,
+    PayloadShape,
+    PlantSpec,
+    bundled_scenarios,
+    load_scenario,
+    parse_scenario,
+)
 from dlcc.simulation.sensors import Sensors
+from dlcc.simulation.spec import ClosedLoopSpec, build_law, make_spec
 
 ANGLE_TOLERANCE_RAD = 1e-12
 TORQUE_TOLERANCE_NM = 1e-9
+EXACT_LAWS = ("fl", "pd-gravity", "pid-fl")  # no matrix-vector products of numpy's BLAS
 
 
 def on_dlcc_plant(scenario):
@@ -38,9 +57,11 @@ def on_dlcc_plant(scenario):
     return dataclasses.replace(scenario, plant=PlantSpec(), integrator="rk4")
 
 
-def both_engines(scenario, payload_kg=None, gains=None):
-    compiled = run(prepare(dataclasses.replace(scenario, engine="compiled")), payload_kg, gains)
-    python = run(prepare(dataclasses.replace(scenario, engine="python")), payload_kg, gains)
+def both_engines(scenario, payload_kg=None, controller=None):
+    prepared = prepare(scenario)
+    compiled, python = (
+        run(dataclasses.replace(prepared, scenario=dataclasses.replace(scenario, engine=engine)),
+            payload_kg, controller) for engine in ("compiled", "python"))
     return compiled, python
 
 
@@ -53,14 +74,36 @@ def assert_same_run(compiled, python) -> None:
     for name in ("tau_command", "tau_applied"):
         np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), rtol=0,
                                    atol=TORQUE_TOLERANCE_NM, err_msg=name)
-    assert compiled.metrics == python.metrics
+    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=0,
+                               atol=ANGLE_TOLERANCE_RAD, err_msg="law_state")
+    assert compiled.law_state_names == python.law_state_names
+    for field in dataclasses.fields(compiled.metrics):  # exact where the engines are
+        a, b = getattr(compiled.metrics, field.name), getattr(python.metrics, field.name)
+        if isinstance(a, bool | int | str) or a is None:
+            assert a == b, field.name
+        else:
+            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=field.name)
+    if compiled.law in EXACT_LAWS:
+        assert compiled.metrics == python.metrics
 
 
+def with_law(scenario, law):
+    """The scenario under another law (its model of the payload where the law allows one)."""
+    model = "none" if law == "adaptive" else scenario.controller.model_payload
+    return dataclasses.replace(scenario, controller=dataclasses.replace(
+        scenario.controller, law=law, model_payload=model))
+
+
+@pytest.mark.parametrize("law", CONTROL_LAWS)
 @pytest.mark.parametrize("name", sorted(bundled_scenarios()))
-def test_every_bundled_scenario_runs_alike(name):
-    """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay)."""
-    scenario = on_dlcc_plant(load_scenario(name))
-    assert_same_run(*both_engines(scenario))
+def test_every_law_on_every_bundled_scenario_runs_alike(name, law):
+    """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay),
+    under every law, at a payload the controller does not know (0.3 kg unless the scenario's
+    own is larger)."""
+    scenario = with_law(on_dlcc_plant(load_scenario(name)), law)
+    compiled, python = both_engines(scenario, max(scenario.payload_kg, 0.3))
+    assert compiled.law == law
+    assert_same_run(compiled, python)
 
 
 def test_saturating_run_is_alike():
@@ -113,10 +156,11 @@ def test_divergence_is_alike(tmp_path, strong_seed6r):
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(payload=st.floats(0.0, 3.0), wn=st.floats(2.0, 60.0), zeta=st.floats(0.3, 2.0),
        control_every=st.integers(1, 20), delay=st.integers(0, 3),
-       strength=st.sampled_from([0.05, 0.3, 1.0, 1e3]), seed=st.integers(0, 2**31))
+       strength=st.sampled_from([0.05, 0.3, 1.0, 1e3]), seed=st.integers(0, 2**31),
+       law=st.sampled_from(CONTROL_LAWS))
 def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay, strength,
-                                seed):
-    """Direct twin comparison on short runs over gains, payloads, hold, delay and motor
+                                seed, law):
+    """Direct twin comparison on short runs over laws, gains, payloads, hold, delay and motor
     strength (weak motors saturate most of the time, strong ones never)."""
     rng = np.random.default_rng(seed)
     q0 = rng.uniform(-1.0, 1.0, 6)
@@ -131,12 +175,12 @@ def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay,
     sensors = Sensors(encoder_resolution=1e-4, position_noise=1e-5, velocity_noise=1e-4,
                       seed=seed % 1000)
     offset = rng.normal(scale=0.01, size=6)
-    arguments = dict(control_every=control_every, sensors=sensors, delay_samples=delay,
-                     speed_limit=20.0)
-    python = run_fixed_step(RigidBodyPlant(plant, limits), seed6r, gains, reference,
-                            q0 + offset, np.zeros(6), **arguments)
-    compiled = run_compiled(plant, limits, seed6r, gains, reference, q0 + offset, np.zeros(6),
-                            **arguments)
+    controller = ControllerSpec(kp=gains.kp, kd=gains.kd, law=law)
+    spec = make_spec(plant, limits, build_law(controller, seed6r, limits, q0, PayloadShape()),
+                     reference, q0 + offset, control_every=control_every, sensors=sensors,
+                     delay_samples=delay, speed_limit=20.0)
+    python = run_fixed_step(spec, RigidBodyPlant(plant, limits))
+    compiled = run_compiled(spec)
     assert (compiled.status, compiled.samples, compiled.message) == \
         (python.status, python.samples, python.message)
     np.testing.assert_allclose(compiled.q, python.q, rtol=0, atol=ANGLE_TOLERANCE_RAD)
@@ -146,6 +190,8 @@ def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay,
     np.testing.assert_allclose(compiled.tau_applied, python.tau_applied, rtol=0,
                                atol=TORQUE_TOLERANCE_NM)
     np.testing.assert_allclose(compiled.tool_position, plant.tool_positions(python.q), rtol=0,
+                               atol=ANGLE_TOLERANCE_RAD)
+    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=0,
                                atol=ANGLE_TOLERANCE_RAD)
 
 
@@ -217,14 +263,81 @@ def test_version_mismatch_says_what_to_reinstall(monkeypatch):
     assert "reinstall" in message
 
 
-def test_kernel_checks_shapes(seed6r):
+def short_spec(seed6r, law="fl"):
+    q0 = np.zeros(6)
+    t = np.linspace(0.0, 0.01, 11)
+    reference = Reference.from_trajectory(PointToPoint(q0, q0 + 0.1, 0.01), t)
+    limits = MotorLimits(stall_torque=np.full(6, 1e3), slope=np.zeros(6))
+    controller = ControllerSpec(kp=np.full(6, 225.0), kd=np.full(6, 30.0), law=law)
+    return make_spec(seed6r, limits, build_law(controller, seed6r, limits, q0, PayloadShape()),
+                     reference, q0)
+
+
+def spec_field_paths(cls, prefix=""):
+    """Every field of a (nested) spec dataclass, dotted; the law is one field of its own."""
+    paths = []
+    hints = typing.get_type_hints(cls)
+    for field in dataclasses.fields(cls):
+        if not field.init:
+            continue
+        name = prefix + field.name
+        kind = hints[field.name]
+        if dataclasses.is_dataclass(kind) and field.name != "plant_model":
+            paths += spec_field_paths(kind, name + ".")
+        else:
+            paths.append(name)
+    return paths
+
+
+def test_every_spec_field_is_sent_or_checked_by_the_compiled_engine():
+    """A field added to ClosedLoopSpec (or to one of its records) fails here until the
+    compiled engine says what it does with it."""
+    assert sorted(spec_field_paths(ClosedLoopSpec)) == sorted(SPEC_FIELDS)
+
+
+@pytest.mark.parametrize("law", CONTROL_LAWS)
+def test_every_law_field_reaches_the_compiled_law(seed6r, law):
+    """encode_law sends every field of the law; the C++ law knows exactly those (it refuses an
+    extra one and misses none)."""
+    spec = short_spec(seed6r, law)
+    sent = kernel_module.encode_law(spec.law)
+    expected = set()
+    for field in dataclasses.fields(spec.law):
+        value = getattr(spec.law, field.name)
+        expected |= ({f"{field.name}.{f.name}" for f in dataclasses.fields(value) if f.init}
+                     if dataclasses.is_dataclass(value) else {field.name})
+    assert set(sent) - {"name"} == expected
     kernel = load_kernel()
-    rows = np.zeros((11, 6))
+    encoded = kernel_module.encode_spec(spec, 6)
+    assert kernel.run(encoded)["samples"] == 11
+    with pytest.raises(ValueError, match="does not implement parameter 'extra'"):
+        kernel.run({**encoded, "law": {**sent, "extra": np.ones(6)}})
+    missing = dict(sent)
+    missing.pop(next(k for k in sent if k != "name"))
+    with pytest.raises(ValueError, match="missing"):
+        kernel.run({**encoded, "law": missing})
+
+
+def test_kernel_refuses_unknown_and_missing_spec_fields(seed6r):
+    kernel = load_kernel()
+    encoded = kernel_module.encode_spec(short_spec(seed6r), 6)
+    with pytest.raises(ValueError, match="does not implement spec field 'friction'"):
+        kernel.run({**encoded, "friction": 1.0})
+    with pytest.raises(ValueError, match="'q0' missing"):
+        kernel.run({k: v for k, v in encoded.items() if k != "q0"})
+    with pytest.raises(ValueError, match="no control law 'lqr'"):
+        kernel.run({**encoded, "law": {**encoded["law"], "name": "lqr"}})
     with pytest.raises(ValueError, match="kp"):
-        kernel.run_feedback_linearization(
-            seed6r.archive, seed6r.archive, seed6r.tool_id, np.ones(5), np.ones(6), rows, rows,
-            rows, np.zeros(6), np.zeros(6), 1e-3, 10, 1, 0, np.ones(6), np.ones(6),
-            np.full(6, np.inf), 0.0, None, None)
+        kernel.run({**encoded, "law": {**encoded["law"], "kp": np.ones(5)}})
+
+
+def test_compiled_engine_refuses_what_it_does_not_implement(seed6r):
+    spec = short_spec(seed6r)
+    for changed, field in ((dataclasses.replace(spec, plant=PlantSpec(kind="mujoco")), "plant"),
+                           (dataclasses.replace(spec, integration=dataclasses.replace(
+                               spec.integration, integrator="adaptive")), "integrator")):
+        with pytest.raises(InputError, match=field):
+            run_compiled(changed)
 
 
 def test_cli_says_what_to_reinstall(monkeypatch, tmp_path, capsys):
@@ -268,9 +381,10 @@ def test_progress_is_reported_and_can_stop_the_run(seed6r):
     reference = Reference.from_trajectory(PointToPoint(q0, q0 + 0.1, 50.0), t)
     limits = MotorLimits(stall_torque=np.full(6, 1e3), slope=np.zeros(6))
     gains = Gains.from_frequency(15.0, 1.0)
+    spec = make_spec(seed6r, limits, FeedbackLinearization(seed6r, gains.kp, gains.kd),
+                     reference, q0)
     calls = []
-    trace = run_compiled(seed6r, limits, seed6r, gains, reference, q0, np.zeros(6),
-                         progress=lambda done, total: calls.append((done, total)))
+    trace = run_compiled(spec, progress=lambda done, total: calls.append((done, total)))
     assert trace.status == "ok"
     assert calls == [(20000, 50000), (40000, 50000), (50000, 50000)]
 
@@ -278,5 +392,4 @@ def test_progress_is_reported_and_can_stop_the_run(seed6r):
         raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        run_compiled(seed6r, limits, seed6r, gains, reference, q0, np.zeros(6),
-                     progress=interrupt)
+        run_compiled(spec, progress=interrupt)

@@ -97,7 +97,9 @@ def saturating_run():
     prepared = prepare("paper-ptp")
     scenario = dataclasses.replace(prepared.scenario, duration=1.0,
                                    initial_joint_offset=np.full(6, 0.1))
-    return run(prepare(scenario), gains=Gains.from_frequency(100.0, 1.0))
+    gains = Gains.from_frequency(100.0, 1.0)
+    return run(prepare(scenario), controller=dataclasses.replace(scenario.controller, kp=gains.kp,
+                                                                 kd=gains.kd))
 
 
 def test_applied_torque_never_leaves_motor_band(saturating_run):

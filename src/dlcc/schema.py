@@ -181,9 +181,13 @@ class Table:
         value = self.raw(key, default)
         return check_array(self.source, self.name(key), value, shape)
 
+    def unread(self) -> list[str]:
+        """The keys of the table that no reader has asked for yet, sorted."""
+        return sorted(set(self.data) - self._allowed)
+
     def finish(self) -> None:
         """Refuse keys that no reader asked for (a misspelled key must not pass silently)."""
-        unknown = sorted(set(self.data) - self._allowed)
+        unknown = self.unread()
         if unknown:
             allowed = ", ".join(sorted(self._allowed)) or "none"
             raise InputError(

@@ -30,11 +30,10 @@ from pathlib import Path
 
 from dlcc.analysis.evaluation import Evaluation, evaluate
 from dlcc.analysis.executors import make_executor
-from dlcc.control.controller import Gains
 from dlcc.outcomes import SearchStatus
 from dlcc.records import json_float
 from dlcc.simulation.constraints import Constraint, ErrorBound, paper_constraints
-from dlcc.simulation.scenario import CapacitySpec, Scenario, load_scenario
+from dlcc.simulation.scenario import CapacitySpec, ControllerSpec, Scenario, load_scenario
 
 
 @dataclass(frozen=True)
@@ -352,12 +351,12 @@ def _interrupted(search: _Search, spec: CapacitySpec, name: str) -> CapacityResu
         non_monotonic=False, non_monotonic_notes=[], evaluations=evaluations)
 
 
-def scenario_capacity(scenario: Scenario, gains: Gains | None, executor,
+def scenario_capacity(scenario: Scenario, controller: ControllerSpec | None, executor,
                       progress: Callable | None = None,
                       constraints: Sequence[Constraint] | None = None) -> CapacityResult:
     """DLCC of a scenario (optionally with other gains or constraints) on a given executor."""
     constraints = tuple(constraints or paper_constraints(scenario.error_bound_m))
-    task = partial(evaluate, scenario, gains, constraints=constraints)
+    task = partial(evaluate, scenario, controller, constraints=constraints)
     return search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,
                            constraints, scenario.name, executor.workers, progress)
 

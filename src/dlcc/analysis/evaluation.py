@@ -13,12 +13,11 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from dlcc.control.controller import Gains
 from dlcc.outcomes import RunStatus
 from dlcc.records import json_float
 from dlcc.simulation.constraints import Check, Constraint, paper_constraints
 from dlcc.simulation.runner import Prepared, prepare, run
-from dlcc.simulation.scenario import Scenario
+from dlcc.simulation.scenario import ControllerSpec, Scenario
 
 
 @dataclass(frozen=True)
@@ -85,12 +84,12 @@ def prepared_for(scenario: Scenario) -> Prepared:
     return cache[scenario]
 
 
-def evaluate(scenario: Scenario, gains: Gains | None, payload_kg: float,
+def evaluate(scenario: Scenario, controller: ControllerSpec | None, payload_kg: float,
              constraints: Sequence[Constraint] | None = None) -> Evaluation:
-    """Simulate the scenario at payload_kg (kg) and check the constraints (default: the
-    paper's error and torque bounds)."""
+    """Simulate the scenario at payload_kg (kg), under another controller spec if given, and
+    check the constraints (default: the paper's error and torque bounds)."""
     constraints = constraints or paper_constraints(scenario.error_bound_m)
-    result = run(prepared_for(scenario), payload_kg=payload_kg, gains=gains)
+    result = run(prepared_for(scenario), payload_kg=payload_kg, controller=controller)
     m = result.metrics
     return Evaluation(
         payload_kg=float(payload_kg),

@@ -10,7 +10,7 @@ with the largest DLCC.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -112,8 +112,9 @@ def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
     """One grid point: a simulation at the scenario payload and, optionally, its DLCC."""
     wn, zeta = gain_point
     gains = Gains.from_frequency(wn, zeta, dof=len(scenario.controller.kp))
-    run = evaluate(scenario, gains, scenario.payload_kg)
-    found = scenario_capacity(scenario, gains, SerialExecutor()) if with_capacity else None
+    controller = replace(scenario.controller, kp=gains.kp, kd=gains.kd)  # the law's own rules
+    run = evaluate(scenario, controller, scenario.payload_kg)
+    found = scenario_capacity(scenario, controller, SerialExecutor()) if with_capacity else None
     if found is not None and found.status == SearchStatus.INTERRUPTED:
         raise KeyboardInterrupt  # the search kept Ctrl-C to itself: the sweep must stop too
     return TradeoffPoint(

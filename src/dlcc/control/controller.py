@@ -1,4 +1,4 @@
-"""Input-output feedback linearization (the paper's Eqs. 16 and 19).
+"""Gains of the outer loop of feedback linearization (the paper's Eqs. 16 and 19).
 
     U = M^(q) V + C^(q, qd) qd + G^(q),     V = qdd_d - Kd (qd - qd_d) - Kp (q - q_d)
 
@@ -6,6 +6,7 @@ computed with the controller's own model of the arm (^), which may differ from t
 example it does not know the payload: the paper's "uncertain dynamic load"). With an exact
 model the closed loop is six decoupled double integrators (Eq. 17) and every joint error obeys
 e'' + Kd e' + Kp e = 0; the gains must make s^2 + Kd s + Kp Hurwitz, i.e. Kp > 0 and Kd > 0.
+The laws themselves are in dlcc.control.laws.
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from dlcc.dynamics.rigid_body import RigidBodyModel
 
 
 @dataclass(frozen=True)
@@ -61,16 +60,26 @@ def first_unstable_joint(kp: np.ndarray, kd: np.ndarray) -> int | None:
     return int(bad[0]) if bad.size else None
 
 
-def outer_loop(gains: Gains, q: np.ndarray, qd: np.ndarray, q_d: np.ndarray, qd_d: np.ndarray,
-               qdd_d: np.ndarray) -> np.ndarray:
-    """The new input V of Eq. 19 (rad/s^2)."""
-    return qdd_d - gains.kd * (qd - qd_d) - gains.kp * (q - q_d)
+def pid_gains(kp: np.ndarray, kd: np.ndarray, integral_pole: np.ndarray | None = None,
+              ki: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Kp, Kd, Ki) of the PID outer loop (1/s^2, 1/s, 1/s^3) from the PD gains kp, kd.
 
-
-def fl_torque(model: RigidBodyModel, gains: Gains, q: np.ndarray, qd: np.ndarray,
-              q_d: np.ndarray, qd_d: np.ndarray, qdd_d: np.ndarray) -> np.ndarray:
-    """Feedback-linearizing joint torque U of Eq. 16 (N m) from the controller's model.
-
-    M V + C qd + G is exactly inverse dynamics at acceleration V, so it is one RNEA pass.
+    By pole placement, the PD polynomial s^2 + kd s + kp times (s + p) with p the integral pole
+    (rad/s; default sqrt(kp), the PD loop's natural frequency, so a critically damped PD loop
+    becomes a triple pole): Kd = kd + p, Kp = kp + kd p, Ki = kp p. With `ki` given instead,
+    the gains are kp, kd, ki themselves. inf on overflow.
     """
-    return model.inverse_dynamics(q, qd, outer_loop(gains, q, qd, q_d, qd_d, qdd_d))
+    if ki is not None:
+        return kp, kd, np.broadcast_to(np.asarray(ki, dtype=float), kp.shape).copy()
+    pole = np.sqrt(kp) if integral_pole is None else np.broadcast_to(
+        np.asarray(integral_pole, dtype=float), kp.shape)
+    with np.errstate(over="ignore", invalid="ignore"):
+        return kp + kd * pole, kd + pole, kp * pole
+
+
+def first_unstable_pid_joint(kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> int | None:
+    """The first joint (0-based) whose s^3 + kd s^2 + kp s + ki is not Hurwitz (Routh: all
+    three > 0 and kd kp > ki), or None."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = np.flatnonzero(~((kp > 0) & (kd > 0) & (ki > 0) & (kd * kp > ki)))
+    return int(bad[0]) if bad.size else None

@@ -220,6 +220,9 @@ def save_figure(path: Path, figure) -> Path:
     return atomic_write(path, lambda temp: figure.savefig(temp, format="png", dpi=110))
 
 
+LAW_STATE_PREFIX = "law_"  # timeseries.csv columns of the law's state
+
+
 def timeseries_table(result) -> tuple[list[str], np.ndarray]:
     """Header (names with units) and columns of a simulation result's time series."""
     dof = result.q.shape[1]
@@ -235,6 +238,9 @@ def timeseries_table(result) -> tuple[list[str], np.ndarray]:
     header += ["x_m", "y_m", "z_m", "x_d_m", "y_d_m", "z_d_m", "error_m"]
     columns += [result.tool_position, result.tool_position_desired,
                 result.tracking_error[:, None]]
+    if result.law_state_names:  # the law's own state (integrals, estimates)
+        header += [LAW_STATE_PREFIX + name for name in result.law_state_names]
+        columns.append(result.law_state)
     return header, np.hstack(columns)
 
 

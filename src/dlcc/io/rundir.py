@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.errors import InputError
+from dlcc.io.output import LAW_STATE_PREFIX
 from dlcc.outcomes import RunStatus
 from dlcc.schema import MAX_JSON_BYTES, read_text
 from dlcc.simulation.metrics import Metrics
@@ -112,7 +113,14 @@ def load_run(run_dir: str | Path) -> SimulationResult:
     arrays = {key: columns(*(pattern.format(j + 1) for j in range(dof)))
               for key, pattern in _ARRAYS}
     metrics = Metrics(**{k: _number(summary[k]) for k in metric_names})
+    state_names = tuple(summary.get("law_state_names", ()))  # older runs: FL, no state
+    if not all(isinstance(name, str) for name in state_names):
+        raise InputError(summary_path, "law_state_names", summary["law_state_names"],
+                         "must be a list of column names")
+    law_state = (columns(*(LAW_STATE_PREFIX + name for name in state_names)) if state_names
+                 else np.zeros((len(table), 0)))
     return SimulationResult(
+        law=str(summary.get("law", "fl")), law_state=law_state, law_state_names=state_names,
         scenario=summary["scenario"], robot=summary["robot"], payload_kg=summary["payload_kg"],
         robot_overrides=robot_overrides_of(summary_path, summary),
         error_bound_m=summary["error_bound_m"],

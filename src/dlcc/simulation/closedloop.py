@@ -1,13 +1,16 @@
-"""Closed-loop simulation: plant, sampled FL controller, motor limits, sensors and delay.
+"""Closed-loop simulation of a resolved spec: plant, sampled control law, motor limits, sensors.
 
 The plant is the arm with its true payload. Default integration is fixed-step RK4 (1 ms) with
-the controller sampled every `control_every` steps and its command held in between (zero-order
+the law sampled every `control_every` steps and its command held in between (zero-order
 hold); the motor bounds of Eqs. 22-23 depend on the instantaneous joint speed, so the held
-command is clipped at every RK4 stage. An adaptive mode (scipy solve_ivp) evaluates the
-controller continuously, as the ideal continuous-time closed loop, for reference.
+command is clipped at every RK4 stage. The law's own state (an integral, an estimate) advances
+once per control sample by its rate times the control period (`law.advance`). An adaptive mode
+(scipy solve_ivp) evaluates the law continuously and integrates its state with the plant's, as
+the ideal continuous-time closed loop, for reference.
 
 Runs are deterministic (sensor noise comes from a seeded generator). A run that produces a
-non-finite state or a joint speed beyond `speed_limit` stops early with status "diverged".
+non-finite state or a joint speed beyond the spec's speed limit stops early with status
+"diverged".
 
 `run_fixed_step` is also the Python twin of the compiled loop
 (`dlcc.simulation.kernel.run_compiled`, C++ in cpp/closed_loop.hpp): both follow the same order
@@ -22,26 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dlcc.control.controller import Gains, fl_torque
 from dlcc.control.motors import MotorLimits
 from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.outcomes import RunStatus
-from dlcc.simulation.sensors import Sensors
+from dlcc.simulation.spec import ClosedLoopSpec, Reference
 
-
-@dataclass(frozen=True)
-class Reference:
-    """Desired joint trajectory sampled on the simulation time grid t (s): (N, dof) arrays."""
-
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-
-    @classmethod
-    def from_trajectory(cls, trajectory, t: np.ndarray) -> Reference:
-        q, qd, qdd = trajectory.sample(t)
-        return cls(t=t, q=q, qd=qd, qdd=qdd)
+__all__ = ["Reference", "RigidBodyPlant", "Trace", "run_adaptive", "run_fixed_step"]
 
 
 class RigidBodyPlant:
@@ -91,6 +80,8 @@ class Trace:
     message: str = ""
     samples: int = 0  # rows filled (all of them unless the run diverged)
     tool_position: np.ndarray | None = None  # (N, 3) m, where the loop logged it
+    # (N, k): the law's state behind each step's command (k = 0 for a law without state)
+    law_state: np.ndarray | None = None
 
 
 def divergence_message(time_s: float, qd: np.ndarray, speed_limit: np.ndarray | float) -> str:
@@ -99,39 +90,34 @@ def divergence_message(time_s: float, qd: np.ndarray, speed_limit: np.ndarray | 
             f"(limit {np.round(speed_limit, 3).tolist()})")
 
 
-def run_fixed_step(
-    plant,
-    controller_model: RigidBodyModel,
-    gains: Gains,
-    reference: Reference,
-    q0: np.ndarray,
-    qd0: np.ndarray,
-    control_every: int = 1,
-    sensors: Sensors | None = None,
-    delay_samples: int = 0,
-    speed_limit: np.ndarray | float = np.inf,
-    progress=None,
-) -> Trace:
-    """Fixed-step closed loop on reference.t (uniform step); see the module docstring."""
+def run_fixed_step(spec: ClosedLoopSpec, plant, progress=None) -> Trace:
+    """Fixed-step closed loop of `spec` on `plant` (reset/step/limits) over spec.reference.t."""
+    reference, law, settings, sensors = spec.reference, spec.law, spec.integration, spec.sensors
     t = reference.t
     steps = len(t) - 1
     dt = float(t[1] - t[0])
-    dof = len(q0)
+    control_every, delay_samples = settings.control_every, settings.delay_samples
+    control_period = control_every * dt
+    speed_limit = settings.speed_limit
+    dof = len(spec.q0)
+    state = law.initial_state()
     q_log, qd_log = np.empty((steps + 1, dof)), np.empty((steps + 1, dof))
     cmd_log, applied_log = np.empty((steps + 1, dof)), np.empty((steps + 1, dof))
-    plant.reset(q0, qd0)
-    q, qd = np.array(q0, dtype=float), np.array(qd0, dtype=float)
-    rng = np.random.default_rng(sensors.seed if sensors else 0)
-    measuring = sensors is not None and not sensors.ideal
+    state_log = np.empty((steps + 1, len(state)))
+    plant.reset(spec.q0, spec.qd0)
+    q, qd = np.array(spec.q0, dtype=float), np.array(spec.qd0, dtype=float)
+    rng = np.random.default_rng(sensors.seed)
+    measuring = not sensors.ideal
     pending: deque[np.ndarray] = deque()
     ref_q, ref_qd, ref_qdd = reference.q, reference.qd, reference.qdd
-    command = None
+    command = used_state = None
     status, message, filled = RunStatus.OK, "", steps + 1
     for i in range(steps + 1):
         if i % control_every == 0:
             q_meas, qd_meas = sensors.measure(rng, q, qd) if measuring else (q, qd)
-            fresh = fl_torque(controller_model, gains, q_meas, qd_meas, ref_q[i], ref_qd[i],
-                              ref_qdd[i])
+            used_state = state
+            fresh, rate = law.evaluate(q_meas, qd_meas, ref_q[i], ref_qd[i], ref_qdd[i], state)
+            state = law.advance(state, rate, control_period)
             if delay_samples:
                 pending.append(fresh)
                 command = pending.popleft() if len(pending) > delay_samples else \
@@ -141,6 +127,7 @@ def run_fixed_step(
         q_log[i] = q
         qd_log[i] = qd
         cmd_log[i] = command
+        state_log[i] = used_state
         if i == steps:
             applied_log[i] = plant.limits.saturate(command, qd)
             break
@@ -157,47 +144,45 @@ def run_fixed_step(
         progress(steps, steps)
     return Trace(t=t[:filled], q=q_log[:filled], qd=qd_log[:filled],
                  tau_command=cmd_log[:filled], tau_applied=applied_log[:filled],
-                 status=status, message=message, samples=filled)
+                 status=status, message=message, samples=filled,
+                 law_state=state_log[:filled])
 
 
-def run_adaptive(
-    plant_model: RigidBodyModel,
-    limits: MotorLimits,
-    controller_model: RigidBodyModel,
-    gains: Gains,
-    trajectory,
-    t: np.ndarray,
-    q0: np.ndarray,
-    qd0: np.ndarray,
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
-    speed_limit: np.ndarray | float = np.inf,
-) -> Trace:
-    """Continuous-time closed loop (controller inside the ODE), scipy solve_ivp (DOP853)."""
+def run_adaptive(spec: ClosedLoopSpec, rtol: float = 1e-10, atol: float = 1e-10) -> Trace:
+    """Continuous-time closed loop (law and its state inside the ODE), scipy solve_ivp (DOP853),
+    on dlcc's rigid-body plant; logged on spec.reference.t."""
     from scipy.integrate import solve_ivp  # 0.3 s to import: only adaptive runs pay for it
 
-    dof = len(q0)
+    law, limits, plant_model = spec.law, spec.limits, spec.plant_model
+    t, trajectory = spec.reference.t, spec.trajectory
+    speed_limit = spec.integration.speed_limit
+    dof = len(spec.q0)
+    state0 = law.initial_state()
 
-    def command(time: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    def evaluate(time: float, q: np.ndarray, qd: np.ndarray, state: np.ndarray):
         q_d, qd_d, qdd_d = (x[0] for x in trajectory.sample(np.array([time])))
-        return fl_torque(controller_model, gains, q, qd, q_d, qd_d, qdd_d)
+        return law.evaluate(q, qd, q_d, qd_d, qdd_d, state)
 
-    def rhs(time: float, state: np.ndarray) -> np.ndarray:
-        q, qd = state[:dof], state[dof:]
-        applied = limits.saturate(command(time, q, qd), qd)
-        return np.concatenate([qd, plant_model.forward_dynamics(q, qd, applied)])
+    def rhs(time: float, x: np.ndarray) -> np.ndarray:
+        q, qd, state = x[:dof], x[dof:2 * dof], x[2 * dof:]
+        command, rate = evaluate(time, q, qd, state)
+        applied = limits.saturate(command, qd)
+        return np.concatenate([qd, plant_model.forward_dynamics(q, qd, applied), rate])
 
-    def runaway(time: float, state: np.ndarray) -> float:
-        return float(np.min(speed_limit - np.abs(state[dof:])))
+    def runaway(time: float, x: np.ndarray) -> float:
+        return float(np.min(speed_limit - np.abs(x[dof:2 * dof])))
 
     runaway.terminal = True
-    solution = solve_ivp(rhs, (t[0], t[-1]), np.concatenate([q0, qd0]), method="DOP853",
-                         t_eval=t, rtol=rtol, atol=atol, events=runaway)
-    q_log, qd_log = solution.y[:dof].T, solution.y[dof:].T
+    solution = solve_ivp(rhs, (t[0], t[-1]), np.concatenate([spec.q0, spec.qd0, state0]),
+                         method="DOP853", t_eval=t, rtol=rtol, atol=atol, events=runaway)
+    q_log, qd_log = solution.y[:dof].T, solution.y[dof:2 * dof].T
+    state_log = solution.y[2 * dof:].T
     filled = len(solution.t)
-    cmd = np.array([command(tk, q_log[k], qd_log[k]) for k, tk in enumerate(solution.t)])
+    cmd = np.array([evaluate(tk, q_log[k], qd_log[k], state_log[k])[0]
+                    for k, tk in enumerate(solution.t)]).reshape(filled, dof)
     applied = limits.saturate(cmd, qd_log)
     diverged = solution.status == 1 or not solution.success
     return Trace(t=t[:filled], q=q_log, qd=qd_log, tau_command=cmd, tau_applied=applied,
                  status=RunStatus.DIVERGED if diverged else RunStatus.OK,
-                 message=solution.message if diverged else "", samples=filled)
+                 message=solution.message if diverged else "", samples=filled,
+                 law_state=state_log)

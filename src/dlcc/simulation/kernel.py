@@ -1,7 +1,9 @@
 """The compiled closed loop: dlcc._kernel (C++ on Pinocchio's own ABA and RNEA) from Python.
 
 `run_compiled` runs exactly the loop of `dlcc.simulation.closedloop.run_fixed_step` (its Python
-twin) on dlcc's rigid-body plant: the sampled FL law on the controller's model, zero-order hold,
+twin) on dlcc's rigid-body plant, from the same resolved ClosedLoopSpec sent through one binding:
+the sampled control law (any of dlcc.control.laws, with its state) on the controller's model,
+zero-order hold,
 control delay, motor clipping at every RK4 stage, the divergence test, and the logs, tool
 positions included. Models are handed over as Pinocchio binary archives, so every parameter
 arrives exactly; sensor noise is drawn here from the seeded generator in the order the Python
@@ -14,17 +16,16 @@ are that release's); importing it under another raises `KernelUnavailable` sayin
 
 from __future__ import annotations
 
+import dataclasses
 from types import ModuleType
 
 import numpy as np
 
-from dlcc.control.controller import Gains
-from dlcc.control.motors import MotorLimits
 from dlcc.dynamics.rigid_body import RigidBodyModel
-from dlcc.errors import KernelUnavailable
+from dlcc.errors import InputError, KernelUnavailable
 from dlcc.outcomes import RunStatus
-from dlcc.simulation.closedloop import Reference, Trace, divergence_message
-from dlcc.simulation.sensors import Sensors
+from dlcc.simulation.closedloop import Trace, divergence_message
+from dlcc.simulation.spec import ClosedLoopSpec
 
 _MODULE: ModuleType | None = None
 
@@ -52,49 +53,123 @@ def load_kernel() -> ModuleType:
     return _MODULE
 
 
-def run_compiled(
-    plant_model: RigidBodyModel,
-    limits: MotorLimits,
-    controller_model: RigidBodyModel,
-    gains: Gains,
-    reference: Reference,
-    q0: np.ndarray,
-    qd0: np.ndarray,
-    control_every: int = 1,
-    sensors: Sensors | None = None,
-    delay_samples: int = 0,
-    speed_limit: np.ndarray | float = np.inf,
-    progress=None,
-) -> Trace:
-    """`closedloop.run_fixed_step` on dlcc's plant, compiled; the Trace has tool positions.
+# How the compiled engine treats every field of a ClosedLoopSpec (nested ones dotted): "sent"
+# fields reach the C++ loop; the others are checked here and refused unless the loop's own
+# behaviour is what they ask for. A test enumerates the spec's fields against this table, and
+# the C++ side refuses keys it does not know, so no field can be dropped silently.
+SPEC_FIELDS = {
+    "plant_model": "sent (Pinocchio archive, tool frame)",
+    "plant.kind": 'must be "dlcc"',
+    "plant.viscous_friction": "must be none (MuJoCo plant only)",
+    "plant.coulomb_friction": "must be none (MuJoCo plant only)",
+    "plant.armature": "must be none (MuJoCo plant only)",
+    "limits.stall_torque": "sent",
+    "limits.slope": "sent",
+    "law": "sent (every field of the law, by name; the C++ law refuses unknown ones)",
+    "reference.t": "sent (step and step count; uniform grid)",
+    "reference.q": "sent",
+    "reference.qd": "sent",
+    "reference.qdd": "sent",
+    "trajectory": "not needed: the fixed-step loop reads the sampled reference",
+    "integration.integrator": 'must be "rk4"',
+    "integration.step": "sent (as reference.t's step)",
+    "integration.control_every": "sent",
+    "integration.delay_samples": "sent",
+    "integration.speed_limit": "sent",
+    "sensors.encoder_resolution": "sent",
+    "sensors.position_noise": "sent (drawn here)",
+    "sensors.velocity_noise": "sent (drawn here)",
+    "sensors.seed": "sent (the noise is drawn here from it)",
+    "q0": "sent",
+    "qd0": "sent",
+}
+
+
+def encode_law(law) -> dict:
+    """A law as the compiled engine takes it: its name and every field by name (models as
+    Pinocchio archives, arrays as float64, nested records with dotted names)."""
+    out = {"name": law.name}
+
+    def put(name: str, value) -> None:
+        if isinstance(value, RigidBodyModel):
+            out[name] = value.archive
+        elif dataclasses.is_dataclass(value):
+            for inner in dataclasses.fields(value):
+                if inner.init:
+                    put(f"{name}.{inner.name}", getattr(value, inner.name))
+        elif isinstance(value, float | int) and not isinstance(value, bool):
+            out[name] = float(value)
+        else:
+            out[name] = np.ascontiguousarray(value, dtype=float)
+
+    for field in dataclasses.fields(law):
+        put(field.name, getattr(law, field.name))
+    return out
+
+
+def encode_spec(spec: ClosedLoopSpec, dof: int) -> dict:
+    """The spec as the compiled engine's one binding takes it (see SPEC_FIELDS)."""
+    plant, settings, sensors = spec.plant, spec.integration, spec.sensors
+    refused = [(name, value, rule) for name, value, ok, rule in (
+        ("plant.type", plant.kind, plant.kind == "dlcc", 'runs the dlcc plant, not MuJoCo'),
+        ("plant friction or armature", "set",
+         all(x is None or not np.any(x) for x in (plant.viscous_friction,
+                                                   plant.coulomb_friction, plant.armature)),
+         "has no unmodelled effects (MuJoCo plant only)"),
+        ("integrator", settings.integrator, settings.integrator == "rk4",
+         "integrates fixed-step RK4"))
+        if not ok]
+    if refused:
+        name, value, rule = refused[0]
+        raise InputError("compiled engine", name, value, f"the compiled loop only {rule}; use "
+                         'engine = "python" (or "auto")')
+    t = spec.reference.t
+    steps = len(t) - 1
+    samples = steps // settings.control_every + 1
+    position_noise, velocity_noise = sensors.noise(np.random.default_rng(sensors.seed),
+                                                   samples, dof)
+    return {
+        "plant_model": spec.plant_model.archive, "tool_frame": spec.plant_model.tool_id,
+        "stall_torque": _vector(spec.limits.stall_torque, dof),
+        "slope": _vector(spec.limits.slope, dof),
+        "speed_limit": _vector(settings.speed_limit, dof),
+        "reference_q": _rows(spec.reference.q), "reference_qd": _rows(spec.reference.qd),
+        "reference_qdd": _rows(spec.reference.qdd),
+        "q0": _vector(spec.q0, dof), "qd0": _vector(spec.qd0, dof),
+        "step": float(t[1] - t[0]), "steps": steps,
+        "control_every": int(settings.control_every),
+        "delay_samples": int(settings.delay_samples),
+        "encoder_resolution": float(sensors.encoder_resolution),
+        "position_noise": position_noise, "velocity_noise": velocity_noise,
+        "law": encode_law(spec.law),
+    }
+
+
+def run_compiled(spec: ClosedLoopSpec, progress=None) -> Trace:
+    """`closedloop.run_fixed_step` of the spec on dlcc's plant, compiled; the Trace has tool
+    positions.
 
     `progress(steps_done, steps_total)` is called every 20,000 steps and at the end; Ctrl-C
     (or an exception from `progress`) abandons the run at the next such point.
     """
     kernel = load_kernel()
-    t = reference.t
-    steps = len(t) - 1
-    dof = plant_model.dof
-    dt = float(t[1] - t[0])
-    samples = steps // control_every + 1
-    sensors = sensors or Sensors()
-    position_noise, velocity_noise = sensors.noise(np.random.default_rng(sensors.seed),
-                                                   samples, dof)
-    out = kernel.run_feedback_linearization(
-        plant_model.archive, controller_model.archive, plant_model.tool_id,
-        _vector(gains.kp, dof), _vector(gains.kd, dof), _rows(reference.q),
-        _rows(reference.qd), _rows(reference.qdd), _vector(q0, dof), _vector(qd0, dof), dt,
-        steps, int(control_every), int(delay_samples), _vector(limits.stall_torque, dof),
-        _vector(limits.slope, dof), _vector(speed_limit, dof), float(sensors.encoder_resolution),
-        position_noise, velocity_noise, progress)
+    t = spec.reference.t
+    try:
+        out = kernel.run(encode_spec(spec, spec.plant_model.dof), progress)
+    except ValueError as exc:  # the C++ side's invalid_argument
+        if isinstance(exc, InputError):
+            raise
+        raise InputError("compiled engine", "spec", spec.law.name, str(exc)) from None
     filled = int(out["samples"])
     status, message = RunStatus.OK, ""
     if out["diverged"]:
         status = RunStatus.DIVERGED
-        message = divergence_message(float(t[filled]), out["diverged_qd"][0], speed_limit)
+        message = divergence_message(float(t[filled]), out["diverged_qd"][0],
+                                     spec.integration.speed_limit)
     return Trace(t=t[:filled], q=out["q"], qd=out["qd"], tau_command=out["tau_command"],
                  tau_applied=out["tau_applied"], status=status, message=message,
-                 samples=filled, tool_position=out["tool_position"])
+                 samples=filled, tool_position=out["tool_position"],
+                 law_state=out["law_state"])
 
 
 def _vector(values: np.ndarray | float, dof: int) -> np.ndarray:

@@ -13,22 +13,31 @@ from pathlib import Path
 
 import numpy as np
 
-from dlcc.control.controller import Gains
 from dlcc.control.motors import MotorLimits
 from dlcc.control.trajectory import CartesianCircle, PointToPoint
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError, UnreachableError
 from dlcc.outcomes import RunStatus
 from dlcc.records import fields_equal
-from dlcc.simulation.closedloop import (
-    Reference,
-    RigidBodyPlant,
-    run_adaptive,
-    run_fixed_step,
-)
+from dlcc.simulation.closedloop import RigidBodyPlant, Trace, run_adaptive, run_fixed_step
 from dlcc.simulation.constraints import ErrorBound, TorqueBound
 from dlcc.simulation.metrics import Metrics, cartesian_error, compute_metrics
-from dlcc.simulation.scenario import CircleSpec, Endpoint, HoldSpec, Scenario, load_scenario
+from dlcc.simulation.scenario import (
+    CircleSpec,
+    ControllerSpec,
+    Endpoint,
+    HoldSpec,
+    Scenario,
+    load_scenario,
+)
+from dlcc.simulation.spec import (
+    ClosedLoopSpec,
+    Integration,
+    Reference,
+    build_law,
+    controller_model,
+    payload_robot,
+)
 
 RUN_FIGURES = ("tracking_error", "path_3d", "joint_torques", "joint_angles")
 
@@ -75,6 +84,10 @@ class SimulationResult:
     tool_position_desired: np.ndarray
     metrics: Metrics
     robot_overrides: dict = field(default_factory=dict)  # dotted paths set in the robot file
+    law: str = "fl"  # the control law (dlcc.control.laws)
+    # (N, k): the law's own state behind each step's command, named by law_state_names
+    law_state: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    law_state_names: tuple[str, ...] = ()
 
     __eq__ = fields_equal
 
@@ -131,6 +144,8 @@ class SimulationResult:
             "scenario": self.scenario,
             "robot": self.robot,
             "robot_overrides": self.robot_overrides,
+            "law": self.law,
+            "law_state_names": list(self.law_state_names),
             "status": self.status,
             "message": self.message,
             "payload_kg": self.payload_kg,
@@ -217,72 +232,74 @@ def prepare(scenario: Scenario | str) -> Prepared:
                     limits=MotorLimits.from_motors(robot.description.motors), goal_position=goal)
 
 
-def _true_load(prepared: Prepared, payload_kg: float) -> Robot:
-    """The robot carrying the scenario's payload: mass (kg), centre of mass and inertia."""
-    shape = prepared.scenario.payload
-    return prepared.robot.with_payload(payload_kg, shape.com, shape.inertia(payload_kg))
+def closed_loop_spec(prepared: Prepared, payload_kg: float | None = None,
+                     controller: ControllerSpec | None = None) -> ClosedLoopSpec:
+    """The resolved closed loop of a prepared scenario at a payload (kg; default the
+    scenario's), optionally under another controller spec (default the scenario's)."""
+    scenario = prepared.scenario
+    payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
+    controller = controller or scenario.controller
+    reference = prepared.reference
+    q0 = reference.q[0] + (scenario.initial_joint_offset
+                           if scenario.initial_joint_offset is not None else 0.0)
+    model = controller_model(prepared.robot, controller, scenario.payload, payload)
+    return ClosedLoopSpec(
+        plant_model=payload_robot(prepared.robot, scenario.payload, payload),
+        plant=scenario.plant, limits=prepared.limits,
+        law=build_law(controller, model, prepared.limits, reference.q[0], scenario.payload),
+        reference=reference, trajectory=prepared.trajectory,
+        integration=Integration(
+            integrator=scenario.integrator, step=scenario.step,
+            control_every=scenario.control_every,
+            delay_samples=scenario.control_delay_samples,
+            speed_limit=scenario.speed_limit_factor * prepared.robot.description.qd_max),
+        sensors=scenario.sensors, q0=q0, qd0=np.zeros(prepared.robot.dof))
 
 
-def _controller_model(prepared: Prepared, payload_kg: float) -> Robot:
-    spec = prepared.scenario.controller
-    if spec.model_payload == "true":
-        return _true_load(prepared, payload_kg)
-    if spec.model_payload == "mass":  # a point mass at the tool point
-        return prepared.robot.with_payload(payload_kg)
-    if spec.model_payload == "nominal":
-        return prepared.robot.with_payload(spec.nominal_payload_kg)
-    return prepared.robot
-
-
-def _plant(prepared: Prepared, plant_model: Robot):
-    spec = prepared.scenario.plant
-    if spec.kind == "mujoco":
+def python_plant(spec: ClosedLoopSpec):
+    """The plant object the Python fixed-step loop steps: dlcc's rigid-body plant or MuJoCo."""
+    plant = spec.plant
+    if plant.kind == "mujoco":
         from dlcc.simulation.mujoco_plant import (
             MujocoPlant,  # only MuJoCo runs pay for importing it
         )
 
-        armature = plant_model.model.armature + (0.0 if spec.armature is None else spec.armature)
-        return MujocoPlant(plant_model, prepared.limits, timestep=prepared.scenario.step,
-                           viscous=spec.viscous_friction, coulomb=spec.coulomb_friction,
+        model = spec.plant_model
+        armature = model.model.armature + (0.0 if plant.armature is None else plant.armature)
+        return MujocoPlant(model, spec.limits, timestep=spec.integration.step,
+                           viscous=plant.viscous_friction, coulomb=plant.coulomb_friction,
                            armature=armature)
-    return RigidBodyPlant(plant_model, prepared.limits)
+    return RigidBodyPlant(spec.plant_model, spec.limits)
 
 
-def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None = None,
+def run_spec(spec: ClosedLoopSpec, engine: str,
+             progress: Callable[[int, int], None] | None = None) -> Trace:
+    """Simulate a resolved closed loop on an engine ("compiled" or "python"; adaptive
+    integration always runs in Python)."""
+    if spec.integration.integrator == "adaptive":
+        return run_adaptive(spec)
+    if engine == "compiled":
+        from dlcc.simulation.kernel import run_compiled
+
+        return run_compiled(spec, progress=progress)
+    return run_fixed_step(spec, python_plant(spec), progress=progress)
+
+
+def run(prepared: Prepared, payload_kg: float | None = None,
+        controller: ControllerSpec | None = None,
         progress: Callable[[int, int], None] | None = None) -> SimulationResult:
-    """Simulate a prepared scenario with a payload (kg; default the scenario's) and gains.
+    """Simulate a prepared scenario with a payload (kg; default the scenario's), optionally
+    under another controller spec.
 
     `progress(steps_done, steps_total)` is called now and then during fixed-step runs.
     """
     scenario = prepared.scenario
-    payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
-    gains = gains or Gains(kp=scenario.controller.kp, kd=scenario.controller.kd)
-    plant_model = _true_load(prepared, payload)
-    controller_model = _controller_model(prepared, payload)
+    spec = closed_loop_spec(prepared, payload_kg, controller)
+    # InputError where the engine choice does not fit the scenario
+    trace = run_spec(spec, scenario.loop_engine, progress)
     reference = prepared.reference
-    q0 = reference.q[0] + (scenario.initial_joint_offset
-                           if scenario.initial_joint_offset is not None else 0.0)
-    qd0 = np.zeros(prepared.robot.dof)
-    speed_limit = scenario.speed_limit_factor * prepared.robot.description.qd_max
-    engine = scenario.loop_engine  # InputError where the choice does not fit the scenario
-    if scenario.integrator == "adaptive":
-        trace = run_adaptive(plant_model, prepared.limits, controller_model, gains,
-                             prepared.trajectory, reference.t, q0, qd0, speed_limit=speed_limit)
-    elif engine == "compiled":
-        from dlcc.simulation.kernel import run_compiled
-
-        trace = run_compiled(
-            plant_model, prepared.limits, controller_model, gains, reference, q0, qd0,
-            control_every=scenario.control_every, sensors=scenario.sensors,
-            delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
-            progress=progress)
-    else:
-        trace = run_fixed_step(
-            _plant(prepared, plant_model), controller_model, gains, reference, q0, qd0,
-            control_every=scenario.control_every,
-            sensors=scenario.sensors,
-            delay_samples=scenario.control_delay_samples, speed_limit=speed_limit,
-            progress=progress)
+    payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
+    plant_model = spec.plant_model
     n = trace.samples
     tool = (trace.tool_position if trace.tool_position is not None
             else plant_model.tool_positions(trace.q))
@@ -292,12 +309,13 @@ def run(prepared: Prepared, payload_kg: float | None = None, gains: Gains | None
                               tool, tool_desired, prepared.limits, prepared.position_limits)
     return SimulationResult(
         scenario=scenario.name, robot=scenario.robot, robot_overrides=scenario.robot_overrides,
-        payload_kg=payload,
+        payload_kg=payload, law=spec.law.name,
         error_bound_m=scenario.error_bound_m, goal_position=prepared.goal_position,
         status=trace.status, message=trace.message, t=trace.t, q=trace.q, qd=trace.qd,
         q_d=reference.q[:n], qd_d=reference.qd[:n], tau_command=trace.tau_command,
         tau_applied=trace.tau_applied, tau_min=tau_min, tau_max=tau_max, tool_position=tool,
-        tool_position_desired=tool_desired, metrics=metrics)
+        tool_position_desired=tool_desired, metrics=metrics,
+        law_state=trace.law_state, law_state_names=tuple(spec.law.state_names))
 
 
 def simulate(scenario: Scenario | str,

@@ -17,7 +17,13 @@ from typing import Any
 
 import numpy as np
 
-from dlcc.control.controller import first_unstable_joint, frequency_gains
+from dlcc.control.controller import (
+    first_unstable_joint,
+    first_unstable_pid_joint,
+    frequency_gains,
+    pid_gains,
+)
+from dlcc.control.laws import LAWS
 from dlcc.errors import InputError
 from dlcc.model.description import (
     breaks_triangle_inequality,
@@ -37,6 +43,12 @@ from dlcc.schema import (
 from dlcc.simulation.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "mass", "nominal")
+CONTROL_LAWS = tuple(LAWS)  # fl, pd-gravity, pid-fl, sliding-mode, adaptive
+DEFAULT_SWITCHING_SHARE = 0.05  # sliding mode: K = this share of Us where the file gives none
+# each law's own table in [controller] and the keys it takes
+LAW_KEYS = {"pid-fl": ("integral_pole", "ki"),
+            "sliding-mode": ("lambda", "switching_gain", "boundary_layer"),
+            "adaptive": ("lambda", "damping", "adaptation_gain", "initial_mass_kg")}
 ENGINES = ("auto", "compiled", "python")  # auto: compiled where the scenario allows it
 INTEGRATORS = ("rk4", "adaptive")
 PLANTS = ("dlcc", "mujoco")
@@ -57,15 +69,52 @@ ROBOT_PREFIX = "robot."  # overrides and replace paths beginning so address the 
 
 @dataclass(frozen=True)
 @value_type
+class PidSpec:
+    """pid-fl: the integral pole p (rad/s; None: sqrt(Kp)), or Ki (1/s^3) itself."""
+
+    integral_pole: np.ndarray | None = None
+    ki: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+@value_type
+class SlidingModeSpec:
+    """sliding-mode: Lambda (1/s; None: sqrt(Kp)), switching gain K (N m; None: a share
+    DEFAULT_SWITCHING_SHARE of each joint's stall torque) and boundary layer phi (rad/s)."""
+
+    lam: np.ndarray | None = None
+    switching_gain: np.ndarray | None = None
+    boundary_layer: np.ndarray = field(default_factory=lambda: np.array(0.05))
+
+
+@dataclass(frozen=True)
+@value_type
+class AdaptiveSpec:
+    """adaptive: Lambda (1/s; None: sqrt(Kp)), K_D (N m s/rad; None: Kd times the diagonal of
+    M^ at the start), adaptation gain gamma (kg^2/J) and the initial mass estimate (kg)."""
+
+    lam: np.ndarray | None = None
+    damping: np.ndarray | None = None
+    adaptation_gain: float = 5.0
+    initial_mass_kg: float = 0.0
+
+
+@dataclass(frozen=True)
+@value_type
 class ControllerSpec:
-    """FL gains (Kp in 1/s^2, Kd in 1/s) and what payload the controller's model carries."""
+    """The control law, its outer-loop gains (Kp in 1/s^2, Kd in 1/s) and what payload the
+    controller's model carries; each law's own settings in its sub-spec (dlcc.control.laws)."""
 
     kp: np.ndarray
     kd: np.ndarray
+    law: str = "fl"
     # none: unknown load (paper); true: knows mass, com and inertia; mass: knows the mass only
     # (a point mass at the tool point); nominal: nominal_payload_kg as a point mass
     model_payload: str = "none"
     nominal_payload_kg: float = 0.0
+    pid: PidSpec = field(default_factory=PidSpec)
+    sliding_mode: SlidingModeSpec = field(default_factory=SlidingModeSpec)
+    adaptive: AdaptiveSpec = field(default_factory=AdaptiveSpec)
 
 
 @dataclass(frozen=True)
@@ -417,12 +466,95 @@ def _controller(table: Table, dof: int) -> ControllerSpec:
             key, (kp if key == "kp" else kd if key == "kd" else wn).tolist(),
             f"joint {joint + 1}: s^2 + kd s + kp = 0 must have both roots in the open left "
             "half plane, which needs kp > 0 and kd > 0")
+    law = table.string("law", _default(ControllerSpec, "law"), CONTROL_LAWS)
     model_payload = table.string("model_payload", _default(ControllerSpec, "model_payload"),
                                  CONTROLLER_MODELS)
+    if law == "adaptive" and model_payload != "none":
+        raise table.error("model_payload", model_payload, 'the adaptive law estimates the '
+                          'payload itself, so its model carries none: use model_payload = '
+                          '"none" (the default) with law = "adaptive"')
     nominal = table.number("nominal_payload_kg", _default(ControllerSpec, "nominal_payload_kg"),
                            minimum=0.0)
+    spec = ControllerSpec(
+        kp=kp, kd=kd, law=law, model_payload=model_payload, nominal_payload_kg=nominal,
+        pid=_pid(table, kp, kd, dof), sliding_mode=_sliding_mode(table, dof),
+        adaptive=_adaptive(table, dof))
+    misplaced = next((k for k in table.unread() if any(k in keys for keys in LAW_KEYS.values())),
+                     None)
+    if misplaced is not None:
+        owners = [name for name, keys in LAW_KEYS.items() if misplaced in keys]
+        raise table.error(misplaced, table.data[misplaced], "a key of the law's own table: "
+                          + " or ".join(f"[{table.name(o)}] {misplaced}" for o in owners))
     table.finish()
-    return ControllerSpec(kp=kp, kd=kd, model_payload=model_payload, nominal_payload_kg=nominal)
+    return spec
+
+
+def _law_table(table: Table, law: str) -> Table | None:
+    """[controller.LAW], refusing keys that belong to another law with a pointer to it."""
+    sub = table.sub(law, required=False)
+    if sub is None:
+        return None
+    for key in sub.data:
+        if key not in LAW_KEYS[law]:
+            owners = [name for name, keys in LAW_KEYS.items() if key in keys]
+            hint = (f"a key of law {' and '.join(owners)}, not {law}" if owners else
+                    f"unknown key; {law} takes {', '.join(LAW_KEYS[law])}")
+            raise sub.error(key, sub.data[key], hint)
+    return sub
+
+
+def _pid(table: Table, kp: np.ndarray, kd: np.ndarray, dof: int) -> PidSpec:
+    sub = _law_table(table, "pid-fl")
+    if sub is None:
+        spec = PidSpec()
+    else:
+        if sub.has("integral_pole") and sub.has("ki"):
+            raise sub.error("ki", sub.data["ki"], "give integral_pole (rad/s) or ki (1/s^3), "
+                            "not both")
+        spec = PidSpec(
+            integral_pole=(_per_joint(sub, "integral_pole", dof) if sub.has("integral_pole")
+                           else None),
+            ki=_per_joint(sub, "ki", dof) if sub.has("ki") else None)
+        sub.finish()
+    gains = pid_gains(kp, kd, spec.integral_pole, spec.ki)
+    joint = first_unstable_pid_joint(*gains)
+    if joint is not None:
+        key = "ki" if spec.ki is not None else "integral_pole"
+        raise table.error(f"pid-fl.{key}", [g[joint] for g in gains],
+                          f"joint {joint + 1}: the PID gains (Kp, Kd, Ki) = "
+                          f"({gains[0][joint]:.6g}, {gains[1][joint]:.6g}, "
+                          f"{gains[2][joint]:.6g}) must make s^3 + Kd s^2 + Kp s + Ki Hurwitz: "
+                          "Kp, Kd, Ki > 0 and Kd Kp > Ki")
+    return spec
+
+
+def _sliding_mode(table: Table, dof: int) -> SlidingModeSpec:
+    sub = _law_table(table, "sliding-mode")
+    if sub is None:
+        return SlidingModeSpec()
+    spec = SlidingModeSpec(
+        lam=_per_joint(sub, "lambda", dof) if sub.has("lambda") else None,
+        switching_gain=(_per_joint(sub, "switching_gain", dof) if sub.has("switching_gain")
+                        else None),
+        boundary_layer=_per_joint(sub, "boundary_layer", dof,
+                                  float(_default(SlidingModeSpec, "boundary_layer"))))
+    sub.finish()
+    return spec
+
+
+def _adaptive(table: Table, dof: int) -> AdaptiveSpec:
+    sub = _law_table(table, "adaptive")
+    if sub is None:
+        return AdaptiveSpec()
+    spec = AdaptiveSpec(
+        lam=_per_joint(sub, "lambda", dof) if sub.has("lambda") else None,
+        damping=_per_joint(sub, "damping", dof) if sub.has("damping") else None,
+        adaptation_gain=sub.number("adaptation_gain", _default(AdaptiveSpec, "adaptation_gain"),
+                                   exclusive_minimum=0.0),
+        initial_mass_kg=sub.number("initial_mass_kg", _default(AdaptiveSpec, "initial_mass_kg"),
+                                   minimum=0.0))
+    sub.finish()
+    return spec
 
 
 def _endpoint(table: Table, key: str, dof: int) -> Endpoint:
