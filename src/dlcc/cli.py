@@ -487,6 +487,42 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return run_capacity(build_parser().parse_args(argv))
 
 
+def _cmd_controllers(args: argparse.Namespace) -> int:
+    from dlcc.analysis.controllers import controllers
+    from dlcc.io.output import check_output_folder, result_folder_name, write_controllers
+    from dlcc.simulation.scenario import CONTROL_LAWS
+
+    _check_workers(args)
+    laws = [law.strip() for law in args.laws.split(",")] if args.laws else list(CONTROL_LAWS)
+    for law in laws:
+        if law not in CONTROL_LAWS:
+            raise InputError("command line", "--laws", law,
+                             f"each must be one of {', '.join(CONTROL_LAWS)}")
+    scenario = _scenario(args)
+    folder = (Path(args.out) if args.out else
+              Path("dlcc-out") / result_folder_name(f"{scenario.name}-controllers"))
+    check_output_folder(folder)
+    progress = _Progress(f"controllers {args.scenario}", unit="law")
+    try:
+        result = controllers(scenario, laws, workers=args.workers, scheduler=args.scheduler,
+                             progress=progress, executor=args.executor)
+    finally:
+        progress.close()
+    write_controllers(result, folder)
+    _record_overrides(folder / "controllers.json", scenario)
+    print(f"{result.scenario}: DLCC by control law (error bound "
+          f"{1e3 * scenario.error_bound_m:g} mm, resolution "
+          f"{1e3 * scenario.capacity.resolution_kg:g} g, ceiling "
+          f"{scenario.capacity.ceiling_kg:g} kg)")
+    if result.laws:
+        print(result.table())
+    if result.status == SearchStatus.INTERRUPTED:
+        print(f"  interrupted after {len(result.laws)} of {len(laws)} laws; kept in {folder}/")
+        return EXIT_INTERRUPTED
+    print(f"  largest DLCC: {result.best}; outputs in {folder}/")
+    return 0
+
+
 def _add_set(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
@@ -530,6 +566,15 @@ def build_parser() -> argparse.ArgumentParser:
         _add_workers(sub, EXECUTORS)
         _add_set(sub)
         sub.set_defaults(run=run)
+    laws = commands.add_parser("controllers", help="DLCC of a scenario under each control "
+                               "law: table and bar figure")
+    laws.add_argument("scenario")
+    laws.add_argument("--laws", help="comma-separated laws (default all: fl, pd-gravity, "
+                      "pid-fl, sliding-mode, adaptive)")
+    laws.add_argument("--out", help="output folder (default dlcc-out/<scenario>-controllers)")
+    _add_workers(laws, EXECUTORS)
+    _add_set(laws)
+    laws.set_defaults(run=_cmd_controllers)
     commands.add_parser("studies", help="list the bundled studies").set_defaults(
         run=_cmd_studies)
     study = commands.add_parser("study", help="sweep, Monte Carlo or sensitivity study of the "

@@ -777,3 +777,36 @@ def motor_sizing_figure(result) -> Figure:
                     f"DLCC {nominal:.3f} kg, {_binding_label(result.nominal.limited_by or '')})",
                     fontsize=10)
     return figure
+
+
+def controllers_figure(result) -> Figure:
+    """The DLCC by control law: each constraint's capacity as a bar (hatched where the search
+    stopped at its ceiling, so the capacity is at least that), the DLCC written beside."""
+    laws = list(result.laws)
+    names = [p.constraint for p in result.capacities[0].constraints] if laws else []
+    height = 0.8 / max(len(names), 1)
+    figure, ax = plt.subplots(figsize=(8.5, 1.2 + 0.75 * len(laws)), layout="constrained")
+    ceiling = max((c.ceiling_kg for c in result.capacities), default=1.0)
+    for k, name in enumerate(names):
+        for i, found in enumerate(result.capacities):
+            part = found.capacity_under(name)
+            value = part.capacity_kg or 0.0
+            above = part.status == "above-ceiling"
+            ax.barh(i + (k - (len(names) - 1) / 2) * height, value, height=height * 0.92,
+                    color=COLOURS[k % len(COLOURS)], hatch="//" if above else None,
+                    edgecolor="white" if above else None,
+                    label=f"under the {name} bound" if i == 0 else None)
+    for i, found in enumerate(result.capacities):
+        text = ("?" if found.dlcc_kg is None else
+                f"DLCC {'>= ' if found.limited_by is None else ''}{found.dlcc_kg:.3g} kg"
+                f" ({found.limited_by or 'ceiling'})")
+        ax.text(ceiling * 1.02, i, text, va="center", fontsize=9)
+    ax.axvline(ceiling, color="0.4", ls=":", lw=1, label=f"search ceiling {ceiling:g} kg")
+    ax.set_yticks(range(len(laws)), laws)
+    ax.invert_yaxis()
+    ax.set_xlim(0.0, ceiling * 1.45)
+    ax.set_xlabel("payload capacity (kg); hatched: at least this (the search ceiling)")
+    ax.grid(axis="x", alpha=0.3)
+    figure.legend(fontsize=8, loc="outside lower center", ncols=len(names) + 1)
+    ax.set_title(f"{result.scenario}: dynamic load carrying capacity by control law")
+    return figure

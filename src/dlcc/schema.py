@@ -266,7 +266,7 @@ def check_array(source: str, field: str, value: Any, shape: tuple[int, ...]) -> 
     return array
 
 
-_PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)$")
+_PATH_PART = re.compile(r"^([A-Za-z_][A-Za-z0-9_-]*)((?:\[\d+\])*)$")  # TOML bare keys
 
 
 def split_path(path: str, source: str | Path = "override") -> list[str | int]:

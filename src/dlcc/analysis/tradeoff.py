@@ -17,7 +17,8 @@ from pathlib import Path
 from dlcc.analysis.capacity_search import scenario_capacity
 from dlcc.analysis.evaluation import evaluate
 from dlcc.analysis.executors import SerialExecutor, make_executor
-from dlcc.control.controller import Gains
+from dlcc.control.controller import Gains, first_unstable_pid_joint, pid_gains
+from dlcc.errors import InputError
 from dlcc.outcomes import RunStatus, SearchStatus
 from dlcc.records import json_float
 from dlcc.simulation.scenario import Scenario, load_scenario
@@ -142,6 +143,16 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
         scenario = load_scenario(scenario)
     spec = scenario.tradeoff
     grid = [(wn, zeta) for zeta in spec.damping_ratio for wn in spec.natural_frequency]
+    pid = scenario.controller.pid
+    if scenario.controller.law == "pid-fl" and pid.ki is not None:  # a fixed Ki: check each
+        for wn, zeta in grid:
+            gains = Gains.from_frequency(wn, zeta, dof=len(scenario.controller.kp))
+            joint = first_unstable_pid_joint(*pid_gains(gains.kp, gains.kd, ki=pid.ki))
+            if joint is not None:
+                raise InputError(scenario.file, "tradeoff.natural_frequency", wn,
+                                 f"with damping ratio {zeta:g} and controller.pid-fl.ki = "
+                                 f"{pid.ki[joint]:g} joint {joint + 1}'s PID loop is not "
+                                 "Hurwitz (Kd Kp > Ki needed): give integral_pole instead")
     task = partial(evaluate_gain_point, scenario, spec.capacity)
     points, status = [], SearchStatus.FOUND
     with make_executor(workers, scheduler, executor) as pool:

@@ -280,6 +280,25 @@ def write_capacity(result, out: Path) -> list[Path]:
     return [Path(out) / path.name for path in written]
 
 
+def write_controllers(result, out: Path) -> list[Path]:
+    """controllers.json, controllers.csv (a row per law) and controllers.png into folder out."""
+    from dlcc import plots
+
+    rows = result.rows()
+    header = list(rows[0]) if rows else ["law"]
+    with staged_folder(out) as stage:
+        written = [write_json(stage / "controllers.json", result.as_dict())]
+        lines = [",".join(header)] + [",".join(
+            "" if row[k] is None else repr(row[k]) if isinstance(row[k], float) else str(row[k])
+            for k in header) for row in rows]
+        text = "\n".join(lines) + "\n"
+        written.append(atomic_write(stage / "controllers.csv",
+                                    lambda temp: temp.write_text(text, encoding="utf-8")))
+        if rows:
+            written.append(_figure(stage / "controllers.png", plots.controllers_figure, result))
+    return [Path(out) / path.name for path in written]
+
+
 TRADEOFF_COLUMNS = ("natural_frequency", "damping_ratio", "kp", "kd", "max_error_m",
                     "max_torque_ratio", "saturated", "dlcc_kg", "pareto")
 

@@ -44,7 +44,7 @@ from dlcc.simulation.sensors import Sensors
 
 CONTROLLER_MODELS = ("none", "true", "mass", "nominal")
 CONTROL_LAWS = tuple(LAWS)  # fl, pd-gravity, pid-fl, sliding-mode, adaptive
-DEFAULT_SWITCHING_SHARE = 0.05  # sliding mode: K = this share of Us where the file gives none
+DEFAULT_SWITCHING_SHARE = 0.25  # sliding mode: K = this share of Us where the file gives none
 # each law's own table in [controller] and the keys it takes
 LAW_KEYS = {"pid-fl": ("integral_pole", "ki"),
             "sliding-mode": ("lambda", "switching_gain", "boundary_layer"),
@@ -84,7 +84,7 @@ class SlidingModeSpec:
 
     lam: np.ndarray | None = None
     switching_gain: np.ndarray | None = None
-    boundary_layer: np.ndarray = field(default_factory=lambda: np.array(0.05))
+    boundary_layer: np.ndarray = field(default_factory=lambda: np.array(0.1))
 
 
 @dataclass(frozen=True)
@@ -95,7 +95,7 @@ class AdaptiveSpec:
 
     lam: np.ndarray | None = None
     damping: np.ndarray | None = None
-    adaptation_gain: float = 5.0
+    adaptation_gain: float = 20.0
     initial_mass_kg: float = 0.0
 
 
@@ -520,7 +520,7 @@ def _pid(table: Table, kp: np.ndarray, kd: np.ndarray, dof: int) -> PidSpec:
     joint = first_unstable_pid_joint(*gains)
     if joint is not None:
         key = "ki" if spec.ki is not None else "integral_pole"
-        raise table.error(f"pid-fl.{key}", [g[joint] for g in gains],
+        raise table.error(f"pid-fl.{key}", [float(g[joint]) for g in gains],
                           f"joint {joint + 1}: the PID gains (Kp, Kd, Ki) = "
                           f"({gains[0][joint]:.6g}, {gains[1][joint]:.6g}, "
                           f"{gains[2][joint]:.6g}) must make s^3 + Kd s^2 + Kp s + Ki Hurwitz: "

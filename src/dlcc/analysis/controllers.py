@@ -1,0 +1,154 @@
+"""The DLCC by controller: one motion, every control law, the capacity each one reaches.
+
+For each law (dlcc.control.laws) the scenario's DLCC search runs with that law in place of the
+scenario's, all else equal (motion, arm, motors, bounds, the law's own settings from the
+scenario's [controller.LAW] tables). The adaptive law estimates the payload, so it always runs
+with a payload-free model; the others keep the scenario's `model_payload`. The result tells a
+designer how much of the arm's torque capacity each law turns into carried load, and what
+binds (the error bound or a motor).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from functools import partial
+from pathlib import Path
+
+from dlcc.analysis.capacity_search import CapacityResult, scenario_capacity
+from dlcc.analysis.executors import SerialExecutor, make_executor
+from dlcc.errors import InputError
+from dlcc.outcomes import SearchStatus
+from dlcc.simulation.scenario import CONTROL_LAWS, ControllerSpec, Scenario, load_scenario
+
+
+def law_controller(scenario: Scenario, law: str) -> ControllerSpec:
+    """The scenario's controller spec with `law` in place of its own."""
+    model = "none" if law == "adaptive" else scenario.controller.model_payload
+    return replace(scenario.controller, law=law, model_payload=model)
+
+
+@dataclass(frozen=True)
+class ControllersResult:
+    """The DLCC search of one scenario under each law, in the order searched."""
+
+    scenario: str
+    laws: tuple[str, ...]
+    capacities: tuple[CapacityResult, ...]  # one per law
+    status: SearchStatus  # interrupted if Ctrl-C stopped the comparison early
+
+    def capacity_of(self, law: str) -> CapacityResult:
+        """The search under the law called `law`."""
+        return self.capacities[self.laws.index(law)]
+
+    @property
+    def best(self) -> str | None:
+        """The law with the largest DLCC (the first of equals), or None if none was found."""
+        found = [(c.dlcc_kg, -i, law) for i, (law, c) in enumerate(zip(
+            self.laws, self.capacities, strict=True)) if c.dlcc_kg is not None]
+        return max(found)[2] if found else None
+
+    def rows(self) -> list[dict]:
+        """One flat record per law: DLCC, what binds, each constraint's capacity and status."""
+        rows = []
+        for law, found in zip(self.laws, self.capacities, strict=True):
+            binding = found.binding
+            rows.append({
+                "law": law, "dlcc_kg": found.dlcc_kg, "limited_by": found.limited_by,
+                "status": found.status,
+                **{f"capacity_{p.constraint}_kg": p.capacity_kg for p in found.constraints},
+                **{f"capacity_{p.constraint}_status": p.status for p in found.constraints},
+                "binding_joint": binding.joint if binding else None,
+                "binding_time_s": binding.time_s if binding else None,
+                "simulations": len(found.evaluations)})
+        return rows
+
+    def as_dict(self) -> dict:
+        return {"scenario": self.scenario, "laws": list(self.laws), "status": self.status,
+                "best": self.best, "rows": self.rows(),
+                "capacities": [c.as_dict() for c in self.capacities]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ControllersResult:
+        """The result back from its `as_dict` record (controllers.json)."""
+        return cls(scenario=data["scenario"], laws=tuple(data["laws"]),
+                   capacities=tuple(CapacityResult.from_dict(c) for c in data["capacities"]),
+                   status=SearchStatus(data["status"]))
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, ControllersResult):
+            return NotImplemented
+        return self.as_dict() == other.as_dict()
+
+    __hash__ = None
+
+    def save(self, folder: str | Path) -> list[Path]:
+        """controllers.json, controllers.csv and controllers.png into folder (as a unit)."""
+        from dlcc.io.output import write_controllers
+
+        return write_controllers(self, Path(folder))
+
+    @classmethod
+    def load(cls, folder: str | Path) -> ControllersResult:
+        """The result a `save` (or `dlcc controllers`) wrote into folder."""
+        from dlcc.io.rundir import read_result_json
+
+        return cls.from_dict(read_result_json(Path(folder) / "controllers.json"))
+
+    def plot(self):
+        """Bar figure: each law's capacity under each constraint, the DLCC marked."""
+        from dlcc import plots
+
+        return plots.controllers_figure(self)
+
+    def table(self) -> str:
+        """The comparison as aligned text, one line per law."""
+        width = max(len(law) for law in self.laws)
+        lines = []
+        for law, found in zip(self.laws, self.capacities, strict=True):
+            parts = ", ".join(f"{p.constraint} {_kg(p.capacity_kg, p.status)}"
+                              for p in found.constraints)
+            limited = (f"limited by {found.limited_by}" if found.limited_by
+                       else "no bound broken below the ceiling")
+            lines.append(f"  {law:<{width}}  DLCC {_kg(found.dlcc_kg, found.status):>10}  "
+                         f"{limited:<24} ({parts})")
+        return "\n".join(lines)
+
+
+def _kg(value: float | None, status: SearchStatus) -> str:
+    if value is None:
+        return "?"
+    return f"{'>= ' if status == SearchStatus.ABOVE_CEILING else ''}{value:.3f} kg"
+
+
+def _law_capacity(scenario: Scenario, law: str) -> CapacityResult:
+    found = scenario_capacity(scenario, law_controller(scenario, law), SerialExecutor())
+    if found.status == SearchStatus.INTERRUPTED:
+        raise KeyboardInterrupt  # the search kept Ctrl-C to itself: the comparison stops too
+    return found
+
+
+def controllers(scenario: Scenario | str, laws: Sequence[str] = CONTROL_LAWS, workers: int = 1,
+                scheduler: str | None = None, progress: Callable | None = None,
+                executor: str = "processes") -> ControllersResult:
+    """The DLCC of a scenario under each law (default: all); laws run in parallel."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    laws = tuple(laws)
+    for law in laws:
+        if law not in CONTROL_LAWS:
+            raise InputError("controllers", "law", law,
+                             f"must be one of {', '.join(CONTROL_LAWS)}")
+    if not laws or len(set(laws)) != len(laws):
+        raise InputError("controllers", "laws", list(laws), "needs one or more distinct laws")
+    capacities, status = [], SearchStatus.FOUND
+    with make_executor(workers, scheduler, executor) as pool:
+        try:
+            for found in pool.imap(partial(_law_capacity, scenario), laws):
+                capacities.append(found)
+                if progress is not None:
+                    progress(len(capacities), len(laws))
+        except KeyboardInterrupt:
+            status = SearchStatus.INTERRUPTED
+    return ControllersResult(scenario=scenario.name, laws=laws[:len(capacities)],
+                             capacities=tuple(capacities), status=status)
