@@ -291,8 +291,8 @@ def _print_study(result, folder: Path) -> None:
                   f"(effect {row['effect']:.3g} {unit})")
     if "best" in summary:
         best = summary["best"]
-        where = ", ".join(f"{k} = {v:.4g}" for k, v in best.items()
-                          if k not in ("index", measure))
+        where = ", ".join(f"{k} = {v}" if isinstance(v, str) else f"{k} = {v:.4g}"
+                          for k, v in best.items() if k not in ("index", measure))
         print(f"  largest {measure} {best[measure]:.4g} {unit} at {where}")
     failed = [p for p in result.points if not p.computed]
     for point in failed[:3]:

@@ -490,7 +490,9 @@ def study_line(result) -> Figure:
     figure, axes = plt.subplots(2 if capacity else 1, 1, figsize=(8, 7.5 if capacity else 5),
                                 sharex=True, layout="constrained", squeeze=False)
     ax = axes[0, 0]
-    ax.plot(x, y, "-", color="0.3", lw=1.5, zorder=2)
+    # named choices (control laws) have no order: points, not lines between them
+    line = "none" if result.spec.parameters[0].choices else "-"
+    ax.plot(x, y, ls=line, color="0.3", lw=1.5, zorder=2)
     if capacity:
         bindings = [p.measures.get("limited_by", "") if p.computed else None
                     for p in result.points]
@@ -500,10 +502,11 @@ def study_line(result) -> Figure:
                     color=_BINDING_COLOURS.get(name, "tab:gray"))
         below = axes[1, 0]
         for name, marker in zip(result.constraint_names, "sD^v", strict=False):
-            below.plot(x, result.values(f"capacity_{name}_kg"), "-" + marker, ms=4, lw=1,
-                       color=_BINDING_COLOURS.get(name, "tab:gray"),
+            below.plot(x, result.values(f"capacity_{name}_kg"), marker=marker, ls=line, ms=5,
+                       lw=1, color=_BINDING_COLOURS.get(name, "tab:gray"),
                        label=f"capacity under the {name} bound alone")
-        below.plot(x, y, "-", color="0.3", lw=1.5, label="DLCC (the smaller)")
+        below.plot(x, y, marker="_" if line == "none" else None, ms=18, ls=line,
+                   color="0.3", lw=1.5, label="DLCC (the smaller)")
         below.set_ylabel("capacity (kg)")
         below.set_ylim(bottom=0.0)
         below.grid(alpha=0.3)
@@ -520,6 +523,9 @@ def study_line(result) -> Figure:
     if nominal is not None:
         ax.axhline(nominal, color="k", lw=0.8, ls=":", label=f"nominal {nominal:.4g}")
     axes[-1, 0].set_xlabel(_axis_label(result.spec.parameters[0]))
+    choices = result.spec.parameters[0].choices
+    if choices:  # a grid over named choices (control laws): the names on the axis
+        axes[-1, 0].set_xticks(range(len(choices)), choices)
     ax.set_ylabel(_MEASURE_LABELS[result.measure])
     ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)

@@ -269,11 +269,10 @@ def summarise(result: StudyResult) -> dict:
         values = result.values()
         if np.any(np.isfinite(values)):
             best, worst = int(np.nanargmax(values)), int(np.nanargmin(values))
-            columns = spec.columns()
             summary["best"] = {"index": points[best].index, result.measure: values[best],
-                               **dict(zip(columns, points[best].numbers, strict=True))}
+                               **spec.labelled(points[best].numbers)}
             summary["worst"] = {"index": points[worst].index, result.measure: values[worst],
-                                **dict(zip(columns, points[worst].numbers, strict=True))}
+                                **spec.labelled(points[worst].numbers)}
     return summary
 
 

@@ -97,6 +97,8 @@ class Parameter:
     mean: float | None = None  # normal
     std: float | None = None
     direction: np.ndarray | None = None  # offset spread on a vector: number * direction
+    # a categorical grid parameter (e.g. controller.law): its numbers are indices into these
+    choices: tuple[str, ...] = ()
 
     @property
     def elementwise(self) -> bool:
@@ -123,6 +125,8 @@ class Parameter:
     def apply(self, number: float | np.ndarray, base: Any = None) -> Any:
         """The value set at the paths for this parameter's number (a TOML-like value); an
         offset adds to `base` when another offset parameter already moved the same path."""
+        if self.choices:
+            return self.choices[int(number)]
         return apply_spread(self.spread, self.nominal, number, base, self.direction)
 
 
@@ -167,6 +171,17 @@ class StudySpec:
         """The points.csv columns of the varied parameters' numbers."""
         return [c for p in self.parameters for c in p.columns()]
 
+    def labelled(self, numbers: tuple[float, ...]) -> dict[str, float | str]:
+        """A point's numbers by column, a categorical parameter's as the choice it names."""
+        labels: dict[str, float | str] = {}
+        values = iter(numbers)
+        for parameter in self.parameters:
+            for column in parameter.columns():
+                number = next(values)
+                labels[column] = (parameter.choices[int(number)] if parameter.choices
+                                  else number)
+        return labels
+
     def as_dict(self) -> dict:
         """The spec as JSON-ready data (what study.json records, and --resume compares)."""
         return {
@@ -181,7 +196,8 @@ class StudySpec:
                 "nominal": None if p.nominal is None else p.nominal.tolist(),
                 "vector": p.vector, "values": list(p.values), "distribution": p.distribution,
                 "low": p.low, "high": p.high, "mean": p.mean, "std": p.std,
-                "direction": None if p.direction is None else p.direction.tolist()}
+                "direction": None if p.direction is None else p.direction.tolist(),
+                "choices": list(p.choices)}
                 for p in self.parameters],
         }
 
@@ -190,6 +206,7 @@ class StudySpec:
         """The spec back from its `as_dict` record."""
         parameters = tuple(Parameter(**{
             **p, "paths": tuple(p["paths"]), "values": tuple(p["values"]),
+            "choices": tuple(p.get("choices", ())),
             "nominal": None if p["nominal"] is None else np.asarray(p["nominal"], float),
             "direction": None if p["direction"] is None else np.asarray(p["direction"], float)})
             for p in data["parameters"])
@@ -423,6 +440,9 @@ def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[st
     for path in paths:
         split_path(path.removeprefix(ROBOT_PREFIX), tables.source)  # malformed: refused here
     spread = table.string("spread", "value", SPREADS)
+    if kind == "grid" and isinstance(table.data.get("values"), list) and any(
+            isinstance(v, str) for v in table.data["values"]):
+        return _categorical(table, tables, paths, name, spread)
     raw = tables.value(paths[0])
     if raw is not None and not _numeric(raw):
         raise table.error("path", paths[0], f"holds {raw!r}, not a number or an array of "
@@ -473,6 +493,28 @@ def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[st
     return Parameter(name=name, paths=paths, spread=spread, nominal=nominal, vector=vector,
                      values=values, distribution=distribution, low=low, high=high, mean=mean,
                      std=std, direction=direction)
+
+
+def _categorical(table: Table, tables: ParameterTables, paths: tuple[str, ...], name: str,
+                 spread: str) -> Parameter:
+    """A grid over named choices (values = ["fl", "pid-fl"] at controller.law): each choice
+    is checked by the scenario loader now, so a misspelled one refuses the study file."""
+    choices = table.raw("values")
+    if not all(isinstance(v, str) for v in choices) or len(set(choices)) != len(choices):
+        raise table.error("values", choices, "a grid over choices takes distinct strings only")
+    if spread != "value":
+        raise table.error("spread", spread, 'choices are set as they are: spread = "value"')
+    for key in ("start", "stop", "count"):
+        if table.has(key):
+            raise table.error(key, table.data[key], "a grid over choices takes values only")
+    for choice in choices:
+        try:
+            load_scenario(tables.scenario_name, {p: choice for p in paths})
+        except InputError as exc:
+            raise table.error("values", choice, f"at {paths[0]}: {exc.rule}") from None
+    _check_kind_keys(table, "grid")
+    return Parameter(name=name, paths=paths, spread=spread,
+                     values=tuple(float(i) for i in range(len(choices))), choices=tuple(choices))
 
 
 _KIND_KEYS = {"grid": {"values", "start", "stop", "count"},
