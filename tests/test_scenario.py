@@ -513,3 +513,70 @@ def test_robot_overrides_are_part_of_what_a_scenario_is():
     first, second = evaluate(light, None, 0.0), evaluate(heavy, None, 0.0)
     assert first.max_torque_ratio != second.max_torque_ratio
     assert evaluate(heavy, None, 0.0) == second
+
+
+# -- control laws in [controller] -----------------------------------------------------------
+
+def with_controller(**changes) -> dict:
+    data = copy.deepcopy(BASE)
+    data["controller"].update(changes)
+    return data
+
+
+def test_the_law_defaults_to_feedback_linearization():
+    spec = parse_scenario(copy.deepcopy(BASE), "base.toml").controller
+    assert spec.law == "fl" and spec.pid.integral_pole is None and spec.pid.ki is None
+
+
+@pytest.mark.parametrize("law", ["fl", "pd-gravity", "pid-fl", "sliding-mode", "adaptive"])
+def test_every_law_loads_with_its_defaults(law):
+    assert parse_scenario(with_controller(law=law), "law.toml").controller.law == law
+
+
+def test_law_tables_set_their_law_and_are_kept_for_the_others():
+    """A [controller.LAW] table is the law's settings; it may stand beside another law (so a
+    grid over laws carries each one's settings)."""
+    spec = parse_scenario(with_controller(**{
+        "law": "fl", "pid-fl": {"integral_pole": 4.0},
+        "sliding-mode": {"lambda": 8.0, "switching_gain": [10, 9, 8, 7, 6, 5],
+                         "boundary_layer": 0.2},
+        "adaptive": {"adaptation_gain": 3.0, "initial_mass_kg": 0.5, "damping": 2.0}}),
+        "law.toml").controller
+    np.testing.assert_array_equal(spec.pid.integral_pole, np.full(6, 4.0))
+    np.testing.assert_array_equal(spec.sliding_mode.switching_gain, [10, 9, 8, 7, 6, 5])
+    np.testing.assert_array_equal(spec.sliding_mode.lam, np.full(6, 8.0))
+    assert spec.adaptive.adaptation_gain == 3.0 and spec.adaptive.initial_mass_kg == 0.5
+
+
+@pytest.mark.parametrize("changes, field, words", [
+    ({"law": "lqr"}, "controller.law", "one of fl, pd-gravity, pid-fl"),
+    ({"integral_pole": 3.0}, "controller.integral_pole", "[controller.pid-fl] integral_pole"),
+    ({"adaptation_gain": 3.0}, "controller.adaptation_gain", "[controller.adaptive]"),
+    ({"adaptive": {"switching_gain": 3.0}}, "controller.adaptive.switching_gain",
+     "a key of law sliding-mode, not adaptive"),
+    ({"pid-fl": {"integral": 3.0}}, "controller.pid-fl.integral",
+     "pid-fl takes integral_pole, ki"),
+    ({"adaptive": {"adaptation_gain": -1.0}}, "controller.adaptive.adaptation_gain", "> 0"),
+    ({"adaptive": {"initial_mass_kg": -0.1}}, "controller.adaptive.initial_mass_kg", ">= 0"),
+    ({"sliding-mode": {"boundary_layer": 0.0}}, "controller.sliding-mode.boundary_layer",
+     "> 0"),
+    ({"sliding-mode": {"switching_gain": [1, 2, 3]}}, "controller.sliding-mode.switching_gain",
+     "must have 6 numbers"),
+    ({"pid-fl": {"ki": 1e9}}, "controller.pid-fl.ki", "Hurwitz"),
+    ({"pid-fl": {"ki": 10.0, "integral_pole": 2.0}}, "controller.pid-fl.ki", "not both"),
+    ({"law": "adaptive", "model_payload": "true"}, "controller.model_payload",
+     "estimates the payload itself"),
+])
+def test_bad_law_settings_are_refused(changes, field, words):
+    with pytest.raises(InputError) as caught:
+        parse_scenario(with_controller(**changes), "law.toml")
+    assert caught.value.field == field and words in caught.value.rule, str(caught.value)
+
+
+def test_a_law_set_on_the_command_line_reaches_the_run():
+    scenario = load_scenario("paper-ptp", {"controller.law": "pid-fl",
+                                           "controller.pid-fl.integral_pole": 5.0})
+    assert scenario.controller.law == "pid-fl"
+    np.testing.assert_array_equal(scenario.controller.pid.integral_pole, np.full(6, 5.0))
+    key, value = parse_override("controller.law=sliding-mode")  # a bare word: a string
+    assert (key, value) == ("controller.law", "sliding-mode")

@@ -437,3 +437,50 @@ def test_motor_sizing_study_is_the_sizing_of_its_scenario(tmp_path):
         load_study(write_study(tmp_path, path.read_text() + "\n[[parameters]]\npath = "
                                '"payload_kg"\nvalues = [1.0]\n'))
     assert caught.value.field == "parameters"
+
+
+def test_a_grid_over_control_laws_equals_each_law_searched_alone(tmp_path):
+    """values = [...] of strings at controller.law: a grid over named choices; each point is
+    the DLCC search under that law (as `dlcc controllers` finds it)."""
+    from dlcc.analysis.controllers import controllers
+    from dlcc.simulation.scenario import load_scenario
+
+    spec = load_study(write_study(tmp_path, f"""
+        name = "laws"
+        scenario = "twolink-ptp"
+        type = "grid"
+        {FAST}
+        [[parameters]]
+        name = "control law"
+        path = "controller.law"
+        values = ["fl", "pid-fl", "adaptive"]
+        """))
+    assert spec.parameters[0].choices == ("fl", "pid-fl", "adaptive")
+    assert [p.overrides["controller.law"] for p in study_points(spec)] == \
+        ["fl", "pid-fl", "adaptive"]
+    result = run_study(spec, out=tmp_path / "out")
+    base = load_scenario("twolink-ptp", dict(spec.fixed))
+    compared = controllers(base, ["fl", "pid-fl", "adaptive"])
+    assert [p.measures["dlcc_kg"] for p in result.points] == \
+        [c.dlcc_kg for c in compared.capacities]
+    assert result.summary()["best"]["control law"] == compared.best
+    assert StudyResult.load(tmp_path / "out") == result
+    assert (tmp_path / "out" / "study.png").is_file()
+
+
+@pytest.mark.parametrize("values, words", [
+    ('["fl", "lqr"]', "must be one of fl, pd-gravity"),
+    ('["fl", "fl"]', "distinct strings"),
+    ('["fl", 1.0]', "distinct strings"),
+])
+def test_bad_law_grids_are_refused(tmp_path, values, words):
+    path = write_study(tmp_path, f"""
+        name = "laws"
+        scenario = "twolink-ptp"
+        type = "grid"
+        [[parameters]]
+        path = "controller.law"
+        values = {values}
+        """)
+    with pytest.raises(InputError, match=words):
+        load_study(path)

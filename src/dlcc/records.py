@@ -30,9 +30,18 @@ def fields_equal(a, b) -> bool:
             if not (isinstance(x, np.ndarray) and isinstance(y, np.ndarray)
                     and x.shape == y.shape and np.array_equal(x, y)):
                 return False
-        elif x != y:
+        elif not _same(x, y):
             return False
     return True
+
+
+def _same(x, y) -> bool:
+    """x == y, with NaN equal to NaN (a record's "no number here"), also inside tuples."""
+    if isinstance(x, float) and isinstance(y, float) and x != x and y != y:
+        return True
+    if isinstance(x, tuple) and isinstance(y, tuple):
+        return len(x) == len(y) and all(_same(a, b) for a, b in zip(x, y, strict=True))
+    return x == y
 
 
 class FrozenDict(dict):
@@ -57,6 +66,8 @@ def _hashable(value):
         return value.shape, value.dtype.str, (value + 0).tobytes()  # + 0: -0.0 hashes as 0.0
     if isinstance(value, list | tuple):
         return tuple(_hashable(v) for v in value)
+    if isinstance(value, float) and value != value:
+        return "nan"  # NaN compares equal in records (_same), so it must hash alike
     if isinstance(value, dict):
         return tuple(sorted((key, _hashable(v)) for key, v in value.items()))
     return value

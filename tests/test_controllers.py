@@ -1,0 +1,92 @@
+"""The DLCC by controller (dlcc.analysis.controllers, `dlcc controllers`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from dlcc.analysis.capacity_search import capacity
+from dlcc.analysis.controllers import ControllersResult, controllers, law_controller
+from dlcc.cli import EXIT_BAD_INPUT, main
+from dlcc.errors import InputError
+from dlcc.simulation.scenario import load_scenario
+
+
+@pytest.fixture(scope="module")
+def hold_scenario():
+    """twolink-ptp at a coarse resolution: cheap enough for every law."""
+    scenario = load_scenario("twolink-ptp")
+    return dataclasses.replace(scenario, capacity=dataclasses.replace(
+        scenario.capacity, resolution_kg=0.01))
+
+
+@pytest.fixture(scope="module")
+def compared(hold_scenario):
+    return controllers(hold_scenario)
+
+
+def test_each_law_gets_the_capacity_its_own_search_finds(hold_scenario, compared):
+    """Every row equals a plain DLCC search of the scenario with that law set in it."""
+    assert compared.laws == ("fl", "pd-gravity", "pid-fl", "sliding-mode", "adaptive")
+    for law in ("fl", "pid-fl"):
+        alone = capacity(dataclasses.replace(hold_scenario,
+                                             controller=law_controller(hold_scenario, law)))
+        assert compared.capacity_of(law).as_dict() == alone.as_dict()
+
+
+def test_integral_action_carries_more_than_plain_fl(compared):
+    """FL's DLCC on twolink-ptp is set by the unknown load's steady error; PID-FL removes it."""
+    fl, pid = compared.capacity_of("fl"), compared.capacity_of("pid-fl")
+    assert fl.limited_by == "error"
+    assert pid.dlcc_kg > fl.dlcc_kg
+    assert compared.best in compared.laws
+    assert compared.capacity_of(compared.best).dlcc_kg == max(
+        c.dlcc_kg for c in compared.capacities)
+
+
+def test_the_result_saves_and_loads_back_equal(compared, tmp_path):
+    compared.save(tmp_path / "out")
+    assert {p.name for p in (tmp_path / "out").iterdir()} >= {
+        "controllers.json", "controllers.csv", "controllers.png"}
+    assert ControllersResult.load(tmp_path / "out") == compared
+    lines = (tmp_path / "out" / "controllers.csv").read_text().splitlines()
+    assert lines[0].startswith("law,dlcc_kg,limited_by") and len(lines) == 6
+
+
+def test_adaptive_runs_with_a_payload_free_model():
+    scenario = load_scenario("seed6r-hold")
+    assert scenario.controller.model_payload == "true"
+    assert law_controller(scenario, "adaptive").model_payload == "none"
+    assert law_controller(scenario, "pid-fl").model_payload == "true"
+
+
+def test_unknown_laws_are_refused(hold_scenario):
+    with pytest.raises(InputError, match="must be one of"):
+        controllers(hold_scenario, ["fl", "lqr"])
+    with pytest.raises(InputError, match="distinct"):
+        controllers(hold_scenario, ["fl", "fl"])
+
+
+def test_cli_prints_the_table_and_writes_the_folder(tmp_path, capsys):
+    out = tmp_path / "laws"
+    assert main(["controllers", "twolink-ptp", "--laws", "fl,pid-fl", "--out", str(out),
+                 "--set", "capacity.resolution_kg=0.01"]) == 0
+    printed = capsys.readouterr().out
+    assert "fl " in printed and "pid-fl" in printed and "largest DLCC" in printed
+    data = json.loads((out / "controllers.json").read_text())
+    assert data["laws"] == ["fl", "pid-fl"] and data["overrides"] == {
+        "capacity.resolution_kg": 0.01}
+
+
+@pytest.mark.parametrize("arguments, words", [
+    (["--laws", "fl,lqr"], "'--laws' = 'lqr'"),
+    (["--set", "controller.law=lqr"], "controller.law"),
+    (["--set", "controller.adaptive.adaptation_gain=-1"], "adaptation_gain"),
+])
+def test_cli_bad_input_exits_2_with_one_line(arguments, words, tmp_path, capsys):
+    assert main(["controllers", "twolink-ptp", "--out", str(tmp_path / "x"), *arguments]) \
+        == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
