@@ -102,9 +102,10 @@ class ModelLaw : public ControlLaw {
  protected:
   ModelLaw(pinocchio::Model model, Reference reference)
       : model_(std::move(model)), data_(model_), reference_(reference) {}
-  Vector q_d(Eigen::Index i) const { return reference_.q.row(i).transpose(); }
-  Vector qd_d(Eigen::Index i) const { return reference_.qd.row(i).transpose(); }
-  Vector qdd_d(Eigen::Index i) const { return reference_.qdd.row(i).transpose(); }
+  // Row views of the reference, no copies (the loop calls these every control sample).
+  auto q_d(Eigen::Index i) const { return reference_.q.row(i).transpose(); }
+  auto qd_d(Eigen::Index i) const { return reference_.qd.row(i).transpose(); }
+  auto qdd_d(Eigen::Index i) const { return reference_.qdd.row(i).transpose(); }
   pinocchio::Model model_;
   pinocchio::Data data_;
   Reference reference_;
@@ -174,8 +175,9 @@ class PidFeedbackLinearization final : public ModelLaw {
 // The reference velocity and acceleration of the sliding surface s = e' + Lambda e.
 struct Surface {
   Vector qd_r, qdd_r, s;
-  void update(const Vector& lam, const Vector& q, const Vector& qd, const Vector& q_d,
-              const Vector& qd_d, const Vector& qdd_d) {
+  template <typename Row>
+  void update(const Vector& lam, const Vector& q, const Vector& qd, const Row& q_d,
+              const Row& qd_d, const Row& qdd_d) {
     const Vector error = q - q_d, rate_error = qd - qd_d;
     qd_r = qd_d - lam.cwiseProduct(error);
     qdd_r = qdd_d - lam.cwiseProduct(rate_error);

@@ -33,6 +33,21 @@ def test_simulation_round_trips(short_ptp, tmp_path, payload):
     assert back.robot_model().dof == 6
 
 
+@pytest.mark.parametrize("law", ["pid-fl", "adaptive"])
+def test_a_run_with_law_state_round_trips(short_ptp, tmp_path, law):
+    """The law's own state (integrals, the mass estimate) is in timeseries.csv and back."""
+    scenario = dataclasses.replace(short_ptp, controller=dataclasses.replace(
+        short_ptp.controller, law=law)).with_payload(0.8)
+    result = simulate(scenario)
+    assert result.law == law and result.law_state.shape == (len(result.t),
+                                                            len(result.law_state_names))
+    result.save(tmp_path / "run")
+    back = SimulationResult.load(tmp_path / "run")
+    assert back == result
+    assert back.summary()["law"] == law
+    assert back != dataclasses.replace(result, law_state=result.law_state + 1.0)
+
+
 def test_diverged_two_link_run_round_trips(tmp_path, strong_seed6r):
     """A run that stopped early (fewer rows) and a two-joint arm both read back equal."""
     for result in (simulate(dataclasses.replace(short_ptp_strong(tmp_path, strong_seed6r))),

@@ -194,3 +194,30 @@ def test_ctrl_c_inside_a_points_capacity_search_stops_the_sweep(circle, monkeypa
     assert all(p.dlcc_kg is not None for p in result.points)  # only finished searches kept
     assert len(result.points) < len(circle.tradeoff.natural_frequency) * len(
         circle.tradeoff.damping_ratio)
+
+
+def test_a_sweep_under_another_law_sweeps_that_laws_gains(ptp_sweep):
+    """Under pid-fl the grid's wn, zeta set the PD part and the integral pole follows (its
+    default sqrt(Kp)): each point is the scenario under pid-fl at those gains, and the
+    integral removes the unknown load's steady error that FL leaves at every gain."""
+    base = load_scenario("paper-ptp").with_payload(0.5)
+    pid = replace(base, controller=replace(base.controller, law="pid-fl"),
+                  tradeoff=TradeoffSpec(natural_frequency=(8.0, 15.0), damping_ratio=(1.0,),
+                                        capacity=False))
+    swept = tradeoff(pid)
+    for point, fl_point in zip(swept.points, ptp_sweep.points[:2], strict=True):
+        direct = tradeoff_module.evaluate(pid, replace(pid.controller, kp=np.full(6, point.kp),
+                                                       kd=np.full(6, point.kd)), 0.5)
+        assert direct.max_error_m == point.max_error_m
+        assert point.max_error_m < 0.5 * fl_point.max_error_m
+
+
+def test_a_fixed_ki_that_is_unstable_somewhere_on_the_grid_is_refused():
+    from dlcc.errors import InputError
+
+    base = load_scenario("paper-ptp", {"controller.law": "pid-fl",
+                                       "controller.pid-fl.ki": 2000.0})
+    swept = replace(base, tradeoff=TradeoffSpec(natural_frequency=(4.0, 15.0),
+                                                damping_ratio=(1.0,), capacity=False))
+    with pytest.raises(InputError, match="Hurwitz"):
+        tradeoff(swept)

@@ -1,7 +1,8 @@
 """dlcc: feedback-linearization control of 6R arms and their dynamic load carrying capacity.
 
 Top-level API: `load_robot`, `load_scenario`, `simulate(scenario)`, `capacity(scenario)`,
-`load_study` and `study(spec)` (sweeps, Monte Carlo, sensitivity); the gain sweep is
+`controllers(scenario)` (the DLCC under each control law), `load_study` and `study(spec)`
+(sweeps, Monte Carlo, sensitivity); the control laws are `dlcc.control.laws`; the gain sweep is
 `dlcc.analysis.tradeoff`. The names are resolved on first use, so `import dlcc`
 does not pay for Pinocchio, SciPy, MuJoCo, Dask or matplotlib until something needs them.
 """
@@ -15,6 +16,7 @@ from dlcc.errors import InputError, UnreachableError
 
 if TYPE_CHECKING:
     from dlcc.analysis.capacity_search import capacity
+    from dlcc.analysis.controllers import ControllersResult, controllers
     from dlcc.analysis.study import StudyResult, study
     from dlcc.analysis.study_spec import load_study
     from dlcc.dynamics.robot import Robot, load_robot
@@ -22,12 +24,15 @@ if TYPE_CHECKING:
     from dlcc.simulation.scenario import load_scenario
 
 _LAZY = {"capacity": "dlcc.analysis.capacity_search", "Robot": "dlcc.dynamics.robot",
+         "controllers": "dlcc.analysis.controllers",
+         "ControllersResult": "dlcc.analysis.controllers",
          "load_robot": "dlcc.dynamics.robot",
          "simulate": "dlcc.simulation.runner", "load_scenario": "dlcc.simulation.scenario",
          "study": "dlcc.analysis.study", "StudyResult": "dlcc.analysis.study",
          "load_study": "dlcc.analysis.study_spec"}
 
-__all__ = ["InputError", "Robot", "StudyResult", "UnreachableError", "capacity",
+__all__ = ["ControllersResult", "InputError", "Robot", "StudyResult", "UnreachableError",
+           "capacity", "controllers",
            "load_robot", "load_scenario", "load_study", "simulate", "study"]
 __version__ = "0.1.0"
 

@@ -84,6 +84,15 @@ def reference_torque(model: RigidBodyModel, q: np.ndarray, qd: np.ndarray, qd_r:
     return inertial + coriolis + pin.computeGeneralizedGravity(pin_model, data, q)
 
 
+def sliding_surface(lam: np.ndarray, q: np.ndarray, qd: np.ndarray, q_d: np.ndarray,
+                    qd_d: np.ndarray, qdd_d: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(qd_r, qdd_r, s): the reference rate qd_d - Lambda e (rad/s), its derivative
+    (rad/s^2) and the sliding variable s = e' + Lambda e = qd - qd_r (rad/s)."""
+    error, rate_error = q - q_d, qd - qd_d
+    return qd_d - lam * error, qdd_d - lam * rate_error, rate_error + lam * error
+
+
 @dataclass(frozen=True, eq=False)
 class FeedbackLinearization(_Stateless):
     """U = M^ V + C^ qd + G^, V = qdd_d - Kd e' - Kp e; Kp in 1/s^2, Kd in 1/s."""
@@ -158,10 +167,7 @@ class SlidingMode(_Stateless):
     boundary_layer: np.ndarray
 
     def evaluate(self, q, qd, q_d, qd_d, qdd_d, state):
-        error, rate_error = q - q_d, qd - qd_d
-        qd_r = qd_d - self.lam * error
-        qdd_r = qdd_d - self.lam * rate_error
-        surface = rate_error + self.lam * error
+        qd_r, qdd_r, surface = sliding_surface(self.lam, q, qd, q_d, qd_d, qdd_d)
         tau_r = reference_torque(self.model, q, qd, qd_r, qdd_r)
         return tau_r - self.switching_gain * np.clip(surface / self.boundary_layer, -1.0,
                                                      1.0), EMPTY
@@ -189,10 +195,7 @@ class AdaptiveMass:
         return np.array([self.initial_mass_kg])
 
     def evaluate(self, q, qd, q_d, qd_d, qdd_d, state):
-        error, rate_error = q - q_d, qd - qd_d
-        qd_r = qd_d - self.lam * error
-        qdd_r = qdd_d - self.lam * rate_error
-        surface = rate_error + self.lam * error
+        qd_r, qdd_r, surface = sliding_surface(self.lam, q, qd, q_d, qd_d, qdd_d)
         tau_r0 = reference_torque(self.model, q, qd, qd_r, qdd_r)
         regressor = reference_torque(self.unit_model, q, qd, qd_r, qdd_r) - tau_r0
         tau = tau_r0 + state[0] * regressor - self.damping * surface
