@@ -1,5 +1,6 @@
-"""DLCC search (issue #4): the reported capacity against fresh simulations, and the search logic
-on fake evaluators (non-monotonic, zero, above the ceiling, divergence, interruption)."""
+"""DLCC search (issues #4, #19): the reported capacity against fresh simulations and against the
+old bisection search, and the search logic on fake evaluators (non-monotonic, zero, above the
+ceiling, divergence, interruption, adversarial margins for the secant's safeguard)."""
 
 from __future__ import annotations
 
@@ -9,10 +10,11 @@ from dataclasses import replace
 import numpy as np
 import pinocchio as pin
 import pytest
+from bisection_reference import bisection_search
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dlcc.analysis.capacity_search import capacity, search_capacity
+from dlcc.analysis.capacity_search import _Refine, _Search, capacity, search_capacity
 from dlcc.analysis.evaluation import Evaluation, evaluate
 from dlcc.outcomes import RunStatus
 from dlcc.simulation.constraints import Check, paper_constraints
@@ -247,6 +249,242 @@ def test_speculative_workers_give_the_serial_result(k_error, k_torque, start, st
     assert not serial.non_monotonic
 
 
+# ---------------------------------------------------------------- secant search (smooth margins)
+
+
+class Margins:
+    """payloads -> Evaluations from metric functions of the payload (kg): the Cartesian error
+    (m) and the torque use; a run diverges above `diverges_kg` (infinite metrics, fails both).
+    Records every batch it is asked for."""
+
+    def __init__(self, error, ratio, diverges_kg=math.inf):
+        self.error, self.ratio, self.diverges_kg = error, ratio, diverges_kg
+        self.calls: list[list[float]] = []
+
+    def evaluation(self, p: float) -> Evaluation:
+        diverged = p > self.diverges_kg
+        error = math.inf if diverged else float(self.error(p))
+        ratio = math.inf if diverged else float(self.ratio(p))
+        ok = not diverged
+        return Evaluation(
+            payload_kg=float(p), max_error_m=error, max_error_time_s=0.5,
+            max_torque_ratio=ratio, max_torque_ratio_joint=2, max_torque_ratio_time_s=0.1,
+            worst_error_joint=3, saturated=ratio > 1.0,
+            status=RunStatus.OK if ok else RunStatus.DIVERGED,
+            checks=(("error", Check(error, ok and error <= 0.01, 3, 0.5)),
+                    ("torque", Check(ratio, ok and ratio <= 1.0, 2, 0.1))))
+
+    def passes(self, name: str, p: float) -> bool:
+        if p > self.diverges_kg:
+            return False
+        return self.error(p) <= 0.01 if name == "error" else self.ratio(p) <= 1.0
+
+    def __call__(self, payloads: list[float]) -> list[Evaluation]:
+        self.calls.append(list(payloads))
+        return [self.evaluation(p) for p in payloads]
+
+
+def brute_force(margins: Margins, spec: CapacitySpec, name: str) -> tuple[str, float]:
+    """Status and capacity from every grid point (monotonic margins: the passing prefix)."""
+    k_ceiling = round(spec.ceiling_kg / spec.resolution_kg)
+    passing = [margins.passes(name, round(k * spec.resolution_kg, 12))
+               for k in range(k_ceiling + 1)]
+    if all(passing):
+        return "above-ceiling", spec.ceiling_kg
+    first_fail = passing.index(False)
+    assert not any(passing[first_fail:]), "not monotonic"
+    return ("zero", 0.0) if first_fail == 0 else (
+        "found", round((first_fail - 1) * spec.resolution_kg, 12))
+
+
+def assert_invariants(result, spec: CapacitySpec) -> None:
+    """Each status stands on simulated points: capacity passes and one resolution more fails
+    (found), payload 0 fails (zero), the ceiling passes (above the ceiling); the flag says
+    whether the recorded evaluations are non-monotonic."""
+    by_payload = {e.payload_kg: e for e in result.evaluations}
+    assert len(by_payload) == len(result.evaluations)
+    for part in result.constraints:
+        if part.status == "found":
+            assert by_payload[part.capacity_kg].passes(part.constraint)
+            fail = round(part.capacity_kg + spec.resolution_kg, 12)
+            assert part.first_failure_kg == fail and not by_payload[fail].passes(part.constraint)
+        elif part.status == "zero":
+            assert part.capacity_kg == 0.0 and not by_payload[0.0].passes(part.constraint)
+        else:
+            assert part.status == "above-ceiling" and part.capacity_kg == result.ceiling_kg
+            assert by_payload[result.ceiling_kg].passes(part.constraint)
+    failed = {c: [p for p, e in by_payload.items() if not e.passes(c)] for c in ("error", "torque")}
+    seen_non_monotonic = any(e.passes(c) and any(f < p for f in failed[c])
+                             for c in failed for p, e in by_payload.items())
+    assert result.non_monotonic == seen_non_monotonic
+
+
+SMOOTH_SPEC = CapacitySpec(start_kg=0.1, step_kg=0.1, ceiling_kg=2.0, resolution_kg=0.001)
+
+
+@st.composite
+def metric(draw, low, high):
+    """A rising metric of the payload: power law, exponential, or a step (all monotonic)."""
+    base = draw(st.floats(low, high))
+    kind = draw(st.sampled_from(["power", "exp", "step"]))
+    if kind == "power":
+        gain, power = draw(st.floats(0.0, 0.05)), draw(st.sampled_from([0.5, 1.0, 2.0, 4.0]))
+        return lambda p: base + gain * p**power
+    if kind == "exp":
+        scale = draw(st.floats(0.05, 2.0))
+        return lambda p: base * math.exp(p / scale)
+    at, jump = draw(st.floats(0.0, 2.2)), draw(st.floats(0.0, 1.0))
+    return lambda p: base + (jump if p >= at else 0.0)
+
+
+@settings(max_examples=120, deadline=None)
+@given(error=metric(0.0, 0.012), ratio=metric(0.3, 1.05),
+       diverges_kg=st.one_of(st.just(math.inf), st.floats(0.0, 2.5)),
+       start=st.sampled_from([0.0, 0.1, 0.37]), workers=st.integers(1, 7))
+def test_secant_search_finds_the_brute_force_capacity(error, ratio, diverges_kg, start, workers):
+    """Monotonic margins of many shapes (smooth, convex, steps, divergence): the capacity the
+    grid gives point by point, the invariants at it, the same result on any number of
+    speculating workers, and each bracket narrowed in at most 3 steps more than bisection."""
+    spec = replace(SMOOTH_SPEC, start_kg=start)
+    margins = Margins(error, ratio, diverges_kg)
+    search = _Search(margins, spec, 1, None, PAPER)
+    outcome = search.run()
+    result = search_capacity(Margins(error, ratio, diverges_kg), spec, PAPER)
+    for part in result.constraints:
+        status, capacity_kg = brute_force(margins, spec, part.constraint)
+        assert (part.status, part.capacity_kg) == (status, capacity_kg)
+        assert outcome[part.constraint][0] == status
+    assert_invariants(result, spec)
+    for refined in search.refined.values():
+        lo, hi = refined.initial
+        assert len(refined.kinds) <= math.ceil(math.log2(hi - lo)) + 3
+    assert search_capacity(Margins(error, ratio, diverges_kg), spec, PAPER,
+                           workers=workers) == result
+
+
+def linear_error(p: float) -> float:
+    return 0.0005 + 0.0145 * p  # the bound at 0.6552 kg
+
+
+def test_secant_takes_a_few_simulations_on_a_straight_margin():
+    """A straight-line margin: two scan points, the extrapolated crossing, the ceiling for the
+    torque bound, and the grid neighbour of the crossing; the old search's answer in a
+    quarter of its simulations."""
+    fake = Margins(linear_error, lambda p: 0.5 + 0.01 * p)
+    result = search_capacity(fake, SPEC, PAPER)
+    assert result.error.capacity_kg == 0.655 and result.error.first_failure_kg == 0.656
+    assert result.torque.status == "above-ceiling"
+    assert len(result.evaluations) <= 5
+    reference = bisection_search(fake.evaluation, SPEC.start_kg, SPEC.step_kg, SPEC.ceiling_kg,
+                                 SPEC.resolution_kg, ("error", "torque"))
+    assert reference.constraints["error"].capacity_kg == result.error.capacity_kg
+    assert len(reference.payloads) > 3 * len(result.evaluations)
+
+
+def test_look_ahead_prepares_the_secant_points():
+    """With spare workers the secant point, its neighbours and the ceiling are evaluated in
+    fewer batches than the serial search's simulations; the result is the serial one."""
+    serial = search_capacity(Margins(linear_error, lambda p: 0.5 + 0.01 * p), SPEC, PAPER)
+    for workers in (2, 3, 4):
+        fake = Margins(linear_error, lambda p: 0.5 + 0.01 * p)
+        assert search_capacity(fake, SPEC, PAPER, workers=workers) == serial
+        assert all(len(batch) <= workers for batch in fake.calls)
+        assert len(fake.calls) < len(serial.evaluations)
+
+
+def regula_falsi_steps(margin, lo: int, hi: int) -> int:
+    """Steps of plain regula falsi on the grid, for comparison: how adversarial a margin is."""
+    f_lo, f_hi, steps = margin(lo), margin(hi), 0
+    while hi - lo > 1:
+        x = lo + (hi - lo) * f_lo / (f_lo - f_hi)
+        k = min(max(math.floor(x), lo + 1), hi - 1)
+        m, steps = margin(k), steps + 1
+        if m >= 0:
+            lo, f_lo = k, m
+        else:
+            hi, f_hi = k, m
+    return steps
+
+
+ADVERSARIAL = {
+    # passes by a hair up to a cliff: the line's crossing sits at the passing end every time
+    "cliff": lambda k: 1e-6 if k < 3001 else -1e9,
+    # the mirror image: passes by far, fails by a hair, so the crossing sits at the failing end
+    "hair": lambda k: 1e9 if k < 1001 else -1e-6,
+    # very convex: flat, then plunging (x^12), so the line crosses far before the root
+    "convex": lambda k: 1.0 - (k / 3000.5) ** 12,
+}
+
+
+@pytest.mark.parametrize("name", list(ADVERSARIAL))
+def test_safeguard_bounds_the_steps_on_an_adversarial_margin(name):
+    """Margins on which regula falsi crawls: the safeguard moves points towards the middle,
+    the bracket still ends at the grid crossing, in at most ceil(log2 w) + 3 steps."""
+    margin, lo, hi = ADVERSARIAL[name], 0, 4096
+    crossing = next(k for k in range(lo, hi + 1) if margin(k) < 0) - 1
+    refine = _Refine(lo, margin(lo), hi, margin(hi))
+    while not refine.done:
+        k = refine.point()
+        assert refine.lo < k < refine.hi
+        refine.update(k, margin(k) >= 0, margin(k))
+    assert (refine.lo, refine.hi) == (crossing, crossing + 1)
+    assert len(refine.kinds) <= math.ceil(math.log2(hi - lo)) + 3 == 15
+    assert "safeguard" in refine.kinds
+    assert regula_falsi_steps(margin, lo, hi) > 5 * len(refine.kinds)
+
+
+def test_safeguard_keeps_a_cliff_capacity_search_short():
+    """The whole search on a cliff: the error passes by a wide margin up to 1.2345 kg, then is
+    a thousand times the bound. Plain regula falsi would step through [1.2, 1.3] one gram at a
+    time; the safeguarded one takes a handful of steps and finds the same grid crossing."""
+    fake = Margins(lambda p: 0.002 if p <= 1.2345 else 10.0, lambda p: 0.5)
+    search = _Search(fake, SPEC, 1, None, PAPER)
+    outcome = search.run()
+    assert outcome["error"] == ("found", 1234, 1235)
+    refined = search.refined["error"]
+    assert refined.initial == (1200, 1300) and "safeguard" in refined.kinds
+    assert len(refined.kinds) <= math.ceil(math.log2(100)) + 3
+
+
+def test_diverged_end_bisects():
+    """A diverged run has no finite margin: those steps are bisections, the answer exact."""
+    fake = Margins(linear_error, lambda p: 0.5, diverges_kg=0.4321)
+    search = _Search(fake, SPEC, 1, None, PAPER)
+    outcome = search.run()
+    assert outcome["error"] == outcome["torque"] == ("found", 432, 433)
+    assert "bisection" in search.refined["error"].kinds
+
+
+def test_creeping_margin_still_reaches_the_ceiling_in_a_few_steps():
+    """The error nears the bound exponentially (scale 50 g) without reaching it: each straight
+    line predicts a crossing a few tens of grams ahead, which passes; from the third such point
+    each step at least doubles the last, so the scan reaches the 1.5 kg ceiling (where the
+    margin is still 6e-15 m, above rounding) in about log2(1400) points, not 30."""
+    fake = Margins(lambda p: 0.01 - 0.009 * math.exp(-(p - 0.1) / 0.05), lambda p: 0.5)
+    spec = replace(SPEC, ceiling_kg=1.5)
+    result = search_capacity(fake, spec, PAPER)
+    assert result.status == "above-ceiling" and result.error.status == "above-ceiling"
+    assert all(0.01 - e.max_error_m > 0.0 for e in result.evaluations)
+    assert len(result.evaluations) <= math.ceil(math.log2(1400)) + 3
+
+
+def test_non_monotonic_smooth_margin_is_flagged():
+    """The error rises to 15 mm at 0.5 kg and falls back to 2 mm at 1 kg (a smooth bump): the
+    secant brackets the first crossing, and the torque search further up evaluates a payload
+    where the error passes again, so the result says the capacity is not monotonic."""
+    def bump(p):
+        return 0.002 + 0.013 * math.sin(math.pi * p) ** 2 if p <= 1.0 else 0.002
+
+    result = search_capacity(Margins(bump, lambda p: 0.5 + 0.3 * p), SPEC, PAPER)
+    crossing = math.asin(math.sqrt(0.008 / 0.013)) / math.pi  # error = 10 mm on the way up
+    assert result.error.capacity_kg == math.floor(crossing * 1000) / 1000
+    assert result.torque.capacity_kg == 1.666  # 0.5 + 0.3 p = 1
+    assert result.non_monotonic is True
+    assert result.non_monotonic_notes[0].startswith("error bound")
+    assert any(e.payload_kg > 1.0 and e.passes("error") for e in result.evaluations)
+    assert_invariants(result, SPEC)
+
+
 # ---------------------------------------------------------------- real scenarios
 
 
@@ -340,6 +578,39 @@ def test_torque_bound_binds_on_weakened_motors(ptp, weak_ptp):
     assert not paper.saturated and not weak.saturated
     assert weak.max_error_m == pytest.approx(paper.max_error_m, rel=1e-9)
     assert weak.max_torque_ratio == pytest.approx(paper.max_torque_ratio / WEAKEN, rel=1e-9)
+
+
+BUNDLED_SEARCHES = ("paper-ptp", "puma560-ptp", "paper-circle-torque-ramp",
+                    "paper-circle-accuracy-ramp", "twolink-ptp")
+
+
+@pytest.mark.filterwarnings("ignore:.*triangle inequality")  # puma560's published inertias
+@pytest.mark.parametrize("name", BUNDLED_SEARCHES)
+def test_secant_search_gives_the_bisection_answers_on_the_bundled_scenarios(name):
+    """At 1 g, the secant search and the old bisection search (tests/bisection_reference.py)
+    find the same capacity, status and first failure under each constraint, both simulated;
+    the secant in at most 9 simulations (7 on paper-ptp and puma560-ptp, the issue's target)
+    and in less than half the bisection's. Both share one record of simulations."""
+    scenario = load_scenario(name)
+    spec, constraints = scenario.capacity, paper_constraints(scenario.error_bound_m)
+    simulated: dict[float, Evaluation] = {}
+
+    def simulate(payload: float) -> Evaluation:
+        if payload not in simulated:
+            simulated[payload] = evaluate(scenario, None, payload, constraints)
+        return simulated[payload]
+
+    result = search_capacity(lambda ps: [simulate(p) for p in ps], spec, constraints, name)
+    old = bisection_search(simulate, spec.start_kg, spec.step_kg, spec.ceiling_kg,
+                           spec.resolution_kg, [c.name for c in constraints])
+    for part in result.constraints:
+        reference = old.constraints[part.constraint]
+        assert (part.status, part.capacity_kg, part.first_failure_kg) == (
+            reference.status, reference.capacity_kg, reference.first_failure_kg)
+    assert result.dlcc_kg == old.dlcc_kg
+    assert_invariants(result, spec)
+    assert len(result.evaluations) <= (7 if name in ("paper-ptp", "puma560-ptp") else 9)
+    assert 2 * len(result.evaluations) < len(old.payloads)
 
 
 def test_zero_capacity_under_a_tiny_error_bound():

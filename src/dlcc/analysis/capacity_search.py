@@ -5,25 +5,33 @@ Cartesian error of Eq. 24 stays within the bound; (b) every joint's commanded to
 within its speed-dependent motor bounds (Eqs. 22-23). The search knows constraints only by their
 name, bound and checks, so further ones need no change here.
 
-Search (as the paper, then refined): payloads live on a grid of `resolution_kg`. Starting at
-`start_kg`, the payload is raised by `step_kg` until a constraint fails, then by doubling steps
-until the other fails too (or the ceiling is reached); each constraint's first failing
-interval is then bisected on the grid
-until it is one resolution wide. So the capacity c passed when simulated and c + resolution
-failed. Below the first scan point, payload 0 is tried. Monotonicity is not assumed: every
-evaluation is recorded and the result is flagged when a larger payload passed a constraint
-that a smaller one failed.
+Search (as the paper, then refined): payloads live on a grid of `resolution_kg`, and each
+constraint has a margin, its bound minus its value (>= 0 passes). Starting at `start_kg` the
+payload rises: after two points, to where the straight line through each constraint's last two
+margins reaches zero (the last grid point before it; the ceiling if beyond), and by `step_kg`
+(doubling once a constraint has failed) for a constraint whose margin does not fall; from the
+third prediction in a row that still passed, each step at least doubles the last. Once
+every constraint has failed (or the ceiling passed), each one's (pass, fail) bracket is narrowed
+to adjacent grid points by regula falsi on its margin, with the Illinois rule and a safeguard
+that moves the point towards the middle (bisection at the extreme, and where a margin is not
+finite) when the bracket is not shrinking fast enough: at most 3 steps more than bisection.
+So the capacity c passed when simulated and c + resolution failed; below the first scan point,
+payload 0 is tried. Monotonicity is not assumed: every evaluation is recorded and the result is
+flagged when a larger payload passed a constraint that a smaller one failed (only evaluated
+payloads can show it, and the secant evaluates few: 6 on paper-ptp where bisection took 19).
 
-Evaluations run through an executor (serial, local processes, Dask). With more workers the scan
-and the bisection evaluate ahead speculatively (the bisection along the path a linear
-interpolation of the metric predicts), but only the points the serial search visits are used
-and recorded, in the serial order, so every executor gives the identical result.
+Evaluations run through an executor (serial, local processes, Dask). With more workers the
+search evaluates ahead speculatively (the points it would visit next if the margins were
+straight lines, and the neighbour a secant point needs if its verdict is the other one), but
+only the points the serial search visits are used and recorded, in the serial order, so every
+executor gives the identical result.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
@@ -140,14 +148,89 @@ class CapacityResult:
         return cls.from_dict(read_result_json(Path(folder) / "capacity.json"))
 
 
+Verdict = tuple[bool, float]  # one constraint on one payload: (passes, margin = bound - value)
+Observation = tuple[Verdict, ...]  # every constraint's verdict, in the search's order
+Step = tuple[int, int | None]  # the next grid index, and the constraint it is for (if one)
+
+
+def _usable(passes: bool, margin: float) -> bool:
+    """A margin a secant may use: finite, and on the side of zero its verdict says."""
+    return math.isfinite(margin) and (margin >= 0.0) == passes
+
+
+class _Refine:
+    """One constraint's (pass, fail) bracket of grid indices, narrowed to adjacent points by
+    safeguarded regula falsi on the margin.
+
+    The next point is where the straight line through the bracket's two ends (index, margin)
+    crosses zero margin, rounded down onto the grid and kept strictly inside. Illinois rule:
+    when the same end is kept twice in a row its margin is halved for the line, so a curved or
+    stepped margin cannot pin the points to one end. Safeguard (the projection of the ITP
+    method, on the grid): step j may leave a bracket at most 2^(n - 1 - j) wide, n =
+    ceil(log2 w) + SLACK for a bracket w wide, so a point the line puts too far from the middle
+    is moved towards it (a bisection when the search is furthest behind), and one without a
+    usable margin (a diverged run's infinite metric) is the middle. So the bracket takes at
+    most SLACK steps more than bisection would, and the first SLACK steps are the line's own.
+    """
+
+    SLACK = 3
+
+    def __init__(self, lo: int, m_lo: float, hi: int, m_hi: float):
+        self.lo, self.hi = lo, hi
+        self.initial = (lo, hi)
+        self.f_lo = m_lo if _usable(True, m_lo) else math.nan
+        self.f_hi = m_hi if _usable(False, m_hi) else math.nan
+        self.kept: str | None = None  # the end the last step kept
+        self.budget = max(0, math.ceil(math.log2(hi - lo))) + self.SLACK  # steps at most
+        self.kinds: list[str] = []  # per step taken: "secant", "safeguard" or "bisection"
+
+    @property
+    def done(self) -> bool:
+        return self.hi - self.lo <= 1
+
+    def _choose(self) -> tuple[int, str]:
+        lo, hi = self.lo, self.hi
+        widest = 2 ** max(self.budget - 1 - len(self.kinds), 0)  # widest bracket left after
+        low, high = max(lo + 1, hi - widest), min(hi - 1, lo + widest)
+        if not (math.isfinite(self.f_lo) and math.isfinite(self.f_hi)):
+            return min(max((lo + hi) // 2, low), high), "bisection"
+        crossing = lo + (hi - lo) * (self.f_lo / (self.f_lo - self.f_hi))
+        k = min(max(math.floor(crossing), lo + 1), hi - 1)
+        return (k, "secant") if low <= k <= high else (min(max(k, low), high), "safeguard")
+
+    def point(self) -> int:
+        return self._choose()[0]
+
+    def update(self, k: int, passes: bool, margin: float) -> None:
+        self.kinds.append(self._choose()[1])
+        usable = margin if _usable(passes, margin) else math.nan
+        if passes:
+            self.lo, self.f_lo, kept = k, usable, "hi"
+        else:
+            self.hi, self.f_hi, kept = k, usable, "lo"
+        if kept == self.kept:  # Illinois: the same end kept twice running
+            if kept == "hi":
+                self.f_hi /= 2
+            else:
+                self.f_lo /= 2
+        self.kept = kept
+
+
 class _Search:
-    """Bookkeeping of one search on the integer payload grid k * resolution."""
+    """Bookkeeping of one search on the integer payload grid k * resolution.
+
+    The search itself is `_plan`, a generator that yields the grid points it wants simulated
+    and receives their verdicts; it sees nothing else, so replaying it on a list of verdicts,
+    real or guessed, tells which point the serial search would visit next. The look-ahead of
+    parallel executors uses that (`_speculate`); only points the plan asks for are recorded.
+    """
 
     def __init__(self, evaluate_many: Callable[[list[float]], list[Evaluation]],
                  spec: CapacitySpec, workers: int, progress: Callable | None,
                  constraints: Sequence[Constraint]):
         self.evaluate_many = evaluate_many
         self.constraints = {c.name: c for c in constraints}
+        self.names = tuple(self.constraints)
         self.resolution = spec.resolution_kg
         self.workers = max(1, workers)
         self.progress = progress
@@ -156,8 +239,9 @@ class _Search:
         self.k_step = max(1, int(round(spec.step_kg / self.resolution)))
         self.cache: dict[int, Evaluation] = {}
         self.visited: list[int] = []
-        span = max(self.k_ceiling - self.k_start, 0)
-        self.estimate = span // self.k_step + 2 + 2 * math.ceil(math.log2(self.k_step + 1))
+        self.refined: dict[str, _Refine] = {}  # each narrowed bracket, as the search ended
+        # Typical count for the progress bar: two scan points, about three per constraint.
+        self.estimate = 2 + 3 * len(self.names)
 
     def payload(self, k: int) -> float:
         return round(k * self.resolution, 12)
@@ -177,84 +261,178 @@ class _Search:
                 self.progress(len(self.visited), max(self.estimate, len(self.visited)))
         return self.cache[k]
 
-    def scan(self) -> dict[str, tuple[int | None, int | None]]:
-        """Raise the payload by steps; per constraint (last pass, first failure) grid indices.
+    def observe(self, evaluation: Evaluation) -> Observation:
+        return tuple((evaluation.passes(c), self.constraints[c].bound - evaluation.check(c).value)
+                     for c in self.names)
 
-        Once one constraint has failed, the step doubles at every point until the other one
-        fails too (or the ceiling is reached), so a far-away second capacity costs a few
-        simulations instead of a long scan.
-        """
-        bracket: dict[str, tuple[int | None, int | None]] = {}
-        last_pass: dict[str, int | None] = {c: None for c in self.constraints}
-        k, step = self.k_start, self.k_step
+    def run(self) -> dict[str, tuple[SearchStatus, int, int | None]]:
+        """The serial search: per constraint (status, capacity index, first failing index)."""
+        history: list[tuple[int, Observation]] = []
+        plan = self._plan()
+        try:
+            k, purpose = next(plan)
+            while True:
+                if k not in self.cache:
+                    self.compute(self._speculate(history, k, purpose))
+                history.append((k, self.observe(self.visit(k))))
+                k, purpose = plan.send(history[-1][1])
+        except StopIteration as finished:
+            outcome, self.refined = finished.value
+            return outcome
+
+    def _plan(self) -> Generator[Step, Observation, tuple[dict, dict]]:
+        """The search: yields (grid index, constraint it is for), receives its verdicts;
+        returns per constraint (status, capacity index, first failing index), and the narrowed
+        brackets. It must depend on nothing but the verdicts it receives."""
+        n = len(self.names)
+        seen: dict[int, Observation] = {}
+        last_pass: list[int | None] = [None] * n
+        first_fail: list[int | None] = [None] * n
+        # 1. Scan up until every constraint has failed once (or the ceiling passed).
+        k, purpose, step = self.k_start, None, self.k_step
+        previous, predicted, creep = None, False, 0
         while True:
-            if k not in self.cache:
-                self.compute(self._ahead(k, step, doubling=bool(bracket)))
-            result = self.visit(k)
-            for c in self.constraints:
-                if c in bracket:
-                    continue
-                if result.passes(c):
-                    last_pass[c] = k
-                else:
-                    bracket[c] = (last_pass[c], k)
-            if len(bracket) == len(self.constraints) or k >= self.k_ceiling:
+            seen[k] = verdicts = yield k, purpose
+            failed = False
+            for i in range(n):
+                if first_fail[i] is None:
+                    if verdicts[i][0]:
+                        last_pass[i] = k
+                    else:
+                        first_fail[i], failed = k, True
+            open_ = [i for i in range(n) if first_fail[i] is None]
+            if not open_ or k >= self.k_ceiling:
                 break
-            if bracket:
+            creep = creep + 1 if predicted and not failed else 0
+            if len(open_) < n:
                 step *= 2
-            k = min(k + step, self.k_ceiling)
-        for c in self.constraints:
-            bracket.setdefault(c, (last_pass[c], None))
-        return bracket
-
-    def _ahead(self, k: int, step: int, doubling: bool) -> list[int]:
-        """The next scan points (one per worker) if no constraint changes state meanwhile."""
-        points = [k]
-        while len(points) < self.workers and points[-1] < self.k_ceiling:
-            step = step * 2 if doubling else step
-            points.append(min(points[-1] + step, self.k_ceiling))
-        return points
-
-    def bisect(self, intervals: dict[str, tuple[int, int]]) -> dict[str, tuple[int, int]]:
-        """Narrow each (pass, fail) interval to adjacent grid points.
-
-        The serial order is kept: one bisection level per constraint in turn. Spare workers
-        evaluate ahead along each constraint's predicted path (where the bound would be crossed
-        if the metric were linear in the payload between the interval's ends); a wrong guess only
-        costs a simulation that is then not used.
-        """
-        intervals = dict(intervals)
-        pending = [c for c, (lo, hi) in intervals.items() if hi - lo > 1]
+            # Each open constraint's next point: where the line through its last two margins
+            # reaches zero, or else the plain scan's next step.
+            targets = []
+            for i in open_:
+                guess = None if previous is None else _extrapolate(
+                    previous, seen[previous][i], k, verdicts[i])
+                targets.append((k + step, False, i) if guess is None else (guess, True, i))
+            target, predicted, purpose = min(targets)
+            if predicted and creep > 1:
+                # Predictions that kept passing: from the third on each step at least doubles
+                # the last, so a margin that only creeps towards zero cannot stall the scan.
+                target = max(target, k + 2 * (k - previous))
+            previous, k = k, min(target, self.k_ceiling)
+        # 2. Each constraint's bracket; payload 0 tried where the first scan point failed.
+        outcome: dict[str, tuple[SearchStatus, int, int | None]] = {}
+        refine: dict[int, _Refine] = {}
+        for i, c in enumerate(self.names):
+            lo, hi = last_pass[i], first_fail[i]
+            if hi is None:
+                outcome[c] = (SearchStatus.ABOVE_CEILING, self.k_ceiling, None)
+                continue
+            if lo is None:
+                if 0 not in seen:
+                    seen[0] = yield 0, i
+                if hi == 0 or not seen[0][i][0]:
+                    outcome[c] = (SearchStatus.ZERO, 0, 0)  # fails unloaded
+                    continue
+                lo = 0
+            refine[i] = _Refine(lo, seen[lo][i][1], hi, seen[hi][i][1])
+        # 3. Narrow the brackets, one step per constraint in turn.
+        pending = [i for i, r in refine.items() if not r.done]
         turn = 0
         while pending:
-            c = pending[turn % len(pending)]
-            lo, hi = intervals[c]
-            mid = (lo + hi) // 2
-            if mid not in self.cache:
-                share = max(1, self.workers // len(pending))
-                self.compute([k for other in pending
-                              for k in self._predicted_path(other, *intervals[other], share)])
-            lo, hi = (mid, hi) if self.visit(mid).passes(c) else (lo, mid)
-            intervals[c] = (lo, hi)
-            if hi - lo <= 1:
-                pending.remove(c)  # the next constraint in turn slides into this place
+            i = pending[turn % len(pending)]
+            k = refine[i].point()
+            verdicts = yield k, i
+            refine[i].update(k, *verdicts[i])
+            if refine[i].done:
+                pending.remove(i)  # the next constraint in turn slides into this place
             else:
                 turn += 1
-        return intervals
+        for i, r in refine.items():
+            outcome[self.names[i]] = (SearchStatus.FOUND, r.lo, r.hi)
+        return outcome, {self.names[i]: r for i, r in refine.items()}
 
-    def _predicted_path(self, c: str, lo: int, hi: int, count: int) -> list[int]:
-        """The next `count` bisection points of [lo, hi] if the linear prediction holds."""
-        bound = self.constraints[c].bound
-        low, high = self.cache[lo].check(c).value, self.cache[hi].check(c).value
-        crossing = 0.5 * (lo + hi)
-        if math.isfinite(low) and math.isfinite(high) and high > low:
-            crossing = lo + (hi - lo) * (bound - low) / (high - low)
-        path = []
-        while len(path) < count and hi - lo > 1:
-            mid = (lo + hi) // 2
-            path.append(mid)
-            lo, hi = (mid, hi) if mid <= crossing else (lo, mid)
-        return path
+    def _next(self, history: list[tuple[int, Observation]]) -> Step | None:
+        """The point the plan asks for after these verdicts (None: it has finished)."""
+        plan = self._plan()
+        try:
+            step = next(plan)
+            for _, verdicts in history:
+                step = plan.send(verdicts)
+        except StopIteration:
+            return None
+        return step
+
+    def _speculate(self, history: list[tuple[int, Observation]], k: int,
+                   purpose: int | None) -> list[int]:
+        """The serial search's next point k and, for spare workers, the points it would visit
+        after it, under guessed verdicts: best first, the verdicts a straight line through the
+        known margins predicts, then the other verdict on the point's own constraint (so after
+        a secant point both its neighbours are ready). Points already computed follow their
+        real verdicts. A wrong guess only costs a simulation that is then not used."""
+        points = [k]
+        queue = [(0, 0, history, k, purpose)]
+        pushed = 1
+        while queue and len(points) < self.workers and pushed < 2 * self.workers + 2:
+            cost, _, known, k, purpose = heapq.heappop(queue)
+            if k not in self.cache and k not in points:
+                points.append(k)
+            if k in self.cache:
+                guesses = [(0, self.observe(self.cache[k]))]
+            else:
+                guesses = self._guesses(known, k, purpose)
+            for extra, verdicts in guesses:
+                following = known + [(k, verdicts)]
+                step = self._next(following)
+                if step is not None:
+                    heapq.heappush(queue, (cost + extra, pushed, following, *step))
+                    pushed += 1
+        return points[:self.workers]
+
+    def _guesses(self, history: list[tuple[int, Observation]], k: int,
+                 purpose: int | None) -> list[tuple[int, Observation]]:
+        """Guessed verdicts at k with their cost: the linear prediction (1), and (2) the same
+        with the other verdict on constraint `purpose`."""
+        points = dict(history)
+        predicted = tuple(_predict(points, i, k) for i in range(len(self.names)))
+        guesses = [(1, predicted)]
+        if purpose is not None:
+            passes, margin = predicted[purpose]
+            other = (not passes, (-1.0 if passes else 1.0) * (abs(margin) or math.ulp(0.0)))
+            guesses.append((2, predicted[:purpose] + (other,) + predicted[purpose + 1:]))
+        return guesses
+
+
+def _extrapolate(k0: int, v0: Verdict, k1: int, v1: Verdict) -> int | None:
+    """Where the line through two passing margins (at k0 < k1) reaches zero: the last grid
+    point before it, at least k1 + 1; None unless both margins are usable and it falls."""
+    (p0, m0), (p1, m1) = v0, v1
+    if not (_usable(p0, m0) and _usable(p1, m1) and p0 and p1 and m1 < m0 and k1 > k0):
+        return None
+    crossing = k1 + (k1 - k0) * (m1 / (m0 - m1))
+    if not math.isfinite(crossing):
+        return None
+    return max(math.floor(min(crossing, 2.0**62)), k1 + 1)
+
+
+def _predict(points: dict[int, Observation], i: int, k: int) -> Verdict:
+    """Constraint i's verdict at k as a straight line through the nearest usable margins
+    predicts it (for the look-ahead only); else the nearest known verdict."""
+    usable = sorted((kk, v[i][1]) for kk, v in points.items() if _usable(*v[i]))
+    below = [p for p in usable if p[0] < k]
+    above = [p for p in usable if p[0] > k]
+    pair = ((below[-1], above[0]) if below and above
+            else below[-2:] if len(below) >= 2 else above[:2] if len(above) >= 2 else None)
+    if pair is not None:
+        (a, ma), (b, mb) = pair
+        margin = ma + (mb - ma) * (k - a) / (b - a)
+        if math.isfinite(margin):
+            return margin >= 0.0, margin
+    elif usable:
+        return usable[0][1] >= 0.0, usable[0][1]
+    if not points:
+        return True, math.nan
+    nearest = min(points, key=lambda kk: (abs(kk - k), kk))
+    return points[nearest][i][0], math.nan
 
 
 def search_capacity(
@@ -269,20 +447,7 @@ def search_capacity(
     against `constraints`): the capacity under each, and the DLCC, the smallest of them."""
     search = _Search(evaluate_many, spec, workers, progress, constraints)
     try:
-        bracket = search.scan()
-        intervals, outcome = {}, {}
-        for c, (last_pass, first_fail) in bracket.items():
-            if first_fail is None:
-                outcome[c] = (SearchStatus.ABOVE_CEILING, search.k_ceiling, None)
-            elif last_pass is None:
-                if first_fail == 0 or not search.visit(0).passes(c):
-                    outcome[c] = (SearchStatus.ZERO, 0, 0)  # fails unloaded
-                else:
-                    intervals[c] = (0, first_fail)
-            else:
-                intervals[c] = (last_pass, first_fail)
-        for c, (lo, hi) in search.bisect(intervals).items():
-            outcome[c] = (SearchStatus.FOUND, lo, hi)
+        outcome = search.run()
     except KeyboardInterrupt:
         return _interrupted(search, spec, scenario_name)
     per = tuple(_constraint(search, c, *outcome[c]) for c in search.constraints)
