@@ -247,13 +247,14 @@ def test_cli_threshold_writes_its_folder(tmp_path, capsys):
 
 
 def test_threshold_and_sizing_run_under_another_law():
-    """Under pid-fl the unknown load leaves no steady error, so the motors set the answer:
-    the threshold on the motors is found (exactly as under FL with the load known it would
-    be), and it passes / one tolerance below fails under pid-fl itself."""
+    """Under pid-fl the unknown load leaves no steady error, so 0.2 kg (beyond FL's DLCC of
+    0.045 kg, within pid-fl's 0.233 kg) is carried and the motors set how small they may be:
+    the threshold passes and one tolerance below fails, under pid-fl itself."""
     base = load_scenario("twolink-ptp", {"controller.law": "pid-fl"})
-    found = threshold(base, STALL, 0.5, 3.0, 0.6, spread="factor", tolerance=0.01)
+    found = threshold(base, STALL, 0.3, 3.0, 0.2, spread="factor", tolerance=0.01)
     assert found.status == ThresholdStatus.FOUND and found.limit.binding == "torque"
     at = base.replace(STALL, (TWOLINK_US * found.threshold).tolist())
     under = base.replace(STALL, (TWOLINK_US * (found.threshold - 0.01)).tolist())
     assert at.controller.law == "pid-fl"
-    assert passes_everything(at, 0.6) and not passes_everything(under, 0.6)
+    assert passes_everything(at, 0.2) and not passes_everything(under, 0.2)
+    assert found.threshold < 1.0  # the bundled motors have room to spare at 0.2 kg

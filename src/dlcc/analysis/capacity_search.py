@@ -519,7 +519,7 @@ def _interrupted(search: _Search, spec: CapacitySpec, name: str) -> CapacityResu
 def scenario_capacity(scenario: Scenario, controller: ControllerSpec | None, executor,
                       progress: Callable | None = None,
                       constraints: Sequence[Constraint] | None = None) -> CapacityResult:
-    """DLCC of a scenario (optionally with other gains or constraints) on a given executor."""
+    """DLCC of a scenario (optionally under another controller spec or with other constraints) on a given executor."""
     constraints = tuple(constraints or paper_constraints(scenario.error_bound_m))
     task = partial(evaluate, scenario, controller, constraints=constraints)
     return search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,
