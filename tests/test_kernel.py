@@ -49,6 +49,9 @@ from dlcc.simulation.spec import ClosedLoopSpec, build_law, make_spec
 
 ANGLE_TOLERANCE_RAD = 1e-12
 TORQUE_TOLERANCE_NM = 1e-9
+# the law's state (an integral in rad s, a mass estimate in kg, which saturating motors can
+# drive to hundreds of kg) to 1e-12 of its own size, plus 1e-12 absolute
+STATE_TOLERANCE = 1e-12
 EXACT_LAWS = ("fl", "pd-gravity", "pid-fl")  # no matrix-vector products of numpy's BLAS
 
 
@@ -74,7 +77,7 @@ def assert_same_run(compiled, python) -> None:
     for name in ("tau_command", "tau_applied"):
         np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), rtol=0,
                                    atol=TORQUE_TOLERANCE_NM, err_msg=name)
-    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=0,
+    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=STATE_TOLERANCE,
                                atol=ANGLE_TOLERANCE_RAD, err_msg="law_state")
     assert compiled.law_state_names == python.law_state_names
     for field in dataclasses.fields(compiled.metrics):  # exact where the engines are
@@ -191,7 +194,7 @@ def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay,
                                atol=TORQUE_TOLERANCE_NM)
     np.testing.assert_allclose(compiled.tool_position, plant.tool_positions(python.q), rtol=0,
                                atol=ANGLE_TOLERANCE_RAD)
-    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=0,
+    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=STATE_TOLERANCE,
                                atol=ANGLE_TOLERANCE_RAD)
 
 
