@@ -387,3 +387,54 @@ def test_a_load_off_joint_6s_axis_does_change_its_gravity_torque(robot):
                                                                      rel=1e-9)
     assert abs(change["z"][5]) < 1e-9
     assert np.max(np.abs(change["z"][:5])) > 0.5  # N m: the other joints carry it anyway
+
+
+# -- batch forward kinematics -------------------------------------------------------------------
+def _per_call(robot: Robot, qs: np.ndarray) -> np.ndarray:
+    return np.array([robot.tool_position(q) for q in qs]).reshape(-1, 3)
+
+
+def test_batch_tool_positions_are_the_per_call_ones_bit_for_bit(robot):
+    rng = np.random.default_rng(19)
+    description = robot.description
+    qs = rng.uniform(description.q_min, description.q_max, (400, robot.dof))
+    robot.jacobian_drift(qs[0], qs[1])  # a workspace left with velocities and accelerations
+    np.testing.assert_array_equal(robot.tool_positions(qs), _per_call(robot, qs))
+    np.testing.assert_array_equal(robot.tool_positions(qs.tolist()), _per_call(robot, qs))
+    np.testing.assert_array_equal(robot.tool_positions(qs[::3]), _per_call(robot, qs[::3]))
+    np.testing.assert_array_equal(robot.tool_positions(np.asfortranarray(qs)),
+                                  _per_call(robot, qs))
+
+
+def test_batch_tool_positions_of_a_urdf_robot_are_the_per_call_ones():
+    from pathlib import Path
+
+    from dlcc.dynamics.robot import load_robot
+
+    twolink = load_robot(Path(__file__).parent / "data" / "twolink.urdf")
+    qs = np.random.default_rng(3).uniform(-3.0, 3.0, (200, twolink.dof))
+    np.testing.assert_array_equal(twolink.tool_positions(qs), _per_call(twolink, qs))
+
+
+def test_batch_tool_positions_shapes(seed6r):
+    assert seed6r.tool_positions(np.zeros((0, 6))).shape == (0, 3)
+    np.testing.assert_array_equal(seed6r.tool_positions(Q), [seed6r.tool_position(Q)])
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_batch_tool_positions_refuse_a_non_finite_row_as_one_call_would(seed6r, bad):
+    qs = np.zeros((50, 6))
+    qs[17, 2] = bad
+    with pytest.raises(InputError, match="finite") as caught:
+        seed6r.tool_positions(qs)
+    with pytest.raises(InputError) as single:
+        seed6r.tool_position(qs[17])
+    assert str(caught.value) == str(single.value)
+
+
+@pytest.mark.parametrize("qs", [np.zeros((4, 5)), [[0.0] * 6, [0.0] * 5], "abc",
+                                np.zeros((2, 3, 6))])
+def test_batch_tool_positions_refuse_rows_of_the_wrong_length(seed6r, qs):
+    with pytest.raises(InputError) as caught:
+        seed6r.tool_positions(qs)
+    assert caught.value.field == "q" and "seed6r" in caught.value.source

@@ -118,3 +118,85 @@ def test_position_limit_excess_on_a_built_run():
     assert inside.position_limit_excess_rad == [0.0] * 6
     unchecked = compute_metrics(t, q, q, zeros, zeros, tool, tool, LIMITS)
     assert unchecked.position_limit_excess_rad is None and not unchecked.left_position_limits
+
+
+def straightforward_metrics(t, q, q_d, qd, tau_command, tool, tool_desired, limits,
+                            position_limits=None) -> dict:
+    """compute_metrics as first written, on the (N, dof) arrays as they come: the fast
+    version must give the same numbers, bit for bit."""
+    error = cartesian_error(tool, tool_desired)
+    worst = int(np.argmax(error))
+    joint_error = np.abs(q - q_d)
+    ratio = limits.usage(tau_command, qd)
+    sample, joint = divmod(int(np.argmax(ratio)), ratio.shape[1])
+    beyond = ratio > 1.0
+    dt = float(t[1] - t[0])
+    record = {
+        "max_error_m": float(error[worst]), "max_error_time_s": float(t[worst]),
+        "final_error_m": float(error[-1]), "rms_error_m": float(np.sqrt(np.mean(error**2))),
+        "max_joint_error_rad": joint_error.max(axis=0).tolist(),
+        "final_joint_error_rad": joint_error[-1].tolist(),
+        "max_torque_ratio": float(ratio[sample, joint]),
+        "max_torque_ratio_per_joint": ratio.max(axis=0).tolist(),
+        "max_torque_ratio_joint": joint + 1, "max_torque_ratio_time_s": float(t[sample]),
+        "saturated": bool(beyond.any()),
+        "saturated_time_s": float(beyond.any(axis=1).sum() * dt),
+        "saturated_joints": (np.flatnonzero(beyond.any(axis=0)) + 1).tolist(),
+        "max_command_step_nm": np.abs(np.diff(tau_command, axis=0)).max(axis=0).tolist(),
+        "position_limit_excess_rad": None, "position_limit_joint": None,
+        "position_limit_time_s": None}
+    if position_limits is not None:
+        excess = np.maximum(np.maximum(q - position_limits[1], position_limits[0] - q), 0.0)
+        s, j = divmod(int(np.argmax(excess)), q.shape[1])
+        left = bool(excess[s, j] > 0.0)
+        record.update(position_limit_excess_rad=excess.max(axis=0).tolist(),
+                      position_limit_joint=j + 1 if left else None,
+                      position_limit_time_s=float(t[s]) if left else None)
+    return record
+
+
+def assert_same_bits(fast, expected: dict) -> None:
+    """Every field equal, NaN where NaN, and of the same Python type (JSON sees it)."""
+    got = fast.as_dict()
+    assert got.keys() == expected.keys()
+    for key, value in expected.items():
+        assert type(got[key]) is type(value), key
+        np.testing.assert_array_equal(np.asarray(got[key], dtype=float),
+                                      np.asarray(value, dtype=float), err_msg=key)
+        if isinstance(value, list):
+            assert all(type(a) is type(b) for a, b in zip(got[key], value, strict=True)), key
+
+
+@pytest.mark.parametrize("name", ["paper-ptp", "twolink-ptp"])
+def test_metrics_of_a_simulated_run_are_the_straightforward_ones(name):
+    from dlcc.simulation.runner import prepare, run
+
+    prepared = prepare(name)
+    for payload in (0.0, 2.0, 20.0):  # 20 kg: saturated, and far beyond the error bound
+        r = run(prepared, payload_kg=payload)
+        assert_same_bits(r.metrics, straightforward_metrics(
+            r.t, r.q, r.q_d, r.qd, r.tau_command, r.tool_position, r.tool_position_desired,
+            prepared.limits, prepared.position_limits))
+
+
+levels = st.sampled_from([0.0, 1.0, -1.0, 10.0, 20.0, -20.0, 25.0, 60.0, 1e300, np.inf,
+                          -np.inf, np.nan])
+columns = arrays(np.float64, (12, 6), elements=st.one_of(levels, st.floats(-80.0, 80.0)))
+
+
+@settings(deadline=None, max_examples=200)
+@given(tau=columns, qd=arrays(np.float64, (12, 6), elements=st.one_of(
+    st.sampled_from([0.0, 1.0, 7.0, -7.0, np.nan]), st.floats(-10.0, 10.0))),
+    q=arrays(np.float64, (12, 6), elements=st.one_of(
+        st.sampled_from([0.0, 1.0, -1.0, 1.5, -1.5, np.nan]), st.floats(-2.0, 2.0))))
+def test_metrics_with_ties_infinities_and_nans_are_the_straightforward_ones(tau, qd, q):
+    """Ties decide which sample and joint are named: the first in time, then in joint order;
+    a NaN anywhere is the largest, as np.argmax has it."""
+    t = np.arange(12) * 0.1
+    tool = np.linspace(0.0, 1.0, 36).reshape(12, 3)
+    q_d = np.zeros((12, 6))
+    limits = (-np.ones(6), np.ones(6))
+    with np.errstate(invalid="ignore"):
+        fast = compute_metrics(t, q, q_d, qd, tau, tool, tool[::-1], LIMITS, limits)
+        expected = straightforward_metrics(t, q, q_d, qd, tau, tool, tool[::-1], LIMITS, limits)
+    assert_same_bits(fast, expected)

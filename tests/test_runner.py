@@ -120,3 +120,11 @@ def test_without_a_payload_table_mass_and_true_are_the_same_point_load():
                                                  "controller.model_payload": model}))
             for model in ("true", "mass")]
     assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("name", ["paper-ptp", "twolink-ptp", "seed6r-hold"])
+def test_prepared_tool_path_is_the_per_sample_forward_kinematics_bit_for_bit(name):
+    prepared = prepare(name)
+    robot = prepared.robot
+    per_sample = np.array([robot.tool_position(q) for q in prepared.reference.q])
+    np.testing.assert_array_equal(prepared.tool_desired, per_sample)

@@ -144,9 +144,40 @@ class RigidBodyModel:
         return self.data.oMf[self.tool_id].translation.copy()
 
     def tool_positions(self, qs: np.ndarray) -> np.ndarray:
-        """Tool positions for a (N, dof) batch of configurations, (N, 3) m."""
-        return np.array([self.tool_position(q)
-                         for q in np.atleast_2d(np.asarray(qs, dtype=float))]).reshape(-1, 3)
+        """Tool positions for a (N, dof) batch of configurations (or one (dof,)), (N, 3) m.
+
+        The batch is checked once (InputError naming the first bad row, as tool_position
+        would); then per row only the joint placements and the tool frame's are computed, in
+        one workspace: the same operations as tool_position, so the same bits.
+        """
+        qs = self._batch("q", qs)
+        out = np.empty((len(qs), 3))
+        model, data, tool = self.model, self.data, self.tool_id
+        kinematics, placement = pin.forwardKinematics, pin.updateFramePlacement
+        for i, q in enumerate(qs):
+            kinematics(model, data, q)
+            out[i] = placement(model, data, tool).translation
+        return out
+
+    def _batch(self, name: str, values, what: str = "rad") -> np.ndarray:
+        """`values` as a C-contiguous (N, dof) float array; InputError as as_vector would
+        raise for its first bad row."""
+        try:
+            batch = np.atleast_2d(np.asarray(values, dtype=float))
+        except (TypeError, ValueError):  # ragged rows or not numbers: the row-wise message
+            for row in values:
+                self.as_vector(name, row, what)
+            raise InputError(f"robot {self.description.name}", name, values,
+                             f"needs rows of {self.dof} numbers ({what})") from None
+        if batch.ndim != 2 or batch.shape[1] != self.dof:
+            for row in batch:
+                self.as_vector(name, row, what)
+            raise InputError(f"robot {self.description.name}", name, batch.shape,
+                             f"needs rows of {self.dof} numbers ({what})")
+        finite = np.isfinite(batch).all(axis=1)
+        if not finite.all():
+            self.as_vector(name, batch[int(np.argmin(finite))], what)
+        return np.ascontiguousarray(batch)
 
     def joint_origins(self, q: np.ndarray) -> np.ndarray:
         """Base origin, every joint frame's origin and the tool point at q, (dof + 2, 3) m."""
