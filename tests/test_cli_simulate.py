@@ -306,16 +306,35 @@ def short_scenario(folder: Path, name: str = "short") -> Path:
 
 
 def test_ctrl_c_while_writing_leaves_no_partial_folder(tmp_path, monkeypatch, capsys):
+    from dlcc.io import output
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(output, "timeseries_table", interrupted)
+    out = tmp_path / "run"
+    assert main(["simulate", str(short_scenario(tmp_path)), "--out", str(out)]) == 130
+    assert capsys.readouterr().err == "dlcc: interrupted\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]  # no summary.json alone
+
+
+def test_ctrl_c_while_drawing_keeps_the_results_and_the_figures_drawn(tmp_path, monkeypatch,
+                                                                     capsys):
     from dlcc import plots
 
     def interrupted(result):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(plots, "path_3d", interrupted)
+    monkeypatch.setattr(plots, "path_3d", interrupted)  # the third of the four figures
     out = tmp_path / "run"
     assert main(["simulate", str(short_scenario(tmp_path)), "--out", str(out)]) == 130
-    assert capsys.readouterr().err == "dlcc: interrupted\n"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]  # no summary.json alone
+    captured = capsys.readouterr()
+    assert "max error" in captured.out and captured.err == "dlcc: interrupted\n"
+    held = ["joint_angles.png", "joint_torques.png", "summary.json", "timeseries.csv"]
+    assert sorted(p.name for p in out.iterdir()) == sorted([*held, "dlcc-manifest.json"])
+    assert json.loads((out / "dlcc-manifest.json").read_text()) == {"complete": True,
+                                                                  "files": held}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "short.toml"]
 
 
 def test_default_folder_is_named_safely_from_the_scenario_name(tmp_path, monkeypatch):
@@ -394,7 +413,8 @@ def test_sigint_exits_130_with_one_line(tmp_path, delay_s):
 @pytest.mark.parametrize("calls", [1, 30, 300, 3000, 30_000, 300_000])
 def test_interrupt_at_the_nth_python_call_exits_130_with_one_line(tmp_path, capsys, calls):
     """Deterministic 'any moment': KeyboardInterrupt raised at the n-th Python function call
-    of `dlcc simulate` (argument parsing, loading, simulating, writing)."""
+    of `dlcc simulate` (argument parsing, loading, simulating, writing, drawing): no folder,
+    or (while drawing) the results with a manifest listing what the folder holds."""
     import sys
 
     count = [0]
@@ -418,4 +438,9 @@ def test_interrupt_at_the_nth_python_call_exits_130_with_one_line(tmp_path, caps
         assert status == 0 and (out / "dlcc-manifest.json").is_file()
     else:
         assert status == 130 and err == "dlcc: interrupted\n"
-        assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]
+        if out.exists():  # interrupted while drawing: the results are kept, listed in full
+            manifest = json.loads((out / "dlcc-manifest.json").read_text())
+            assert {"summary.json", "timeseries.csv"} <= set(manifest["files"])
+            assert manifest["files"] == sorted(
+                p.name for p in out.iterdir() if p.name != "dlcc-manifest.json")
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name != "run") == ["short.toml"]

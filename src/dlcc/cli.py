@@ -118,6 +118,15 @@ def _record_overrides(path: Path, scenario) -> None:
     write_json(path, data)
 
 
+def _draw(args: argparse.Namespace, folder: Path, figures) -> None:
+    """A command's figures, drawn into its result folder once the results are written there
+    (unless --no-plots); a figure that fails is a warning, never a failed command."""
+    if not args.no_plots:
+        from dlcc.io.output import draw_figures
+
+        draw_figures(folder, figures)
+
+
 def _scenario_and_folder(args: argparse.Namespace):
     """The validated scenario and its checked output folder (before any long run)."""
     from dlcc.io.output import check_output_folder, result_folder_name
@@ -129,7 +138,7 @@ def _scenario_and_folder(args: argparse.Namespace):
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from dlcc.io.output import write_simulation
+    from dlcc.io.output import simulation_figures, write_simulation
     from dlcc.simulation.runner import simulate
 
     scenario, out = _scenario_and_folder(args)
@@ -138,7 +147,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         result = simulate(scenario, progress=progress)
     finally:
         progress.close()
-    write_simulation(result, out)
+    write_simulation(result, out, plots=False)
     _record_overrides(out / "summary.json", scenario)
     m = result.metrics
     print(f"{result.scenario}: status {result.status}, payload {result.payload_kg:g} kg")
@@ -156,8 +165,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"  outputs in {out}/")
     if result.status != RunStatus.OK:
         print(f"dlcc: {result.message}", file=sys.stderr)
-        return EXIT_DIVERGED
-    return 0
+    _draw(args, out, simulation_figures(result))
+    return EXIT_DIVERGED if result.status != RunStatus.OK else 0
 
 
 def _check_workers(args: argparse.Namespace) -> None:
@@ -184,7 +193,7 @@ def _check_workers(args: argparse.Namespace) -> None:
 def run_capacity(args: argparse.Namespace) -> int:
     """DLCC search with outputs; returns the exit status."""
     from dlcc.analysis.capacity_search import capacity
-    from dlcc.io.output import write_capacity
+    from dlcc.io.output import capacity_figures, write_capacity
 
     scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"DLCC {args.scenario}")
@@ -193,8 +202,15 @@ def run_capacity(args: argparse.Namespace) -> int:
                           progress=progress, executor=args.executor)
     finally:
         progress.close()
-    write_capacity(result, folder)
+    write_capacity(result, folder, plots=False)
     _record_overrides(folder / "capacity.json", scenario)
+    status = _print_capacity(result, folder)
+    _draw(args, folder, capacity_figures(result))
+    return status
+
+
+def _print_capacity(result, folder: Path) -> int:
+    """The findings of a DLCC search; returns the exit status."""
     print(f"{result.scenario}: dynamic load carrying capacity (error bound "
           f"{1e3 * result.error_bound_m:g} mm, resolution {1e3 * result.resolution_kg:g} g)")
     if result.status == SearchStatus.INTERRUPTED:
@@ -228,7 +244,7 @@ def _cmd_capacity(args: argparse.Namespace) -> int:
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
     from dlcc.analysis.tradeoff import tradeoff
-    from dlcc.io.output import write_tradeoff
+    from dlcc.io.output import tradeoff_figures, write_tradeoff
 
     _check_workers(args)
     scenario, folder = _scenario_and_folder(args)
@@ -238,7 +254,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
                           progress=progress, executor=args.executor)
     finally:
         progress.close()
-    write_tradeoff(result, folder)
+    write_tradeoff(result, folder, plots=False)
     _record_overrides(folder / "tradeoff.json", scenario)
     grid = len(scenario.tradeoff.natural_frequency) * len(scenario.tradeoff.damping_ratio)
     print(f"{result.scenario}: {len(result.points)} of {grid} gain points at payload "
@@ -255,6 +271,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
         print(f"  largest DLCC{among} {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
               f"{b.damping_ratio:g} ({b.limited_by or 'ceiling'})")
     print(f"  outputs in {folder}/")
+    _draw(args, folder, tradeoff_figures(result))
     return EXIT_INTERRUPTED if result.interrupted else 0
 
 
@@ -316,7 +333,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     try:
         result = run_study(spec, workers=args.workers, scheduler=args.scheduler,
                            executor=args.executor, out=folder, resume=args.resume,
-                           progress=progress)
+                           progress=progress, plots=not args.no_plots)
     finally:
         progress.close()
     if spec.kind == "motor-sizing":
@@ -344,10 +361,12 @@ def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, co
         result = compute(scenario, progress)
     finally:
         progress.close()
-    result.save(folder)
-    _record_overrides(folder / f"{suffix.replace('-', '_')}.json", scenario)
+    stem = suffix.replace("-", "_")
+    result.save(folder, plots=False)
+    _record_overrides(folder / f"{stem}.json", scenario)
     print(result.describe())
     print(f"  outputs in {folder}/")
+    _draw(args, folder, [(f"{stem}.png", result.plot)])
     return 0
 
 
@@ -406,15 +425,16 @@ def _print_comparison(summary: dict) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from dlcc.analysis.compare import compare_run
-    from dlcc.io.output import check_output_folder, write_comparison
+    from dlcc.io.output import check_output_folder, comparison_figures, write_comparison
 
     out = Path(args.out or Path(args.run_dir) / "compare")
     check_output_folder(out)
     comparison = compare_run(args.run_dir, args.measured)
-    write_comparison(comparison, out)
+    write_comparison(comparison, out, plots=False)
     print(f"{args.measured} against the simulation in {args.run_dir}:")
     _print_comparison(comparison.summary)
     print(f"  outputs in {out}/")
+    _draw(args, out, comparison_figures(comparison))
     return 0
 
 
@@ -422,7 +442,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
     from dlcc.analysis.experiment import run_experiment
 
     scenario, out = _scenario_and_folder(args)
-    result = run_experiment(scenario, out)
+    result = run_experiment(scenario, out, plots=not args.no_plots)
     print(f"{result.experiment.scenario}: ideal simulation vs realistic plant "
           f"({result.experiment.t[-1]:.2f} s)")
     print(f"  experiment status {result.experiment.status}; final distance to goal "
@@ -483,7 +503,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print_ik_table()
     print()
     # the capacity command's own parser fills in every default, so the two cannot drift apart
-    argv = ["capacity", "paper-ptp", *(["--out", args.out] if args.out else [])]
+    argv = ["capacity", "paper-ptp", *(["--out", args.out] if args.out else []),
+            *(["--no-plots"] if args.no_plots else [])]
     return run_capacity(build_parser().parse_args(argv))
 
 
@@ -492,6 +513,11 @@ def _add_set(command: argparse.ArgumentParser) -> None:
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a scenario value before validation, dotted key and TOML value "
              "(repeatable), e.g. --set payload_kg=0.5 --set controller.natural_frequency=20")
+
+
+def _add_no_plots(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--no-plots", action="store_true",
+                         help="write the results only, no figures (matplotlib is not loaded)")
 
 
 def _add_workers(command: argparse.ArgumentParser, executors) -> None:
@@ -521,6 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("scenario")
     sim.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
     _add_set(sim)
+    _add_no_plots(sim)
     sim.set_defaults(run=_cmd_simulate)
     for name, run, text in (("capacity", _cmd_capacity, "DLCC search of a scenario"),
                             ("tradeoff", _cmd_tradeoff, "gain sweep: accuracy vs torque")):
@@ -529,6 +556,7 @@ def build_parser() -> argparse.ArgumentParser:
         sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
         _add_workers(sub, EXECUTORS)
         _add_set(sub)
+        _add_no_plots(sub)
         sub.set_defaults(run=run)
     commands.add_parser("studies", help="list the bundled studies").set_defaults(
         run=_cmd_studies)
@@ -539,6 +567,7 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--resume", action="store_true",
                        help="continue the unfinished study in --out, keeping its points")
     _add_workers(study, EXECUTORS)
+    _add_no_plots(study)
     study.set_defaults(run=_cmd_study)
     limit = commands.add_parser("threshold", help="smallest value of a parameter at which "
                                 "a payload passes every constraint (bisection)")
@@ -555,6 +584,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="bisection tolerance (default (high - low) / 1000)")
     limit.add_argument("--out", help="output folder (default dlcc-out/<scenario>-threshold)")
     _add_set(limit)
+    _add_no_plots(limit)
     limit.set_defaults(run=_cmd_threshold)
     sizing = commands.add_parser("motor-sizing", help="smallest motor scaling that carries a "
                                  "target payload, and the DLCC gained per joint")
@@ -567,6 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     sizing.add_argument("--out", help="output folder (default dlcc-out/<scenario>-motor-sizing)")
     _add_workers(sizing, EXECUTORS)
     _add_set(sizing)
+    _add_no_plots(sizing)
     sizing.set_defaults(run=_cmd_motor_sizing)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
@@ -577,11 +608,13 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("run_dir", help="output folder of dlcc simulate")
     compare.add_argument("measured", help="CSV with t_s, q1_rad ... q6_rad columns")
     compare.add_argument("--out", help="output folder (default RUN_DIR/compare)")
+    _add_no_plots(compare)
     compare.set_defaults(run=_cmd_compare)
     experiment = commands.add_parser("experiment", help="simulation vs realistic-plant workflow")
     experiment.add_argument("scenario")
     experiment.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
     _add_set(experiment)
+    _add_no_plots(experiment)
     experiment.set_defaults(run=_cmd_experiment)
     plot = commands.add_parser("plot", help="figures of one or more simulate runs, overlaid")
     plot.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
@@ -599,6 +632,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo = commands.add_parser("demo", help="the main job on the bundled default: the paper's "
                                "IK table and the DLCC of paper-ptp")
     demo.add_argument("--out", help="output folder (default dlcc-out/paper-ptp)")
+    _add_no_plots(demo)
     demo.set_defaults(run=_cmd_demo)
     return parser
 

@@ -106,11 +106,12 @@ class Comparison:
     tool_measured: np.ndarray
     summary: dict
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """compare.json, compare.csv (the arrays, exactly) and the figures into folder."""
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """compare.json and compare.csv (the arrays, exactly) into folder, then the figures
+        (unless plots is False)."""
         from dlcc.io.output import write_comparison
 
-        return write_comparison(self, Path(folder))
+        return write_comparison(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> Comparison:

@@ -8,20 +8,19 @@ iterator over the results as they become ready in order (all items are submitted
 workers never wait for a slow neighbour), and ``as_completed(function, items)``, an iterator
 of (item position, result) pairs in the order they finish; they are context managers. The
 function and items must be picklable for the process and Dask executors.
+
+The pools' modules (concurrent.futures, multiprocessing, asyncio for the Dask probe) are
+imported by the executors that use them: a serial run does not pay for them.
 """
 
 from __future__ import annotations
 
-import asyncio
-import concurrent.futures
-import multiprocessing
 import os
 import re
 import signal
 import socket
 import threading
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from typing import Any
 
 from dlcc.errors import InputError
@@ -59,6 +58,8 @@ class ThreadExecutor:
     """A pool of threads in this process (each thread keeps its own Pinocchio workspaces)."""
 
     def __init__(self, workers: int):
+        from concurrent.futures import ThreadPoolExecutor
+
         self.workers = workers
         self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="dlcc")
 
@@ -86,9 +87,11 @@ class ThreadExecutor:
 
 def _futures_as_completed(futures: list) -> Iterator[tuple[int, Any]]:
     """(position, result) of concurrent.futures as they finish; the rest cancelled on exit."""
+    from concurrent.futures import as_completed
+
     position = {future: i for i, future in enumerate(futures)}
     try:
-        for future in concurrent.futures.as_completed(futures):
+        for future in as_completed(futures):
             yield position[future], future.result()
     finally:
         for future in futures:
@@ -104,6 +107,9 @@ class ProcessExecutor:
     """A pool of local worker processes (fork start: workers inherit the loaded modules)."""
 
     def __init__(self, workers: int):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
         self.workers = workers
         context = multiprocessing.get_context(
             "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
@@ -153,6 +159,8 @@ def _handshake(address: str, timeout_s: float) -> None:
     that accepts and never answers would hang Client() for ever; this probe is bounded in a
     thread of its own.
     """
+    import asyncio
+
     from distributed.comm import connect
 
     host, port = _ADDRESS.fullmatch(address).groups()

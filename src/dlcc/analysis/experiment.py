@@ -35,20 +35,29 @@ class ExperimentResult:
 
     __eq__ = fields_equal
 
-    def save(self, folder: str | Path) -> None:
-        """simulation/, experiment/, measured.csv and compare/ under folder, as one unit."""
+    def save(self, folder: str | Path, plots: bool = True) -> None:
+        """simulation/, experiment/, measured.csv and compare/ under folder, as one unit;
+        then (unless plots is False) the figures of each part, into its folder."""
         from dlcc.io.output import (
+            comparison_figures,
+            draw_figures,
+            simulation_figures,
             staged_folder,
             write_comparison,
             write_joint_log,
             write_simulation,
         )
 
-        with staged_folder(Path(folder)) as stage:
-            write_simulation(self.simulation, stage / "simulation")
-            write_simulation(self.experiment, stage / "experiment")
+        folder = Path(folder)
+        with staged_folder(folder) as stage:
+            write_simulation(self.simulation, stage / "simulation", plots=False)
+            write_simulation(self.experiment, stage / "experiment", plots=False)
             write_joint_log(stage / "measured.csv", self.measured.t, self.measured.q)
-            write_comparison(self.comparison, stage / "compare")
+            write_comparison(self.comparison, stage / "compare", plots=False)
+        if plots:
+            draw_figures(folder / "simulation", simulation_figures(self.simulation))
+            draw_figures(folder / "experiment", simulation_figures(self.experiment))
+            draw_figures(folder / "compare", comparison_figures(self.comparison))
 
     @classmethod
     def load(cls, folder: str | Path) -> ExperimentResult:
@@ -60,9 +69,10 @@ class ExperimentResult:
                    comparison=Comparison.load(folder / "compare"), out=folder)
 
 
-def run_experiment(scenario: Scenario | str, out: str | Path | None = None) -> ExperimentResult:
+def run_experiment(scenario: Scenario | str, out: str | Path | None = None,
+                   plots: bool = True) -> ExperimentResult:
     """Simulate ideally, 'measure' on the realistic plant, and compare (in memory); the outputs
-    are written under out if given."""
+    are written under out if given (the figures too, unless plots is False)."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     ideal = replace(scenario, plant=PlantSpec(), sensors=Sensors(), control_delay_samples=0)
@@ -82,5 +92,5 @@ def run_experiment(scenario: Scenario | str, out: str | Path | None = None) -> E
     result = ExperimentResult(simulation=simulation, experiment=experiment, measured=measured,
                               comparison=comparison, out=out)
     if out is not None:
-        result.save(out)
+        result.save(out, plots=plots)
     return result

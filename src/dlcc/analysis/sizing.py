@@ -179,9 +179,10 @@ class ThresholdResult:
             evaluations=tuple(ThresholdPoint.from_dict(p) for p in data["evaluations"]),
             non_monotonic_notes=tuple(data["non_monotonic_notes"]))
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """threshold.json and threshold.png into folder (written as a unit)."""
-        return _save(folder, "threshold", self.as_dict(), self.plot)
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """threshold.json into folder (written as a unit), then threshold.png (unless plots
+        is False)."""
+        return _save(folder, "threshold", self.as_dict(), self.plot, plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> ThresholdResult:
@@ -211,19 +212,15 @@ def _cause(point: ThresholdPoint) -> str:
     return (" and ".join(parts) or "passes") + diverged
 
 
-def _save(folder: str | Path, stem: str, record: dict, plot: Callable) -> list[Path]:
-    from dlcc import plots
-    from dlcc.io.output import save_figure, staged_folder, write_json
+def _save(folder: str | Path, stem: str, record: dict, plot: Callable,
+          plots: bool = True) -> list[Path]:
+    """stem.json into folder as a unit, then (with plots) stem.png drawn by plot()."""
+    from dlcc.io.output import draw_figures, staged_folder, write_json
 
     out = Path(folder)
     with staged_folder(out) as stage:
         write_json(stage / f"{stem}.json", record)
-        figure = plot()
-        try:
-            save_figure(stage / f"{stem}.png", figure)
-        finally:
-            plots.close(figure)
-    return [out / f"{stem}.json", out / f"{stem}.png"]
+    return [out / f"{stem}.json", *(draw_figures(out, [(f"{stem}.png", plot)]) if plots else [])]
 
 
 def _apply(spread: str, nominal, number: float):
@@ -519,9 +516,10 @@ class MotorSizing:
                 max_error_m=json_float(physical["max_error_m"]),
                 required=tuple(json_float(v) for v in physical["required"])))
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """motor_sizing.json and motor_sizing.png into folder (written as a unit)."""
-        return _save(folder, "motor_sizing", self.as_dict(), self.plot)
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """motor_sizing.json into folder (written as a unit), then motor_sizing.png (unless
+        plots is False)."""
+        return _save(folder, "motor_sizing", self.as_dict(), self.plot, plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> MotorSizing:

@@ -211,11 +211,12 @@ class StudyResult:
 
         return plots.study_figure(self)
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """study.json, points.csv and the figure into folder (written as a unit)."""
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """study.json and points.csv into folder (written as a unit), then the figure (unless
+        plots is False)."""
         from dlcc.io.study_folder import write_study
 
-        return write_study(self, Path(folder))
+        return write_study(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> StudyResult:
@@ -312,21 +313,23 @@ def _items(spec: StudySpec) -> list[StudyPoint | int]:
 def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | None = None,
               executor: str = "processes", out: str | Path | None = None, resume: bool = False,
               progress: Callable[[int, int], None] | None = None,
-              constraints: Sequence[Constraint] | None = None) -> StudyResult | MotorSizing:
+              constraints: Sequence[Constraint] | None = None,
+              plots: bool = True) -> StudyResult | MotorSizing:
     """Compute a study (spec, bundled name or file) on local processes or threads, or Dask.
 
     `progress(done, total)` counts the points this call computes (the nominal among them).
     A motor-sizing study returns its dlcc.analysis.sizing.MotorSizing instead.
 
     With `out`, every finished point is appended to out/points.csv at once and the complete
-    result written there at the end; `resume` continues the study already in out (its spec
-    must be unchanged), computing only the points it lacks. Ctrl-C stops the study, keeps every
-    finished point and returns a result with status "interrupted".
+    result written there at the end, its figure last (none with plots=False); `resume`
+    continues the study already in out (its spec must be unchanged), computing only the points
+    it lacks. Ctrl-C stops the study, keeps every finished point and returns a result with
+    status "interrupted".
     """
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
     if spec.kind == "motor-sizing":
-        return _motor_sizing(spec, workers, scheduler, executor, out, resume, progress)
+        return _motor_sizing(spec, workers, scheduler, executor, out, resume, progress, plots)
     if resume and out is None:
         raise InputError("study", "resume", True, "needs an output folder to resume from")
     names = tuple(c.name for c in constraints) if constraints else ("error", "torque")
@@ -356,12 +359,13 @@ def run_study(spec: StudySpec | str | Path, workers: int = 1, scheduler: str | N
     result = StudyResult(spec=spec, status=status, nominal=done.pop(NOMINAL_INDEX, None),
                          points=tuple(done[i] for i in sorted(done)), constraint_names=names)
     if log is not None:
-        log.close(result)
+        log.close(result, plots=plots)
     return result
 
 
 def _motor_sizing(spec: StudySpec, workers: int, scheduler: str | None, executor: str,
-                  out: str | Path | None, resume: bool, progress) -> MotorSizing:
+                  out: str | Path | None, resume: bool, progress,
+                  plots: bool = True) -> MotorSizing:
     """A motor-sizing study: one answer (written to out), not a table of points."""
     if resume:
         raise InputError(spec.file, "type", spec.kind, "a motor-sizing study is one answer of "
@@ -369,7 +373,7 @@ def _motor_sizing(spec: StudySpec, workers: int, scheduler: str | None, executor
     result = motor_sizing(spec.base_scenario(), workers=workers, scheduler=scheduler,
                           executor=executor, progress=progress, **spec.sizing)
     if out is not None:
-        result.save(out)
+        result.save(out, plots=plots)
     return result
 
 

@@ -93,11 +93,12 @@ class TradeoffResult:
                    status=SearchStatus.INTERRUPTED if data["interrupted"]
                    else SearchStatus.FOUND)
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """tradeoff.json (the whole result), tradeoff.csv and the Pareto figure into folder."""
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """tradeoff.json (the whole result) and tradeoff.csv into folder, then the Pareto
+        figure (unless plots is False)."""
         from dlcc.io.output import write_tradeoff
 
-        return write_tradeoff(self, Path(folder))
+        return write_tradeoff(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> TradeoffResult:

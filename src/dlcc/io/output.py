@@ -7,6 +7,12 @@ in the target folder and os.replace. Leftovers of killed runs (those names with 
 process that no longer runs) are removed by the next run writing there. Files and folders get
 the permissions the umask allows. A folder that exists and was not written by dlcc (no
 manifest) is never overwritten.
+
+Figures come last: a result folder is first written and renamed into place with its results
+(JSON, CSV) alone, then each figure is drawn into it (PNG, atomically) and added to the
+manifest. A figure that fails is skipped with a FigureWarning and never fails the work: the
+results and the manifest stay complete. matplotlib is imported only when a figure is drawn
+(dlcc.plots), so `plots=False` never loads it.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import secrets
 import shutil
 import signal
 import threading
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -29,6 +36,14 @@ from dlcc.errors import InputError
 
 MANIFEST = "dlcc-manifest.json"
 TEMP_TAG = ".dlcc-tmp-"
+
+# The figures of a result: (file name, a callable drawing it as a matplotlib Figure, or None
+# when there is nothing to draw), drawn by draw_figures into the folder holding the result.
+Figures = Sequence[tuple[str, Callable[[], object]]]
+
+
+class FigureWarning(UserWarning):
+    """A figure could not be drawn or written; the results it shows were written."""
 
 
 def _alive(pid: int) -> bool:
@@ -220,6 +235,98 @@ def save_figure(path: Path, figure) -> Path:
     return atomic_write(path, lambda temp: figure.savefig(temp, format="png", dpi=110))
 
 
+def draw_figures(folder: Path, figures: Figures) -> list[Path]:
+    """Draw figures into a result folder already written with its manifest, each PNG
+    atomically, and add those drawn to the manifest (also when interrupted).
+
+    A figure that cannot be drawn or written is skipped with a FigureWarning naming it and
+    the error: the results in the folder are complete without it."""
+    folder = Path(folder)
+    drawn: list[Path] = []
+    try:
+        for name, make in figures:
+            try:
+                if _draw(folder / name, make):
+                    drawn.append(folder / name)
+            except Exception as exc:  # any failure of a figure is only that
+                _figure_warning(f"figure {folder / name} not drawn ({type(exc).__name__}: "
+                                f"{exc}); the results beside it are complete")
+    finally:
+        if drawn:
+            try:
+                add_to_manifest(folder, [path.name for path in drawn])
+            except Exception as exc:
+                _figure_warning(f"{folder / MANIFEST} does not list the figures drawn "
+                                f"({type(exc).__name__}: {exc})")
+    return drawn
+
+
+def _draw(path: Path, make) -> bool:
+    """Draw one figure into path; False when there is nothing to draw."""
+    figure = make()
+    if figure is None:
+        return False
+    from dlcc import plots  # matplotlib: already loaded by make
+
+    try:
+        save_figure(path, figure)
+    finally:
+        plots.close(figure)
+    return True
+
+
+def _figure_warning(message: str) -> None:
+    warnings.warn(message, FigureWarning, stacklevel=3)
+
+
+def add_to_manifest(folder: Path, names: Sequence[str]) -> Path:
+    """Add file names to the manifest of a result folder dlcc wrote (atomically)."""
+    path = Path(folder) / MANIFEST
+    text = path.read_text(encoding="utf-8")
+    record = json.loads(text)
+    record["files"] = sorted(set(record.get("files", [])) | set(names))
+    indent = 2 if text.startswith("{\n") else None  # as it was written
+    text = json.dumps(record, indent=indent) + "\n"
+    return atomic_write(path, lambda temp: temp.write_text(text, encoding="utf-8"))
+
+
+def _plotted(function: str, *args) -> Callable[[], object]:
+    """A figure of dlcc.plots, imported only when the figure is drawn."""
+    def make():
+        from dlcc import plots
+
+        return getattr(plots, function)(*args)
+    return make
+
+
+def simulation_figures(result) -> Figures:
+    """The four figures of a simulation result."""
+    return [(f"{name}.png", _plotted(name, result))
+            for name in ("joint_angles", "joint_torques", "path_3d", "tracking_error")]
+
+
+def capacity_figures(result) -> Figures:
+    """capacity.png, if the search evaluated any payload."""
+    return [("capacity.png", _plotted("capacity_curve", result))] if result.evaluations else []
+
+
+def tradeoff_figures(result) -> Figures:
+    """tradeoff.png (the Pareto figure), if any gain point finished."""
+    return [("tradeoff.png", _plotted("pareto", result))] if result.points else []
+
+
+def comparison_figures(comparison) -> Figures:
+    """The two figures of a comparison."""
+    return [("compare_joint_angles.png", _plotted("compare_joint_angles", comparison)),
+            ("compare_path_3d.png", _plotted("compare_path", comparison))]
+
+
+def _written(out: Path, stage_files: list[Path], figures: Figures, plots: bool) -> list[Path]:
+    """The results renamed into out, then (with plots) the figures drawn there."""
+    written = [Path(out) / path.name for path in stage_files]
+    return written + (draw_figures(out, figures) if plots else [])
+
+
 def timeseries_table(result) -> tuple[list[str], np.ndarray]:
     """Header (names with units) and columns of a simulation result's time series."""
     dof = result.q.shape[1]
@@ -238,50 +345,30 @@ def timeseries_table(result) -> tuple[list[str], np.ndarray]:
     return header, np.hstack(columns)
 
 
-def write_simulation(result, out: Path) -> list[Path]:
-    """summary.json, timeseries.csv and the four figures of a simulation into folder out."""
-    from dlcc import plots
-
+def write_simulation(result, out: Path, plots: bool = True) -> list[Path]:
+    """summary.json and timeseries.csv of a simulation into folder out, then its four figures
+    (unless plots is False)."""
     with staged_folder(out) as stage:
         written = [write_json(stage / "summary.json", result.summary()),
                    write_csv(stage / "timeseries.csv", *timeseries_table(result))]
-        for name, make in (("joint_angles.png", plots.joint_angles),
-                           ("joint_torques.png", plots.joint_torques),
-                           ("path_3d.png", plots.path_3d),
-                           ("tracking_error.png", plots.tracking_error)):
-            written.append(_figure(stage / name, make, result))
-    return [Path(out) / path.name for path in written]
+    return _written(out, written, simulation_figures(result), plots)
 
 
-def _figure(path: Path, make, result) -> Path:
-    from dlcc import plots
-
-    figure = make(result)
-    try:
-        return save_figure(path, figure)
-    finally:
-        plots.close(figure)
-
-
-def write_capacity(result, out: Path) -> list[Path]:
-    """capacity.json and capacity.png of a DLCC search into folder out."""
-    from dlcc import plots
-
+def write_capacity(result, out: Path, plots: bool = True) -> list[Path]:
+    """capacity.json of a DLCC search into folder out, then capacity.png (unless plots is
+    False)."""
     with staged_folder(out) as stage:
         written = [write_json(stage / "capacity.json", result.as_dict())]
-        if result.evaluations:
-            written.append(_figure(stage / "capacity.png", plots.capacity_curve, result))
-    return [Path(out) / path.name for path in written]
+    return _written(out, written, capacity_figures(result), plots)
 
 
 TRADEOFF_COLUMNS = ("natural_frequency", "damping_ratio", "kp", "kd", "max_error_m",
                     "max_torque_ratio", "saturated", "dlcc_kg", "pareto")
 
 
-def write_tradeoff(result, out: Path) -> list[Path]:
-    """tradeoff.json, tradeoff.csv and tradeoff.png (Pareto figure) into folder out."""
-    from dlcc import plots
-
+def write_tradeoff(result, out: Path, plots: bool = True) -> list[Path]:
+    """tradeoff.json and tradeoff.csv into folder out, then tradeoff.png (the Pareto figure;
+    unless plots is False)."""
     rows = np.array([[np.nan if getattr(p, c) is None else float(getattr(p, c))
                       for c in TRADEOFF_COLUMNS] for p in result.points]).reshape(
                           -1, len(TRADEOFF_COLUMNS))
@@ -290,9 +377,7 @@ def write_tradeoff(result, out: Path) -> list[Path]:
     with staged_folder(out) as stage:
         written = [write_json(stage / "tradeoff.json", result.as_dict()),
                    write_csv(stage / "tradeoff.csv", header, rows)]
-        if result.points:
-            written.append(_figure(stage / "tradeoff.png", plots.pareto, result))
-    return [Path(out) / path.name for path in written]
+    return _written(out, written, tradeoff_figures(result), plots)
 
 
 def comparison_table(comparison) -> tuple[list[str], np.ndarray]:
@@ -305,17 +390,13 @@ def comparison_table(comparison) -> tuple[list[str], np.ndarray]:
                                     comparison.tool_simulated, comparison.tool_measured])
 
 
-def write_comparison(comparison, out: Path) -> list[Path]:
-    """compare.json, compare.csv (the arrays) and the two comparison figures into out."""
-    from dlcc import plots
-
+def write_comparison(comparison, out: Path, plots: bool = True) -> list[Path]:
+    """compare.json and compare.csv (the arrays) into out, then the two comparison figures
+    (unless plots is False)."""
     with staged_folder(out) as stage:
-        written = [
-            write_json(stage / "compare.json", comparison.summary),
-            write_csv(stage / "compare.csv", *comparison_table(comparison)),
-            _figure(stage / "compare_joint_angles.png", plots.compare_joint_angles, comparison),
-            _figure(stage / "compare_path_3d.png", plots.compare_path, comparison)]
-    return [Path(out) / path.name for path in written]
+        written = [write_json(stage / "compare.json", comparison.summary),
+                   write_csv(stage / "compare.csv", *comparison_table(comparison))]
+    return _written(out, written, comparison_figures(comparison), plots)
 
 
 def write_joint_log(path: Path, t: np.ndarray, q: np.ndarray) -> Path:

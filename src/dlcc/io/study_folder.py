@@ -7,9 +7,11 @@ points.csv gains one complete line per finished point, written with a single app
 killed mid-write leaves at most a partial last line, which resuming drops), and the manifest
 says the folder is incomplete; study.json also records the SHA-256 of the scenario and robot
 files, so resuming after either changed is refused. At the end (finished or Ctrl-C)
-points.csv is rewritten in index order, study.json gets the summary, the figure is drawn and
-the manifest is completed, each file atomically. Numbers are written with repr (exact round
-trip); empty cells are None.
+points.csv is rewritten in index order and study.json gets the summary, each atomically; a
+finished study's manifest is then completed, and last the figure is drawn into the folder and
+added to the manifest (a figure that fails is a warning, never a failed study:
+io.output.draw_figures). Numbers are written with repr (exact round trip); empty cells are
+None.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from dlcc.io.output import (
     MANIFEST,
     atomic_write,
     check_output_folder,
-    save_figure,
+    draw_figures,
     staged_folder,
     write_json,
 )
@@ -182,14 +184,16 @@ class StudyLog:
         self._handle.flush()
         os.fsync(self._handle.fileno())
 
-    def close(self, result: StudyResult) -> None:
-        """Points in index order, the summary, the figure and a complete manifest."""
+    def close(self, result: StudyResult, plots: bool = True) -> None:
+        """Points in index order, the summary and a complete manifest, then the figure
+        (unless plots is False)."""
         self._handle.close()
         self._rewrite_points()
         write_json(self.out / STUDY_JSON, _record(self.spec, self.names, result.status, result))
         if result.status == StudyStatus.COMPLETE:
-            _write_figure(self.out / FIGURE, result)
             self._manifest(True)
+            if plots:
+                draw_figures(self.out, study_figures(result))
 
 
 def _write_points(path: Path, spec: StudySpec, constraint_names, points) -> None:
@@ -224,29 +228,26 @@ def _point_dict(point: PointResult) -> dict:
             "varied": point.varied, "reason": point.reason}
 
 
-def _write_figure(path: Path, result: StudyResult) -> None:
-    from dlcc import plots
+def study_figures(result: StudyResult):
+    """study.png (none for a grid of 3+ parameters), drawn by dlcc.plots.study_figure."""
+    def make():
+        from dlcc import plots
 
-    figure = plots.study_figure(result)
-    if figure is None:
-        return
-    try:
-        save_figure(path, figure)
-    finally:
-        plots.close(figure)
+        return plots.study_figure(result)
+    return [(FIGURE, make)]
 
 
-def write_study(result: StudyResult, out: Path) -> list[Path]:
-    """study.json, points.csv and study.png of a study result into folder out (as a unit)."""
+def write_study(result: StudyResult, out: Path, plots: bool = True) -> list[Path]:
+    """study.json and points.csv of a study result into folder out (as a unit), then study.png
+    (unless plots is False)."""
     names = result.constraint_names
     with staged_folder(out) as stage:
         nominal = [] if result.nominal is None else [result.nominal]
         _write_points(stage / POINTS_CSV, result.spec, names, nominal + list(result.points))
         write_json(stage / STUDY_JSON, _record(result.spec, names, result.status, result))
-        if result.points:
-            _write_figure(stage / FIGURE, result)
         written = sorted(e.name for e in stage.iterdir())
-    return [Path(out) / name for name in written]
+    drawn = draw_figures(out, study_figures(result)) if plots and result.points else []
+    return [Path(out) / name for name in written] + drawn
 
 
 def read_study(folder: Path) -> StudyResult:

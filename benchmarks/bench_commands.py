@@ -1,0 +1,87 @@
+"""Benchmark: dlcc commands as whole processes, with and without figures, in one run.
+
+Run on demand: `.venv/bin/python benchmarks/bench_commands.py [--repeats N]
+[--against "PREFIX"]`. Times `dlcc capacity paper-ptp` and `dlcc simulate paper-ptp`, each
+with figures and with `--no-plots`, and `import dlcc.cli` alone (the interpreter's and the
+imports' share), as processes started the way a user starts them, alternating so that the
+machine's drift hits all alike; reported are wall time and the process's CPU time (user +
+system, less disturbed by other work on the cores), best and median. `--against` runs the
+same commands with another command prefix too (another checkout, e.g. "python
+/path/to/dlcc-main.py"), for before/after ratios in one run. Issue 19's targets:
+`dlcc capacity paper-ptp` <= 1.5 s, with `--no-plots` <= 1.0 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shlex
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SCRIPT = Path(sys.executable).parent / "dlcc"  # the console script, as a user runs it
+DLCC = [str(SCRIPT)] if SCRIPT.is_file() else [sys.executable, "-m", "dlcc.cli"]
+COMMANDS = {
+    "capacity paper-ptp": ["capacity", "paper-ptp"],
+    "capacity paper-ptp --no-plots": ["capacity", "paper-ptp", "--no-plots"],
+    "simulate paper-ptp": ["simulate", "paper-ptp"],
+    "simulate paper-ptp --no-plots": ["simulate", "paper-ptp", "--no-plots"],
+}
+
+
+def timed(argv: list[str], out: Path) -> tuple[float, float]:
+    """(wall, CPU) seconds of one process writing into out (removed first)."""
+    shutil.rmtree(out, ignore_errors=True)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, env=os.environ | {
+        "PYTHONWARNINGS": "ignore"})
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--against", help="another dlcc command prefix to time alike")
+    args = parser.parse_args()
+    prefixes = {"": DLCC}
+    if args.against:
+        prefixes["against: "] = shlex.split(args.against)
+    runs: dict[str, list[str]] = {
+        "import dlcc.cli": [sys.executable, "-c", "import dlcc.cli"]}
+    for label, prefix in prefixes.items():
+        for name, command in COMMANDS.items():
+            runs[label + name] = [*prefix, *command]
+    times: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder) / "out"
+        for name, argv in runs.items():  # warm-up: the file cache, Python's bytecode
+            timed(argv + (["--out", str(out)] if name != "import dlcc.cli" else []), out)
+        for _ in range(args.repeats):
+            for name, argv in runs.items():
+                extra = [] if name == "import dlcc.cli" else ["--out", str(out)]
+                times[name].append(timed(argv + extra, out))
+    print(f"dlcc commands as processes, {args.repeats} repeats (seconds: best / median)")
+    for name, values in times.items():
+        wall, cpu = [v[0] for v in values], [v[1] for v in values]
+        print(f"  {name:42s} wall {min(wall):6.3f} / {statistics.median(wall):6.3f}   "
+              f"cpu {min(cpu):6.3f} / {statistics.median(cpu):6.3f}")
+    if args.against:
+        print("  this / against (median wall, median CPU):")
+        for name in COMMANDS:
+            ratios = [statistics.median(v[clock] for v in times[name])
+                      / statistics.median(v[clock] for v in times["against: " + name])
+                      for clock in (0, 1)]
+            print(f"    {name:40s} {ratios[0]:5.2f}  {ratios[1]:5.2f}")
+
+
+if __name__ == "__main__":
+    main()
