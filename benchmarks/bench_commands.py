@@ -40,8 +40,8 @@ def timed(argv: list[str], out: Path) -> tuple[float, float]:
     shutil.rmtree(out, ignore_errors=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     started = time.perf_counter()
-    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, env=os.environ | {
-        "PYTHONWARNINGS": "ignore"})
+    subprocess.run(argv, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   env=os.environ | {"PYTHONWARNINGS": "ignore"})
     wall = time.perf_counter() - started
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -63,8 +63,12 @@ def main() -> None:
     times: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "out"
-        for name, argv in runs.items():  # warm-up: the file cache, Python's bytecode
-            timed(argv + (["--out", str(out)] if name != "import dlcc.cli" else []), out)
+        for name, argv in list(runs.items()):  # warm-up: the file cache, Python's bytecode
+            try:
+                timed(argv + (["--out", str(out)] if name != "import dlcc.cli" else []), out)
+            except subprocess.CalledProcessError:  # e.g. --no-plots on an older dlcc
+                print(f"  (skipped: {name} fails)")
+                del runs[name], times[name]
         for _ in range(args.repeats):
             for name, argv in runs.items():
                 extra = [] if name == "import dlcc.cli" else ["--out", str(out)]
@@ -76,7 +80,7 @@ def main() -> None:
               f"cpu {min(cpu):6.3f} / {statistics.median(cpu):6.3f}")
     if args.against:
         print("  this / against (median wall, median CPU):")
-        for name in COMMANDS:
+        for name in (n for n in COMMANDS if "against: " + n in times):
             ratios = [statistics.median(v[clock] for v in times[name])
                       / statistics.median(v[clock] for v in times["against: " + name])
                       for clock in (0, 1)]

@@ -242,3 +242,22 @@ def test_an_interrupt_while_drawing_keeps_the_results_and_lists_what_was_drawn(t
         draw_figures(out, [("a.png", empty), ("b.png", interrupt), ("c.png", empty)])
     assert sorted(p.name for p in out.iterdir()) == ["a.png", MANIFEST, "result.json"]
     manifests_list_their_folders(out)
+
+
+def test_a_figure_is_written_as_savefig_writes_it_in_one_draw(tmp_path):
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    from dlcc.analysis.capacity_search import capacity
+    from dlcc.simulation.scenario import load_scenario
+
+    search = capacity(load_scenario("twolink-ptp", {"capacity.resolution_kg": 0.01}))
+    for make in (lambda: plots.capacity_curve(search), lambda: Figure(figsize=(3, 2))):
+        expected, written = tmp_path / "savefig.png", tmp_path / "written.png"
+        figure = make()
+        figure.savefig(expected, format="png", dpi=output.FIGURE_DPI)
+        plt.close(figure)
+        figure = make()
+        output.save_figure(written, figure)
+        plt.close(figure)
+        assert written.read_bytes() == expected.read_bytes()

@@ -230,9 +230,25 @@ def write_csv(path: Path, header: Sequence[str], columns: np.ndarray) -> Path:
         temp, columns, delimiter=",", header=",".join(header), comments="", fmt="%.17g"))
 
 
+FIGURE_DPI = 110
+
+
 def save_figure(path: Path, figure) -> Path:
-    """A matplotlib figure as PNG (the caller owns and closes the figure)."""
-    return atomic_write(path, lambda temp: figure.savefig(temp, format="png", dpi=110))
+    """A matplotlib figure as PNG at FIGURE_DPI (the caller owns and closes the figure).
+
+    Drawn once on an Agg canvas and written as Figure.savefig writes it (the same pixels):
+    savefig first lays a figure with a layout engine out in a draw of its own, then draws it
+    again, which costs about a fifth more."""
+    def write(temp: Path) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.image import imsave
+
+        figure.set_dpi(FIGURE_DPI)
+        canvas = figure.canvas if isinstance(figure.canvas, FigureCanvasAgg) \
+            else FigureCanvasAgg(figure)
+        canvas.draw()
+        imsave(temp, canvas.buffer_rgba(), format="png", origin="upper", dpi=FIGURE_DPI)
+    return atomic_write(path, write)
 
 
 def draw_figures(folder: Path, figures: Figures) -> list[Path]:
