@@ -82,11 +82,12 @@ class ControllersResult:
 
     __hash__ = None
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """controllers.json, controllers.csv and controllers.png into folder (as a unit)."""
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """controllers.json and controllers.csv into folder (as a unit), then controllers.png
+        (unless plots is False)."""
         from dlcc.io.output import write_controllers
 
-        return write_controllers(self, Path(folder))
+        return write_controllers(self, Path(folder), plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> ControllersResult:
