@@ -54,6 +54,8 @@ bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/bench_laws.py
 	$(BIN)/python benchmarks/bench_capacity.py
 	$(BIN)/python benchmarks/bench_study.py
+	$(BIN)/python benchmarks/bench_prepare.py
+	$(BIN)/python benchmarks/bench_commands.py
 
 clean:
 	rm -rf $(VENV) build src/*.egg-info
