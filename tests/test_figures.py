@@ -101,6 +101,7 @@ COMMANDS = {  # every command that draws figures, on cheap inputs; {tmp} is the 
                   "trajectory.duration", "--low", "0.5", "--high", "3", "--payload-kg", "0.02",
                   "--tolerance", "0.2"],
     "motor-sizing": ["motor-sizing", "twolink-ptp", "--target-kg", "0.1", *FAST_CAPACITY],
+    "controllers": ["controllers", "twolink-ptp", "--laws", "fl,pid-fl", *FAST_CAPACITY],
     "experiment": ["experiment", "paper-experiment", "--set", "duration=0.5"],
     "compare": ["compare", "{tmp}/run", "{tmp}/measured.csv"],
     "demo": ["demo"],
