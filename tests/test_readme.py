@@ -23,3 +23,24 @@ def test_readme_block_runs(code, tmp_path, monkeypatch):
         exec(compile(code, str(README), "exec"), {"__name__": "readme"})
     finally:
         plt.close("all")
+
+
+def test_readme_controllers_table_is_what_the_bundled_study_computes():
+    """The paper-ptp column of the README's "DLCC by controller" table: each law's DLCC, what
+    binds and both capacities, as the seed6r-controllers study's settings compute them."""
+    from dlcc.analysis.controllers import controllers
+    from dlcc.analysis.study_spec import load_study
+
+    rows = re.findall(r"^\| `([a-z-]+)` \| \*\*([0-9.]+) kg\*\* \| (\w+) \(joint (\d), "
+                      r"[0-9.]+ s\) \| ([0-9.]+) / (>= )?([0-9.]+) kg \|", README.read_text(),
+                      flags=re.M)
+    assert [row[0] for row in rows] == ["fl", "pd-gravity", "pid-fl", "sliding-mode",
+                                        "adaptive"]
+    study = load_study("seed6r-controllers")
+    compared = controllers(study.base_scenario(), [row[0] for row in rows])
+    for (law, dlcc, binds, joint, error, _, torque), found in zip(rows, compared.capacities,
+                                                                   strict=True):
+        assert found.dlcc_kg == pytest.approx(float(dlcc), abs=5e-4), law
+        assert found.limited_by == binds and found.binding.joint == int(joint), law
+        assert found.error.capacity_kg == pytest.approx(float(error), abs=5e-4), law
+        assert found.torque.capacity_kg == pytest.approx(float(torque), abs=5e-4), law
