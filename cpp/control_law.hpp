@@ -77,6 +77,21 @@ struct LawParams {
   }
 };
 
+// matrix * vector summed column by column, left to right, as dlcc.control.laws.matvec (Eigen's
+// product sums in an order of its own; the twins must round alike to the last bit).
+inline Vector matvec(const Eigen::MatrixXd& matrix, const Vector& vector) {
+  Vector out = matrix.col(0) * vector[0];
+  for (Eigen::Index j = 1; j < vector.size(); ++j) out = out + matrix.col(j) * vector[j];
+  return out;
+}
+
+// a . b summed left to right, as dlcc.control.laws.dot.
+inline double dot(const Vector& a, const Vector& b) {
+  double total = a[0] * b[0];
+  for (Eigen::Index j = 1; j < a.size(); ++j) total = total + a[j] * b[j];
+  return total;
+}
+
 // M(q) qdd_r + C(q, qd) qd_r + G(q) (N m), as dlcc.control.laws.reference_torque.
 inline Vector reference_torque(const pinocchio::Model& model, pinocchio::Data& data,
                                const Vector& q, const Vector& qd, const Vector& qd_r,
@@ -85,9 +100,9 @@ inline Vector reference_torque(const pinocchio::Model& model, pinocchio::Data& d
   // Pinocchio fills the upper triangle; its Python binding copies it down, and so here.
   data.M.triangularView<Eigen::StrictlyLower>() =
       data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  const Vector inertial = data.M * qdd_r;
-  const Vector coriolis = pinocchio::computeCoriolisMatrix(model, data, ConstRef(q),
-                                                           ConstRef(qd)) * qd_r;
+  const Vector inertial = matvec(data.M, qdd_r);
+  const Vector coriolis =
+      matvec(pinocchio::computeCoriolisMatrix(model, data, ConstRef(q), ConstRef(qd)), qd_r);
   return inertial + coriolis + pinocchio::computeGeneralizedGravity(model, data, ConstRef(q));
 }
 
@@ -223,7 +238,7 @@ class AdaptiveMass final : public ModelLaw {
     const Vector regressor =
         reference_torque(unit_model_, unit_data_, q, qd, surface_.qd_r, surface_.qdd_r) - tau_r0;
     tau = tau_r0 + state_[0] * regressor - damping_.cwiseProduct(surface_.s);
-    double rate = -gamma_ * regressor.dot(surface_.s);
+    double rate = -gamma_ * dot(regressor, surface_.s);
     if (state_[0] <= 0.0 && rate < 0.0) rate = 0.0;
     state_[0] = std::max(state_[0] + period_ * rate, 0.0);
   }

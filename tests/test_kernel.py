@@ -4,10 +4,12 @@
 Both engines must give the same run to <= 1e-12 rad and <= 1e-9 N m: under every control law
 on every bundled scenario, while saturating, with sensor quantisation, noise and control delay,
 with a control period longer than the step, on both sides of a DLCC, and when the run diverges
-(same status, same step, same message). Measured: FL, PD+G and PID-FL differ by exactly 0.0
-(the kernel calls the same Pinocchio library functions in the same order of operations);
-sliding mode and the adaptive law, whose M qdd_r and C qd_r are matrix-vector products (numpy's
-BLAS against Eigen), by about 1e-14 N m.
+(same status, same step, same message). Measured: every law differs by exactly 0.0 (the
+kernel calls the same Pinocchio library functions in the same order of operations, and sums
+the matrix-vector products of sliding mode and the adaptive law in the one fixed order of
+dlcc.control.laws.matvec). With BLAS against Eigen those two differed by 1e-14 N m, which a
+diverging run (hypothesis found one: the adaptive law at wn = 2 rad/s with noisy sensors)
+grew to 3e-3 rad before the stop.
 
 The compiled engine takes the whole resolved ClosedLoopSpec through one binding: every field is
 either sent or checked (kernel.SPEC_FIELDS, enumerated here), and the C++ side refuses keys it
@@ -21,7 +23,7 @@ import typing
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from dlcc.analysis.capacity_search import capacity
@@ -49,10 +51,7 @@ from dlcc.simulation.spec import ClosedLoopSpec, build_law, make_spec
 
 ANGLE_TOLERANCE_RAD = 1e-12
 TORQUE_TOLERANCE_NM = 1e-9
-# the law's state (an integral in rad s, a mass estimate in kg, which saturating motors can
-# drive to hundreds of kg) to 1e-12 of its own size, plus 1e-12 absolute
-STATE_TOLERANCE = 1e-12
-EXACT_LAWS = ("fl", "pd-gravity", "pid-fl")  # no matrix-vector products of numpy's BLAS
+  # no matrix-vector products of numpy's BLAS
 
 
 def on_dlcc_plant(scenario):
@@ -77,17 +76,10 @@ def assert_same_run(compiled, python) -> None:
     for name in ("tau_command", "tau_applied"):
         np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), rtol=0,
                                    atol=TORQUE_TOLERANCE_NM, err_msg=name)
-    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=STATE_TOLERANCE,
+    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=0,
                                atol=ANGLE_TOLERANCE_RAD, err_msg="law_state")
     assert compiled.law_state_names == python.law_state_names
-    for field in dataclasses.fields(compiled.metrics):  # exact where the engines are
-        a, b = getattr(compiled.metrics, field.name), getattr(python.metrics, field.name)
-        if isinstance(a, bool | int | str) or a is None:
-            assert a == b, field.name
-        else:
-            np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12, err_msg=field.name)
-    if compiled.law in EXACT_LAWS:
-        assert compiled.metrics == python.metrics
+    assert compiled.metrics == python.metrics
 
 
 def with_law(scenario, law):
@@ -161,6 +153,10 @@ def test_divergence_is_alike(tmp_path, strong_seed6r):
        control_every=st.integers(1, 20), delay=st.integers(0, 3),
        strength=st.sampled_from([0.05, 0.3, 1.0, 1e3]), seed=st.integers(0, 2**31),
        law=st.sampled_from(CONTROL_LAWS))
+@example(payload=0.0, wn=2.0, zeta=1.0, control_every=5, delay=1, strength=1000.0, seed=2,
+         law="adaptive")  # diverges: any rounding difference grows without bound
+@example(payload=0.0, wn=2.0, zeta=1.0, control_every=1, delay=0, strength=1000.0, seed=2,
+         law="adaptive")
 def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay, strength,
                                 seed, law):
     """Direct twin comparison on short runs over laws, gains, payloads, hold, delay and motor
@@ -194,7 +190,7 @@ def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay,
                                atol=TORQUE_TOLERANCE_NM)
     np.testing.assert_allclose(compiled.tool_position, plant.tool_positions(python.q), rtol=0,
                                atol=ANGLE_TOLERANCE_RAD)
-    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=STATE_TOLERANCE,
+    np.testing.assert_allclose(compiled.law_state, python.law_state, rtol=0,
                                atol=ANGLE_TOLERANCE_RAD)
 
 

@@ -75,12 +75,30 @@ class _Stateless:
         return state
 
 
+def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """matrix @ vector summed column by column, left to right: the order of the C++ twin
+    (cpp/control_law.hpp), so both round alike to the last bit (BLAS and Eigen each choose
+    their own order, and a 1e-16 difference grows without bound in a run that diverges)."""
+    out = matrix[:, 0] * vector[0]
+    for j in range(1, len(vector)):
+        out = out + matrix[:, j] * vector[j]
+    return out
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """a . b summed left to right (the C++ twin's order)."""
+    total = float(a[0]) * float(b[0])
+    for j in range(1, len(a)):
+        total = total + float(a[j]) * float(b[j])
+    return total
+
+
 def reference_torque(model: RigidBodyModel, q: np.ndarray, qd: np.ndarray, qd_r: np.ndarray,
                      qdd_r: np.ndarray) -> np.ndarray:
     """M(q) qdd_r + C(q, qd) qd_r + G(q) (N m), C in the Christoffel form (Pinocchio)."""
     pin_model, data = model.model, model.data
-    inertial = pin.crba(pin_model, data, q) @ qdd_r
-    coriolis = pin.computeCoriolisMatrix(pin_model, data, q, qd) @ qd_r
+    inertial = matvec(pin.crba(pin_model, data, q), qdd_r)
+    coriolis = matvec(pin.computeCoriolisMatrix(pin_model, data, q, qd), qd_r)
     return inertial + coriolis + pin.computeGeneralizedGravity(pin_model, data, q)
 
 
@@ -199,7 +217,7 @@ class AdaptiveMass:
         tau_r0 = reference_torque(self.model, q, qd, qd_r, qdd_r)
         regressor = reference_torque(self.unit_model, q, qd, qd_r, qdd_r) - tau_r0
         tau = tau_r0 + state[0] * regressor - self.damping * surface
-        rate = -self.adaptation_gain * float(regressor @ surface)
+        rate = -self.adaptation_gain * dot(regressor, surface)
         if state[0] <= 0.0 and rate < 0.0:
             rate = 0.0
         return tau, np.array([rate])
