@@ -39,3 +39,24 @@ target_compile_options(_kernel PRIVATE -ffp-contract=off)
 # site-packages/cmeel.prefix/lib (importing pinocchio first loads them too).
 set_target_properties(_kernel PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")
 install(TARGETS _kernel LIBRARY DESTINATION dlcc)
+
+# dlcc._symbolic: the arm's RNEA and ABA as CasADi functions with the payload as an input
+# (cpp/symbolic.cpp), from Pinocchio's templates on casadi::SX. CasADi's C++ headers, CMake
+# package and library (libcasadi.so.<soversion>) come from the `casadi` wheel, installed as
+# site-packages/casadi; the module finds the library there at run time by its RPATH.
+execute_process(
+  COMMAND "${Python_EXECUTABLE}" -c
+          "import importlib.util; print(importlib.util.find_spec('casadi').submodule_search_locations[0])"
+  OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE CASADI_PACKAGE_DIR RESULT_VARIABLE CASADI_FOUND)
+if(NOT CASADI_FOUND EQUAL 0)
+  message(FATAL_ERROR "dlcc._symbolic needs the `casadi` wheel in the build environment")
+endif()
+find_package(casadi CONFIG REQUIRED PATHS "${CASADI_PACKAGE_DIR}/cmake" NO_DEFAULT_PATH)
+nanobind_add_module(_symbolic NB_STATIC NOMINSIZE cpp/symbolic.cpp)
+target_link_libraries(_symbolic PRIVATE pinocchio::pinocchio_default casadi::casadi)
+# The module runs once per arm and builds expression graphs, not numbers (seed6r's in 50 ms):
+# -O1 compiles it in 15 % less time than -O3.
+target_compile_options(_symbolic PRIVATE -O1)
+set_target_properties(_symbolic PROPERTIES
+  INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib;$ORIGIN/../casadi")
+install(TARGETS _symbolic LIBRARY DESTINATION dlcc)
