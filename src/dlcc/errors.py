@@ -30,3 +30,7 @@ class UnreachableError(ValueError):
 
 class KernelUnavailable(ImportError):
     """The compiled kernel cannot be used in this environment (the message says why)."""
+
+
+class CompilerUnavailable(KernelUnavailable):
+    """Generated code cannot be compiled here: no C compiler, or it failed (the message says)."""
