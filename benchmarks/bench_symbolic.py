@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
   model.appendBodyToJoint(payload_joint, inertia(payload).se3Action(placement(tool)));
   pinocchio::Data data(model);
 
-  const int rounds = 2000;
+  const int rounds = 300;
   double worst = 0.0;
   std::vector<Eigen::VectorXd> q(states), v(states), u(states), out(states);
   for (int s = 0; s < states; ++s) {
@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
       std::vector<long long> iw(sz_iw + 1);
       std::vector<double> w(sz_w + 1), result(dof);
       double best_library = 1e30, best_generated = 1e30;
-      for (int repeat = 0; repeat < 5; ++repeat) {
+      for (int repeat = 0; repeat < 30; ++repeat) {
         auto start = std::chrono::steady_clock::now();
         for (int r = 0; r < rounds; ++r)
           for (int s = 0; s < states; ++s) {
@@ -233,9 +233,9 @@ def main() -> None:
         started = time.perf_counter()
         symbolic = symbolic_dynamics(arm)
         built = time.perf_counter() - started
-        variants = {"-O3": generated_dynamics(arm)}
+        variants = {"-O3": generated_dynamics(arm, zero_below=0.0)}
         if not args.no_native:
-            variants["-O3 -march=native"] = generated_dynamics(arm, native=True)
+            variants["-O3 -march=native"] = generated_dynamics(arm, native=True, zero_below=0.0)
         variants["-O3, zero_below 1e-12"] = generated_dynamics(arm, zero_below=1e-12)
         if not args.no_native:
             variants["-O3 -march=native, zero_below 1e-12"] = generated_dynamics(

@@ -2,13 +2,14 @@
 
 `generated_dynamics(robot)` takes the robot's `symbolic_dynamics` (Pinocchio's RNEA and ABA on
 casadi::SX, the payload p an input), has CasADi's code generator write them as straight-line
-C, compiles that with the system C compiler at -O3 into a shared library in the user's cache
-folder, and loads it. The library is named by a hash of everything that makes it: the model
-archive, tool frame and `zero_below` (the symbolic build's key), the CasADi release, the flags,
-the platform (and with `native=True` the CPU's feature flags); a later call, in this process
-or another, loads it again without compiling. Concurrent workers are safe: one holds a file
-lock while it compiles, into a temporary name renamed into place, and the others then load the
-finished library.
+C, compiles that with the system C compiler (-O3 -ffp-contract=off: no fused multiply-add, as
+in Pinocchio's baseline build) into a shared library in the user's cache folder, and loads
+it. The library is named by a hash of everything that makes it: the model archive, tool frame
+and `zero_below` (the symbolic build's key), the CasADi release, the flags, the platform (and
+with `native=True` the CPU's feature flags); a later call, in this process or another, loads
+it again without compiling. Concurrent workers are safe: one holds a file lock while it
+compiles, into a temporary name renamed into place, and the others then load the finished
+library.
 
 Cache folder: $XDG_CACHE_HOME/dlcc/generated, or ~/.cache/dlcc/generated. Compiler: $CC if
 set, else the first of cc, gcc, clang on PATH; none raises `dlcc.errors.CompilerUnavailable`

@@ -161,8 +161,8 @@ def symbolic_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> Symboli
     Built once per model (its Pinocchio archive), tool frame and `zero_below`, then cached in
     the process (thread-safe). `zero_below` > 0 zeroes the joint and tool placement entries
     smaller than it in magnitude first (1e-12 drops the 6e-17 of cos(90 deg) in a DH arm's
-    placements, about a third of the operations; the results then differ from Pinocchio's by
-    round-off of that size); the default keeps every double of the model.
+    placements: seed6r's ABA has 22 % fewer operations, its RNEA 15 %; the results then differ
+    from Pinocchio's by round-off of that size); the default keeps every double of the model.
     """
     if not (np.isfinite(zero_below) and 0.0 <= zero_below < 1e-6):
         raise ValueError(f"zero_below must be in [0, 1e-6), got {zero_below!r}")
