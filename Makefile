@@ -40,7 +40,8 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 -m "not serial"
+	$(BIN)/python -m pytest -m serial
 
 # The fuzz suite of tests/test_fuzz.py at FUZZ_EXAMPLES examples per loader (6 loaders and
 # export-mjcf; 300 for CLI simulate; CI runs a few hundred): prints the counts, fuzz-report.txt.

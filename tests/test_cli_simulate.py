@@ -385,6 +385,7 @@ def test_export_mjcf_into_a_missing_folder_creates_it(tmp_path):
     assert target.read_text().startswith("<!--")
 
 
+@pytest.mark.serial  # a loaded machine slows start-up past 0.3 s: the signal lands before dlcc
 @pytest.mark.parametrize("delay_s", [0.3, 0.8, 1.5, 2.5])
 def test_sigint_exits_130_with_one_line(tmp_path, delay_s):
     """A real Ctrl-C while the command imports, loads, simulates or writes."""

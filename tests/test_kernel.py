@@ -89,15 +89,38 @@ def with_law(scenario, law):
         scenario.controller, law=law, model_payload=model))
 
 
+_PREPARED: dict[str, object] = {}
+
+
+def prepared_on_dlcc_plant(name: str, seconds: float | None = None):
+    """A bundled scenario on the dlcc plant, prepared once per test session (the circles' IK
+    at every sample takes seconds), optionally cut to its first `seconds`."""
+    if name not in _PREPARED:
+        _PREPARED[name] = prepare(on_dlcc_plant(load_scenario(name)))
+    prepared = _PREPARED[name]
+    if seconds is None or seconds >= prepared.reference.t[-1]:
+        return prepared
+    n = int(round(seconds / prepared.scenario.step)) + 1
+    ref = prepared.reference
+    return dataclasses.replace(
+        prepared, reference=Reference(t=ref.t[:n], q=ref.q[:n], qd=ref.qd[:n], qdd=ref.qdd[:n]),
+        tool_desired=prepared.tool_desired[:n])
+
+
 @pytest.mark.parametrize("law", CONTROL_LAWS)
 @pytest.mark.parametrize("name", sorted(bundled_scenarios()))
 def test_every_law_on_every_bundled_scenario_runs_alike(name, law):
     """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay),
     under every law, at a payload the controller does not know (0.3 kg unless the scenario's
-    own is larger)."""
-    scenario = with_law(on_dlcc_plant(load_scenario(name)), law)
-    compiled, python = both_engines(scenario, max(scenario.payload_kg, 0.3))
-    assert compiled.law == law
+    own is larger): FL over the whole motion, the other laws over its first 1.5 s (the Python
+    twin costs about 0.1 s per 1,000 steps and law)."""
+    prepared = prepared_on_dlcc_plant(name, None if law == "fl" else 1.5)
+    scenario = with_law(prepared.scenario, law)
+    payload = max(scenario.payload_kg, 0.3)
+    compiled, python = (
+        run(dataclasses.replace(prepared, scenario=dataclasses.replace(scenario, engine=engine)),
+            payload, scenario.controller) for engine in ("compiled", "python"))
+    assert compiled.law == law and len(compiled.t) == len(prepared.reference.t)
     assert_same_run(compiled, python)
 
 
