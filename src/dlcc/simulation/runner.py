@@ -232,12 +232,17 @@ def prepare(scenario: Scenario | str) -> Prepared:
                     limits=MotorLimits.from_motors(robot.description.motors), goal_position=goal)
 
 
+def payload_of(scenario: Scenario, payload_kg: float | None) -> float:
+    """The payload a run carries (kg): the one asked for, or the scenario's."""
+    return scenario.payload_kg if payload_kg is None else float(payload_kg)
+
+
 def closed_loop_spec(prepared: Prepared, payload_kg: float | None = None,
                      controller: ControllerSpec | None = None) -> ClosedLoopSpec:
     """The resolved closed loop of a prepared scenario at a payload (kg; default the
     scenario's), optionally under another controller spec (default the scenario's)."""
     scenario = prepared.scenario
-    payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
+    payload = payload_of(scenario, payload_kg)
     controller = controller or scenario.controller
     reference = prepared.reference
     q0 = reference.q[0] + (scenario.initial_joint_offset
@@ -298,7 +303,7 @@ def run(prepared: Prepared, payload_kg: float | None = None,
     # InputError where the engine choice does not fit the scenario
     trace = run_spec(spec, scenario.loop_engine, progress)
     reference = prepared.reference
-    payload = scenario.payload_kg if payload_kg is None else float(payload_kg)
+    payload = payload_of(scenario, payload_kg)
     plant_model = spec.plant_model
     n = trace.samples
     tool = (trace.tool_position if trace.tool_position is not None
