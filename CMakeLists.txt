@@ -31,7 +31,7 @@ find_package(pinocchio 4.1 REQUIRED)
 
 # NOMINSIZE: nanobind would build the module with -Os, which makes the loop 3x slower.
 nanobind_add_module(_kernel NB_STATIC NOMINSIZE cpp/kernel.cpp)
-target_link_libraries(_kernel PRIVATE pinocchio::pinocchio_default)
+target_link_libraries(_kernel PRIVATE pinocchio::pinocchio_default ${CMAKE_DL_LIBS})
 # No fused multiply-add contraction: the loop must round like its Python twin (numpy does not
 # fuse), also on targets where FMA is baseline (aarch64).
 target_compile_options(_kernel PRIVATE -ffp-contract=off)

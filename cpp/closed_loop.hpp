@@ -1,6 +1,7 @@
 // The fixed-step closed loop of dlcc.simulation.closedloop.run_fixed_step, compiled.
 //
-// Plant: Pinocchio's ABA integrated by RK4 with the held command clipped to the motor bounds
+// Plant: the arm's forward dynamics (dynamics.hpp: Pinocchio's library ABA, or the generated
+// one) integrated by RK4 with the held command clipped to the motor bounds
 // of Eqs. 22-23 at every stage; the law (control_law.hpp, with its own state) sampled every
 // `control_every` steps (zero-order
 // hold), optionally delayed by whole control samples and computed from quantised, noisy
@@ -16,7 +17,6 @@
 #include <limits>
 #include <vector>
 
-#include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 
@@ -77,14 +77,6 @@ struct LoopLogs {
   Vector diverged_qd;           // the joint speeds that stopped a diverged run
 };
 
-// Pinocchio's ABA through the signature its library instantiates (the one its Python bindings
-// call), so both engines run the same machine code for the dynamics.
-inline const Vector& forward_dynamics(const pinocchio::Model& model, pinocchio::Data& data,
-                                      const ConstRef& q, const ConstRef& v,
-                                      const ConstRef& tau) {
-  return pinocchio::aba(model, data, q, v, tau);
-}
-
 // Work vectors of one RK4 step, allocated once per run.
 struct Rk4Workspace {
   explicit Rk4Workspace(Eigen::Index dof)
@@ -94,32 +86,33 @@ struct Rk4Workspace {
 };
 
 // One RK4 step of dt (s) under the held command; tau1 receives the torque applied at its start.
-inline void rk4_step(const pinocchio::Model& model, pinocchio::Data& data,
-                     const MotorLimits& limits, const Vector& command, double dt, Vector& q,
+inline void rk4_step(Dynamics& plant, const MotorLimits& limits, const Vector& command, double dt, Vector& q,
                      Vector& v, Vector& tau1, Rk4Workspace& w) {
   const double half = 0.5 * dt;
   limits.saturate(command, v, tau1);
-  w.a1 = forward_dynamics(model, data, q, v, tau1);
+  plant.forward(q, v, tau1, w.a1);
   w.v2 = v + half * w.a1;
   limits.saturate(command, w.v2, w.tau_stage);
   w.q_stage = q + half * v;
-  w.a2 = forward_dynamics(model, data, w.q_stage, w.v2, w.tau_stage);
+  plant.forward(w.q_stage, w.v2, w.tau_stage, w.a2);
   w.v3 = v + half * w.a2;
   limits.saturate(command, w.v3, w.tau_stage);
   w.q_stage = q + half * w.v2;
-  w.a3 = forward_dynamics(model, data, w.q_stage, w.v3, w.tau_stage);
+  plant.forward(w.q_stage, w.v3, w.tau_stage, w.a3);
   w.v4 = v + dt * w.a3;
   limits.saturate(command, w.v4, w.tau_stage);
   w.q_stage = q + dt * w.v3;
-  w.a4 = forward_dynamics(model, data, w.q_stage, w.v4, w.tau_stage);
+  plant.forward(w.q_stage, w.v4, w.tau_stage, w.a4);
   const double sixth = dt / 6.0;
   q = q + sixth * (v + 2.0 * (w.v2 + w.v3) + w.v4);
   v = v + sixth * (w.a1 + 2.0 * (w.a2 + w.a3) + w.a4);
 }
 
-inline LoopLogs run_fixed_step(const pinocchio::Model& plant, const MotorLimits& limits,
-                               ControlLaw& law, const LoopSettings& settings,
-                               const Vector& q0, const Vector& qd0) {
+// The loop on `dynamics` (the plant's forward dynamics); `plant` gives the tool positions.
+inline LoopLogs run_fixed_step(const pinocchio::Model& plant, Dynamics& dynamics,
+                               const MotorLimits& limits, ControlLaw& law,
+                               const LoopSettings& settings, const Vector& q0,
+                               const Vector& qd0) {
   const Eigen::Index dof = plant.nv, rows = settings.steps + 1;
   pinocchio::Data data(plant);
   LoopLogs logs;
@@ -176,7 +169,7 @@ inline LoopLogs run_fixed_step(const pinocchio::Model& plant, const MotorLimits&
       logs.tau_applied.row(i) = tau1.transpose();
       break;
     }
-    rk4_step(plant, data, limits, command, settings.step, q, qd, tau1, workspace);
+    rk4_step(dynamics, limits, command, settings.step, q, qd, tau1, workspace);
     logs.tau_applied.row(i) = tau1.transpose();
     bool runaway = false;
     for (Eigen::Index j = 0; j < dof; ++j) {

@@ -17,17 +17,13 @@
 #include <string>
 
 #include <Eigen/Core>
-#include <pinocchio/algorithm/crba.hpp>
-#include <pinocchio/algorithm/rnea.hpp>
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
+
+#include "dynamics.hpp"
 
 namespace dlcc {
 
-using Vector = Eigen::VectorXd;
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using ConstRowMatrixMap = Eigen::Map<const RowMatrix>;
-using ConstRef = Eigen::Ref<const Vector>;  // the signature Pinocchio's library instantiates
 
 class ControlLaw {
  public:
@@ -52,7 +48,7 @@ struct LawParams {
   std::string name;
   std::map<std::string, Vector> vectors;
   std::map<std::string, double> scalars;
-  std::map<std::string, pinocchio::Model> models;
+  std::map<std::string, std::shared_ptr<Dynamics>> models;  // the law's models of the arm
 
   // Refuse any key beyond `allowed` and require each of them.
   void expect(const std::set<std::string>& allowed) const {
@@ -77,33 +73,11 @@ struct LawParams {
   }
 };
 
-// matrix * vector summed column by column, left to right, as dlcc.control.laws.matvec (Eigen's
-// product sums in an order of its own; the twins must round alike to the last bit).
-inline Vector matvec(const Eigen::MatrixXd& matrix, const Vector& vector) {
-  Vector out = matrix.col(0) * vector[0];
-  for (Eigen::Index j = 1; j < vector.size(); ++j) out = out + matrix.col(j) * vector[j];
-  return out;
-}
-
 // a . b summed left to right, as dlcc.control.laws.dot.
 inline double dot(const Vector& a, const Vector& b) {
   double total = a[0] * b[0];
   for (Eigen::Index j = 1; j < a.size(); ++j) total = total + a[j] * b[j];
   return total;
-}
-
-// M(q) qdd_r + C(q, qd) qd_r + G(q) (N m), as dlcc.control.laws.reference_torque.
-inline Vector reference_torque(const pinocchio::Model& model, pinocchio::Data& data,
-                               const Vector& q, const Vector& qd, const Vector& qd_r,
-                               const Vector& qdd_r) {
-  pinocchio::crba(model, data, ConstRef(q), pinocchio::Convention::LOCAL);
-  // Pinocchio fills the upper triangle; its Python binding copies it down, and so here.
-  data.M.triangularView<Eigen::StrictlyLower>() =
-      data.M.transpose().triangularView<Eigen::StrictlyLower>();
-  const Vector inertial = matvec(data.M, qdd_r);
-  const Vector coriolis =
-      matvec(pinocchio::computeCoriolisMatrix(model, data, ConstRef(q), ConstRef(qd)), qd_r);
-  return inertial + coriolis + pinocchio::computeGeneralizedGravity(model, data, ConstRef(q));
 }
 
 // numpy.clip(x, -1, 1), NaN-propagating.
@@ -115,26 +89,25 @@ inline double unit_clip(double x) {
 // Shared by the laws: the controller's model, its workspace and the reference.
 class ModelLaw : public ControlLaw {
  protected:
-  ModelLaw(pinocchio::Model model, Reference reference)
-      : model_(std::move(model)), data_(model_), reference_(reference) {}
+  ModelLaw(std::shared_ptr<Dynamics> model, Reference reference)
+      : model_(std::move(model)), reference_(reference) {}
   // Row views of the reference, no copies (the loop calls these every control sample).
   auto q_d(Eigen::Index i) const { return reference_.q.row(i).transpose(); }
   auto qd_d(Eigen::Index i) const { return reference_.qd.row(i).transpose(); }
   auto qdd_d(Eigen::Index i) const { return reference_.qdd.row(i).transpose(); }
-  pinocchio::Model model_;
-  pinocchio::Data data_;
+  std::shared_ptr<Dynamics> model_;
   Reference reference_;
 };
 
 // fl: U = RNEA(q, qd, V), V = qdd_d - Kd (qd - qd_d) - Kp (q - q_d).
 class FeedbackLinearization final : public ModelLaw {
  public:
-  FeedbackLinearization(pinocchio::Model model, Vector kp, Vector kd, Reference reference)
+  FeedbackLinearization(std::shared_ptr<Dynamics> model, Vector kp, Vector kd, Reference reference)
       : ModelLaw(std::move(model), reference), kp_(std::move(kp)), kd_(std::move(kd)) {}
 
   void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
     outer_ = qdd_d(i) - kd_.cwiseProduct(qd - qd_d(i)) - kp_.cwiseProduct(q - q_d(i));
-    tau = pinocchio::rnea(model_, data_, ConstRef(q), ConstRef(qd), ConstRef(outer_));
+    model_->inverse(q, qd, outer_, tau);
   }
 
  private:
@@ -144,23 +117,23 @@ class FeedbackLinearization final : public ModelLaw {
 // pd-gravity: U = G(q) - Kp (q - q_d) - Kd (qd - qd_d), torque gains.
 class PdGravity final : public ModelLaw {
  public:
-  PdGravity(pinocchio::Model model, Vector kp, Vector kd, Reference reference)
+  PdGravity(std::shared_ptr<Dynamics> model, Vector kp, Vector kd, Reference reference)
       : ModelLaw(std::move(model), reference), kp_(std::move(kp)), kd_(std::move(kd)) {}
 
   void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
-    const Vector gravity = pinocchio::computeGeneralizedGravity(model_, data_, ConstRef(q));
-    tau = gravity - kp_.cwiseProduct(q - q_d(i)) - kd_.cwiseProduct(qd - qd_d(i));
+    model_->gravity(q, gravity_);
+    tau = gravity_ - kp_.cwiseProduct(q - q_d(i)) - kd_.cwiseProduct(qd - qd_d(i));
   }
 
  private:
-  Vector kp_, kd_;
+  Vector kp_, kd_, gravity_;
 };
 
 // pid-fl: V = qdd_d - Kd e' - Kp e - Ki z; z += T e except on joints whose command is beyond
 // the motor bounds at the measured speed (clamping anti-windup).
 class PidFeedbackLinearization final : public ModelLaw {
  public:
-  PidFeedbackLinearization(pinocchio::Model model, Vector kp, Vector kd, Vector ki,
+  PidFeedbackLinearization(std::shared_ptr<Dynamics> model, Vector kp, Vector kd, Vector ki,
                            Vector stall_torque, Vector slope, double control_period,
                            Reference reference)
       : ModelLaw(std::move(model), reference), kp_(std::move(kp)), kd_(std::move(kd)),
@@ -171,7 +144,7 @@ class PidFeedbackLinearization final : public ModelLaw {
     const Vector error = q - q_d(i);
     outer_ = qdd_d(i) - kd_.cwiseProduct(qd - qd_d(i)) - kp_.cwiseProduct(error) -
              ki_.cwiseProduct(state_);
-    tau = pinocchio::rnea(model_, data_, ConstRef(q), ConstRef(qd), ConstRef(outer_));
+    model_->inverse(q, qd, outer_, tau);
     for (Eigen::Index j = 0; j < tau.size(); ++j) {
       const double drop = slope_[j] * qd[j];
       const double low = -stall_torque_[j] - drop, high = stall_torque_[j] - drop;
@@ -203,14 +176,14 @@ struct Surface {
 // sliding-mode: U = M qdd_r + C qd_r + G - K sat(s / phi).
 class SlidingMode final : public ModelLaw {
  public:
-  SlidingMode(pinocchio::Model model, Vector lam, Vector switching_gain, Vector boundary_layer,
+  SlidingMode(std::shared_ptr<Dynamics> model, Vector lam, Vector switching_gain, Vector boundary_layer,
               Reference reference)
       : ModelLaw(std::move(model), reference), lam_(std::move(lam)),
         switching_gain_(std::move(switching_gain)), boundary_layer_(std::move(boundary_layer)) {}
 
   void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
     surface_.update(lam_, q, qd, q_d(i), qd_d(i), qdd_d(i));
-    tau = reference_torque(model_, data_, q, qd, surface_.qd_r, surface_.qdd_r);
+    model_->reference_torque(q, qd, surface_.qd_r, surface_.qdd_r, tau);
     for (Eigen::Index j = 0; j < tau.size(); ++j)
       tau[j] = tau[j] - switching_gain_[j] * unit_clip(surface_.s[j] / boundary_layer_[j]);
   }
@@ -223,31 +196,29 @@ class SlidingMode final : public ModelLaw {
 // adaptive: U = tau_r0 + m Y - K_D s, Y = tau_r1 - tau_r0; m += T (-gamma Y.s), m >= 0.
 class AdaptiveMass final : public ModelLaw {
  public:
-  AdaptiveMass(pinocchio::Model model, pinocchio::Model unit_model, Vector lam, Vector damping,
+  AdaptiveMass(std::shared_ptr<Dynamics> model, std::shared_ptr<Dynamics> unit_model, Vector lam, Vector damping,
                double adaptation_gain, double initial_mass, double control_period,
                Reference reference)
-      : ModelLaw(std::move(model), reference), unit_model_(std::move(unit_model)),
-        unit_data_(unit_model_), lam_(std::move(lam)), damping_(std::move(damping)),
+      : ModelLaw(std::move(model), reference), unit_model_(std::move(unit_model)), lam_(std::move(lam)), damping_(std::move(damping)),
         gamma_(adaptation_gain), period_(control_period), state_(1) {
     state_[0] = initial_mass;
   }
 
   void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
     surface_.update(lam_, q, qd, q_d(i), qd_d(i), qdd_d(i));
-    const Vector tau_r0 = reference_torque(model_, data_, q, qd, surface_.qd_r, surface_.qdd_r);
-    const Vector regressor =
-        reference_torque(unit_model_, unit_data_, q, qd, surface_.qd_r, surface_.qdd_r) - tau_r0;
-    tau = tau_r0 + state_[0] * regressor - damping_.cwiseProduct(surface_.s);
-    double rate = -gamma_ * dot(regressor, surface_.s);
+    model_->reference_torque(q, qd, surface_.qd_r, surface_.qdd_r, tau_r0_);
+    unit_model_->reference_torque(q, qd, surface_.qd_r, surface_.qdd_r, tau_r1_);
+    regressor_ = tau_r1_ - tau_r0_;
+    tau = tau_r0_ + state_[0] * regressor_ - damping_.cwiseProduct(surface_.s);
+    double rate = -gamma_ * dot(regressor_, surface_.s);
     if (state_[0] <= 0.0 && rate < 0.0) rate = 0.0;
     state_[0] = std::max(state_[0] + period_ * rate, 0.0);
   }
   const Vector& state() const override { return state_; }
 
  private:
-  pinocchio::Model unit_model_;
-  pinocchio::Data unit_data_;
-  Vector lam_, damping_;
+  std::shared_ptr<Dynamics> unit_model_;
+  Vector lam_, damping_, tau_r0_, tau_r1_, regressor_;
   double gamma_, period_;
   Vector state_;
   Surface surface_;
@@ -257,10 +228,10 @@ class AdaptiveMass final : public ModelLaw {
 inline std::unique_ptr<ControlLaw> make_law(const LawParams& p, Eigen::Index dof,
                                             double control_period, Reference reference) {
   auto model = [&](const std::string& key) {
-    const pinocchio::Model& m = p.models.at(key);
-    if (m.nv != dof)
+    const std::shared_ptr<Dynamics>& m = p.models.at(key);
+    if (m->dof() != dof)
       throw std::invalid_argument("law " + p.name + ": model '" + key + "' has " +
-                                  std::to_string(m.nv) + " joints, the plant " +
+                                  std::to_string(m->dof()) + " joints, the plant " +
                                   std::to_string(dof));
     return m;
   };

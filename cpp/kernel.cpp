@@ -66,7 +66,8 @@ OutArray to_numpy(dlcc::RowMatrix&& m, Eigen::Index rows) {
 const std::set<std::string> kSpecKeys = {
     "plant_model", "tool_frame", "stall_torque", "slope", "speed_limit", "reference_q",
     "reference_qd", "reference_qdd", "q0", "qd0", "step", "steps", "control_every",
-    "delay_samples", "encoder_resolution", "position_noise", "velocity_noise", "law"};
+    "delay_samples", "encoder_resolution", "position_noise", "velocity_noise", "law",
+    "generated"};
 
 void check_keys(const nb::dict& spec) {
   std::set<std::string> given;
@@ -113,10 +114,39 @@ LawArgs law_args(const nb::dict& law) {
   return out;
 }
 
+// "generated": None (every model on Pinocchio's library), or for each model (the plant's,
+// "plant_model", and each of the law's, by its key) the path of its geometry's generated
+// dynamics library (dlcc.dynamics.generated.engine_library).
+std::map<std::string, std::string> generated_paths(nb::handle value,
+                                                   const std::set<std::string>& models) {
+  std::map<std::string, std::string> out;
+  if (value.is_none()) return out;
+  for (auto item : nb::cast<nb::dict>(value))
+    out[nb::cast<std::string>(item.first)] = nb::cast<std::string>(item.second);
+  for (const auto& kv : out)
+    if (models.count(kv.first) == 0)
+      throw std::invalid_argument("generated: '" + kv.first + "' is not a model of the spec");
+  for (const auto& key : models)
+    if (out.count(key) == 0)
+      throw std::invalid_argument("generated: no library for model '" + key + "'");
+  return out;
+}
+
+// A model's dynamics on the engine the spec asks for.
+std::shared_ptr<dlcc::Dynamics> dynamics_of(const pinocchio::Model& model, const std::string& key,
+                                            const std::map<std::string, std::string>& generated) {
+  if (generated.empty()) return std::make_shared<dlcc::PinocchioDynamics>(model);
+  return std::make_shared<dlcc::GeneratedDynamics>(
+      dlcc::GeneratedLibrary::open(generated.at(key)), model);
+}
+
 nb::dict run(nb::dict spec, std::optional<nb::callable> progress) {
   check_keys(spec);
   const std::string plant_archive = bytes_of(spec["plant_model"]);
   LawArgs law = law_args(nb::cast<nb::dict>(spec["law"]));
+  std::set<std::string> model_keys = {"plant_model"};
+  for (const auto& kv : law.archives) model_keys.insert(kv.first);
+  const auto generated = generated_paths(spec["generated"], model_keys);
   const auto tool_frame = nb::cast<size_t>(spec["tool_frame"]);
   const auto step = nb::cast<double>(spec["step"]);
   const auto steps = nb::cast<int64_t>(spec["steps"]);
@@ -142,7 +172,9 @@ nb::dict run(nb::dict spec, std::optional<nb::callable> progress) {
   {
     nb::gil_scoped_release unlocked;
     const pinocchio::Model plant = load_model(plant_archive);
-    for (const auto& kv : law.archives) law.params.models[kv.first] = load_model(kv.second);
+    for (const auto& kv : law.archives)
+      law.params.models[kv.first] = dynamics_of(load_model(kv.second), kv.first, generated);
+    const auto plant_dynamics = dynamics_of(plant, "plant_model", generated);
     const Eigen::Index dof = plant.nv, rows = steps + 1;
     if (tool_frame >= plant.frames.size())
       throw std::invalid_argument("tool frame index out of range");
@@ -173,8 +205,8 @@ nb::dict run(nb::dict spec, std::optional<nb::callable> progress) {
                                     matrix(reference_qdd, rows, dof, "reference_qdd")};
     // The control period as the Python twin computes it: control_every * step.
     auto controller = dlcc::make_law(law.params, dof, control_every * step, reference);
-    logs = dlcc::run_fixed_step(plant, limits, *controller, settings, vector(q0, dof, "q0"),
-                                vector(qd0, dof, "qd0"));
+    logs = dlcc::run_fixed_step(plant, *plant_dynamics, limits, *controller, settings,
+                                vector(q0, dof, "q0"), vector(qd0, dof, "qd0"));
   }
   const Eigen::Index filled = logs.filled;
   nb::dict out;

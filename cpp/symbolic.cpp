@@ -39,6 +39,7 @@
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
@@ -236,6 +237,123 @@ Serialized build(ModelNumbers& numbers) {
           static_cast<long>(model.nv)};
 }
 
+// The arm with every body's inertia and the armature symbolic: theta = (for each joint i the
+// body's mass, centre of mass (3) and inertia about it (Symmetric3 order, 6), all in joint i's
+// frame, as Pinocchio stores model.inertias[i]; then the armature, nv). Only the geometry
+// (joints, placements, gravity) is fixed, so one build serves every payload and every mass,
+// centre of mass, inertia and rotor inertia of the same arm.
+ModelSX parametric_model(ModelNumbers& numbers, const SX& theta) {
+  tidy(numbers.placements, numbers.tidy_threshold);
+  ModelSX model;
+  const size_t joints = numbers.kinds.size();
+  for (size_t i = 0; i < joints; ++i) {
+    const int64_t parent = numbers.parents[i];
+    if (parent < 0 || parent > static_cast<int64_t>(i))
+      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": parent " +
+                                  std::to_string(parent) + " is not an earlier joint");
+    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(parent),
+                                   joint(numbers.kinds[i], &numbers.axes[3 * i]),
+                                   placement(&numbers.placements[kPlacement * i]),
+                                   "joint" + std::to_string(i + 1));
+    VectorSX body(kInertia);
+    for (int k = 0; k < kInertia; ++k) body[k] = theta(kInertia * static_cast<casadi_int>(i) + k);
+    model.inertias[id] = pinocchio::InertiaTpl<SX>(
+      body[0], body.segment<3>(1), pinocchio::Symmetric3Tpl<SX>(body.segment<6>(4)));
+  }
+  model.armature = VectorSX(model.nv);
+  for (Eigen::Index j = 0; j < model.nv; ++j)
+    model.armature[j] = theta(kInertia * static_cast<casadi_int>(joints) + j);
+  model.gravity = pinocchio::Motion(Eigen::Map<const pinocchio::Motion::Vector6>(
+                                      numbers.gravity.data()))
+                    .cast<SX>();
+  return model;
+}
+
+// matrix * vector column by column, left to right (the order of dlcc.control.laws.matvec).
+VectorSX matvec(const Eigen::Matrix<SX, Eigen::Dynamic, Eigen::Dynamic>& matrix,
+                const VectorSX& vector) {
+  VectorSX out = matrix.col(0) * vector[0];
+  for (Eigen::Index j = 1; j < vector.size(); ++j) out = out + matrix.col(j) * vector[j];
+  return out;
+}
+
+struct SerializedParametric {
+  std::string rnea, aba, gravity, reference_torque;
+  long nq = 0, nv = 0, parameters = 0;
+};
+
+// rnea(q, v, a, theta), aba(q, v, tau, theta), gravity(q, theta) and
+// reference_torque(q, v, v_r, a_r, theta) = M(q) a_r + C(q, v) v_r + G(q), C Pinocchio's
+// Coriolis matrix: what the compiled loop's plant and control laws evaluate.
+SerializedParametric build_parametric(ModelNumbers& numbers) {
+  const casadi_int count = kInertia * static_cast<casadi_int>(numbers.kinds.size()) +
+                           static_cast<casadi_int>(numbers.armature.size());
+  const SX theta = SX::sym("theta", count);
+  const ModelSX model = parametric_model(numbers, theta);
+  if (kInertia * static_cast<casadi_int>(numbers.kinds.size()) + model.nv != count)
+    throw std::invalid_argument("armature: expected " + std::to_string(model.nv) + " values");
+  DataSX data(model);
+  const SX q = SX::sym("q", model.nq), v = SX::sym("v", model.nv);
+  const SX a = SX::sym("a", model.nv), tau = SX::sym("tau", model.nv);
+  const SX v_r = SX::sym("v_r", model.nv), a_r = SX::sym("a_r", model.nv);
+  const VectorSX qe = entries(q), ve = entries(v), ae = entries(a), taue = entries(tau);
+
+  pinocchio::rnea(model, data, qe, ve, ae);
+  const casadi::Function rnea("rnea", {q, v, a, theta}, {column(data.tau)},
+                              {"q", "v", "a", "theta"}, {"tau"});
+  pinocchio::aba(model, data, qe, ve, taue, pinocchio::Convention::LOCAL);
+  const casadi::Function aba("aba", {q, v, tau, theta}, {column(data.ddq)},
+                             {"q", "v", "tau", "theta"}, {"a"});
+  const VectorSX g = pinocchio::computeGeneralizedGravity(model, data, qe);
+  const casadi::Function gravity("gravity", {q, theta}, {column(g)}, {"q", "theta"}, {"g"});
+  pinocchio::crba(model, data, qe, pinocchio::Convention::LOCAL);
+  data.M.triangularView<Eigen::StrictlyLower>() =
+    data.M.transpose().triangularView<Eigen::StrictlyLower>();
+  const Eigen::Matrix<SX, Eigen::Dynamic, Eigen::Dynamic> mass = data.M;
+  const Eigen::Matrix<SX, Eigen::Dynamic, Eigen::Dynamic> coriolis =
+    pinocchio::computeCoriolisMatrix(model, data, qe, ve);
+  const VectorSX reference = matvec(mass, entries(a_r)) + matvec(coriolis, entries(v_r)) + g;
+  const casadi::Function reference_torque(
+    "reference_torque", {q, v, v_r, a_r, theta}, {column(reference)},
+    {"q", "v", "v_r", "a_r", "theta"}, {"tau"});
+  return {rnea.serialize(), aba.serialize(), gravity.serialize(), reference_torque.serialize(),
+          static_cast<long>(model.nq), static_cast<long>(model.nv), static_cast<long>(count)};
+}
+
+nb::dict parametric_dynamics(std::vector<std::string> kinds, std::vector<int64_t> parents,
+                             Array2 axes, Array2 placements, int64_t armature_size,
+                             Array1 gravity, double tidy_threshold) {
+  const size_t joints = kinds.size();
+  if (parents.size() != joints)
+    throw std::invalid_argument("parents: expected " + std::to_string(joints) + " values");
+  check_shape(axes.shape(0), axes.shape(1), joints, 3, "axes");
+  check_shape(placements.shape(0), placements.shape(1), joints, kPlacement, "placements");
+  check_shape(gravity.shape(0), 1, 6, 1, "gravity");
+  if (armature_size < 0) throw std::invalid_argument("armature_size must be >= 0");
+  ModelNumbers numbers;
+  numbers.kinds = std::move(kinds);
+  numbers.parents = std::move(parents);
+  numbers.axes = copied(axes.data(), axes.size());
+  numbers.placements = copied(placements.data(), placements.size());
+  numbers.armature.assign(static_cast<size_t>(armature_size), 0.0);
+  numbers.gravity = copied(gravity.data(), gravity.size());
+  numbers.tidy_threshold = tidy_threshold;
+  SerializedParametric built;
+  {
+    nb::gil_scoped_release unlocked;
+    built = build_parametric(numbers);
+  }
+  nb::dict out;
+  out["rnea"] = built.rnea;
+  out["aba"] = built.aba;
+  out["gravity"] = built.gravity;
+  out["reference_torque"] = built.reference_torque;
+  out["nq"] = built.nq;
+  out["nv"] = built.nv;
+  out["parameters"] = built.parameters;
+  return out;
+}
+
 nb::dict symbolic_dynamics(std::vector<std::string> kinds, std::vector<int64_t> parents,
                            Array2 axes, Array2 placements, Array2 inertias, Array1 armature,
                            Array1 gravity, int64_t payload_joint, Array1 tool_placement,
@@ -287,4 +405,10 @@ NB_MODULE(_symbolic, m) {
         "order), armature, gravity (linear, angular), with a payload p = (m, c, I about c: "
         "xx, xy, yy, xz, yz, zz) at tool_placement in payload_joint's frame; "
         "tidy_threshold > 0 zeroes placement entries smaller in magnitude first");
+  m.def("parametric_dynamics", &parametric_dynamics, "kinds"_a, "parents"_a, "axes"_a,
+        "placements"_a, "armature_size"_a, "gravity"_a, "tidy_threshold"_a = 0.0,
+        "rnea(q, v, a, theta), aba(q, v, tau, theta), gravity(q, theta) and "
+        "reference_torque(q, v, v_r, a_r, theta), serialized, of the arm's geometry with the "
+        "inertial parameters theta symbolic: per joint the body's mass, com and inertia about "
+        "the com (Symmetric3 order) in the joint frame, then the armature");
 }

@@ -46,7 +46,12 @@ import casadi
 import numpy as np
 
 from dlcc.dynamics.rigid_body import RigidBodyModel
-from dlcc.dynamics.symbolic import SymbolicDynamics, symbolic_dynamics
+from dlcc.dynamics.symbolic import (
+    ParametricDynamics,
+    SymbolicDynamics,
+    parametric_dynamics,
+    symbolic_dynamics,
+)
 from dlcc.errors import CompilerUnavailable
 
 LAYOUT = 1  # of the generated library (functions, names, flags): part of its hash
@@ -57,6 +62,7 @@ ZERO_BELOW = 1e-12  # generated_dynamics' default: placement entries below it ar
 
 _LOADED: dict[Path, GeneratedDynamics] = {}
 _LOADED_LOCK = threading.Lock()
+_ENGINE_LIBRARIES: set[Path] = set()  # engine libraries known to exist in this process
 
 
 def cache_folder() -> Path:
@@ -102,10 +108,13 @@ def _cpu_signature() -> str:
     return platform.processor() or platform.machine()
 
 
-def library_key(symbolic: SymbolicDynamics, native: bool = False) -> str:
+def library_key(symbolic: SymbolicDynamics | ParametricDynamics, native: bool = False) -> str:
     """The hash naming the library of `symbolic` compiled with or without -march=native."""
     flags = FLAGS + (NATIVE_FLAGS if native else ())
-    parts = [f"layout {LAYOUT}", symbolic.key, f"casadi {casadi.__version__}",
+    functions = ParametricDynamics.FUNCTIONS if isinstance(symbolic, ParametricDynamics) \
+        else FUNCTIONS
+    parts = [f"layout {LAYOUT}", symbolic.key, "functions " + " ".join(functions),
+             f"casadi {casadi.__version__}",
              "flags " + " ".join(flags), f"{sys.platform} {platform.machine()}"]
     if native:
         parts.append("cpu " + _cpu_signature())
@@ -197,8 +206,10 @@ class GeneratedDynamics:
         return compile_dynamics, (self.symbolic, self.native, self.cache)
 
 
-def _compile(symbolic: SymbolicDynamics, flags: tuple[str, ...], library: Path) -> float | None:
-    """Generate and compile the library unless it exists; seconds spent, or None."""
+def _compile(functions: tuple[casadi.Function, ...], flags: tuple[str, ...],
+             library: Path) -> float | None:
+    """Generate and compile the library of `functions` unless it exists; seconds spent, or
+    None."""
     library.parent.mkdir(parents=True, exist_ok=True)
     with open(library.with_suffix(".lock"), "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
@@ -209,8 +220,8 @@ def _compile(symbolic: SymbolicDynamics, flags: tuple[str, ...], library: Path) 
         with tempfile.TemporaryDirectory(prefix=".generate-", dir=library.parent) as folder:
             source = "dlcc_dynamics.c"
             generator = casadi.CodeGenerator(source, {"with_header": False})
-            for name in FUNCTIONS:
-                generator.add(getattr(symbolic, name))
+            for function in functions:
+                generator.add(function)
             generator.generate(folder + os.sep)
             built = Path(folder) / library.name
             command = [*compiler, *flags, "-o", str(built), str(Path(folder) / source)]
@@ -233,12 +244,12 @@ def compile_dynamics(symbolic: SymbolicDynamics, native: bool = False,
     """The generated library of `symbolic`, compiled at first use (see the module)."""
     flags = FLAGS + (NATIVE_FLAGS if native else ())
     key = library_key(symbolic, native)
-    library = Path(cache if cache is not None else cache_folder()) / f"dynamics-{key[:40]}.so"
+    library = library_path(key, cache)
     with _LOADED_LOCK:
         loaded = _LOADED.get(library)
     if loaded is not None and loaded.key == key:
         return loaded
-    seconds = _compile(symbolic, flags, library)
+    seconds = _compile(tuple(getattr(symbolic, name) for name in FUNCTIONS), flags, library)
     handle = ctypes.CDLL(str(library))
     nq = symbolic.rnea.size1_in(0)
     sizes = (nq, symbolic.dof, symbolic.dof, symbolic.rnea.size1_in(3))
@@ -264,3 +275,30 @@ def generated_dynamics(robot: RigidBodyModel, native: bool = False,
     `cache_folder()`. Raises CompilerUnavailable when it must compile and cannot.
     """
     return compile_dynamics(symbolic_dynamics(robot, zero_below), native, cache)
+
+
+def library_path(key: str, cache: Path | str | None = None) -> Path:
+    """Where the library named by `key` lives: in `cache`, by default `cache_folder()`."""
+    return Path(cache if cache is not None else cache_folder()) / f"dynamics-{key[:40]}.so"
+
+
+def engine_library(robot: RigidBodyModel, native: bool = False, zero_below: float = ZERO_BELOW,
+                   cache: Path | str | None = None) -> Path:
+    """The compiled library of the robot geometry's parametric dynamics (see
+    dlcc.dynamics.symbolic.parametric_dynamics: rnea, aba, gravity, reference_torque of
+    (state, theta)), compiled at first use; what the compiled loop's generated engine loads.
+    Every robot with the same geometry (any masses, inertias, armature, payload) shares it.
+    Raises CompilerUnavailable when it must compile and cannot."""
+    parametric = parametric_dynamics(robot, zero_below)
+    key = library_key(parametric, native)
+    library = library_path(key, cache)
+    with _LOADED_LOCK:
+        if library in _ENGINE_LIBRARIES:
+            return library
+    if not library.exists():
+        flags = FLAGS + (NATIVE_FLAGS if native else ())
+        _compile(tuple(getattr(parametric, name) for name in parametric.FUNCTIONS), flags,
+                 library)
+    with _LOADED_LOCK:
+        _ENGINE_LIBRARIES.add(library)
+    return library

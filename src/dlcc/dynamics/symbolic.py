@@ -30,6 +30,7 @@ import hashlib
 import threading
 from dataclasses import dataclass
 from types import ModuleType
+from typing import ClassVar
 
 import casadi
 import numpy as np
@@ -49,6 +50,7 @@ _UNALIGNED = ("RevoluteUnaligned", "PrismaticUnaligned")
 _MODULE: ModuleType | None = None
 _CACHE: dict[tuple[str, int, float], SymbolicDynamics] = {}
 _CACHE_LOCK = threading.Lock()
+_PARAMETRIC: dict[str, ParametricDynamics] = {}
 
 
 def load_symbolic() -> ModuleType:
@@ -181,3 +183,73 @@ def symbolic_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> Symboli
         key=cache_key[0])
     with _CACHE_LOCK:
         return _CACHE.setdefault(cache_key, dynamics)
+
+
+@dataclass(frozen=True)
+class ParametricDynamics:
+    """An arm's dynamics as CasADi functions of the state and its inertial parameters theta.
+
+    theta (see `inertial_parameters`) holds every body's inertia and the armature, so only the
+    geometry is fixed: one build serves every payload, mass, centre of mass, inertia and rotor
+    inertia of the arm. Functions (inputs and outputs named):
+    rnea(q, v, a, theta) -> tau (N m); aba(q, v, tau, theta) -> a (rad/s^2);
+    gravity(q, theta) -> G(q) (N m);
+    reference_torque(q, v, v_r, a_r, theta) -> M(q) a_r + C(q, v) v_r + G(q) (N m), C
+    Pinocchio's Coriolis matrix (the torque of dlcc.control.laws.reference_torque).
+    """
+
+    rnea: casadi.Function
+    aba: casadi.Function
+    gravity: casadi.Function
+    reference_torque: casadi.Function
+    dof: int
+    parameters: int  # len(theta)
+    key: str  # sha256 of the geometry (joints, placements, gravity) and zero_below
+
+    FUNCTIONS: ClassVar[tuple[str, ...]] = ("rnea", "aba", "gravity", "reference_torque")
+
+
+def inertial_parameters(robot: RigidBodyModel) -> np.ndarray:
+    """theta of the robot as it is (kg, m, kg m^2): for each joint its body's mass, centre of
+    mass and inertia about it (Symmetric3 order) in the joint frame, as Pinocchio holds them
+    (the payload merged into its joint's body), then the armature (kg m^2)."""
+    model = robot.model
+    bodies = [[body.mass, *body.lever, *(body.inertia[r, c] for r, c in _SYMMETRIC3)]
+              for body in list(model.inertias)[1:]]
+    return np.concatenate([np.ravel(np.asarray(bodies, dtype=float)),
+                           np.asarray(model.armature, dtype=float)])
+
+
+def geometry_key(robot: RigidBodyModel, zero_below: float) -> str:
+    """The sha256 naming a parametric build: the geometry's numbers and zero_below."""
+    numbers = _model_numbers(robot, zero_below)
+    digest = hashlib.sha256(b"parametric 1")
+    for name in ("kinds", "parents"):
+        digest.update(repr(numbers[name]).encode())
+    for name in ("axes", "placements", "gravity"):
+        digest.update(np.ascontiguousarray(numbers[name]).tobytes())
+    digest.update(f"|zero_below {float(zero_below)!r}".encode())
+    return digest.hexdigest()
+
+
+def parametric_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> ParametricDynamics:
+    """The robot's RNEA, ABA, gravity and reference torque with theta symbolic (cached in the
+    process by geometry; `zero_below` as in `symbolic_dynamics`)."""
+    if not (np.isfinite(zero_below) and 0.0 <= zero_below < 1e-6):
+        raise ValueError(f"zero_below must be in [0, 1e-6), got {zero_below!r}")
+    key = geometry_key(robot, zero_below)
+    with _CACHE_LOCK:
+        cached = _PARAMETRIC.get(key)
+    if cached is not None:
+        return cached
+    numbers = _model_numbers(robot, zero_below)
+    built = load_symbolic().parametric_dynamics(
+        kinds=numbers["kinds"], parents=numbers["parents"], axes=numbers["axes"],
+        placements=numbers["placements"], armature_size=len(numbers["armature"]),
+        gravity=numbers["gravity"], tidy_threshold=numbers["tidy_threshold"])
+    dynamics = ParametricDynamics(
+        **{name: casadi.Function.deserialize(built[name])
+           for name in ParametricDynamics.FUNCTIONS},
+        dof=int(built["nv"]), parameters=int(built["parameters"]), key=key)
+    with _CACHE_LOCK:
+        return _PARAMETRIC.setdefault(key, dynamics)

@@ -21,8 +21,9 @@ from types import ModuleType
 
 import numpy as np
 
+from dlcc.dynamics.generated import engine_library
 from dlcc.dynamics.rigid_body import RigidBodyModel
-from dlcc.errors import InputError, KernelUnavailable
+from dlcc.errors import CompilerUnavailable, InputError, KernelUnavailable
 from dlcc.outcomes import RunStatus
 from dlcc.simulation.closedloop import Trace, divergence_message
 from dlcc.simulation.spec import ClosedLoopSpec
@@ -58,7 +59,8 @@ def load_kernel() -> ModuleType:
 # behaviour is what they ask for. A test enumerates the spec's fields against this table, and
 # the C++ side refuses keys it does not know, so no field can be dropped silently.
 SPEC_FIELDS = {
-    "plant_model": "sent (Pinocchio archive, tool frame)",
+    "plant_model": "sent (Pinocchio archive, tool frame; with the generated engine, the "
+                   "library of its geometry)",
     "plant.kind": 'must be "dlcc"',
     "plant.viscous_friction": "must be none (MuJoCo plant only)",
     "plant.coulomb_friction": "must be none (MuJoCo plant only)",
@@ -107,8 +109,19 @@ def encode_law(law) -> dict:
     return out
 
 
-def encode_spec(spec: ClosedLoopSpec, dof: int) -> dict:
-    """The spec as the compiled engine's one binding takes it (see SPEC_FIELDS)."""
+def generated_libraries(spec: ClosedLoopSpec) -> dict[str, str]:
+    """For the plant's model and each of the law's, the path of its geometry's generated
+    dynamics library (compiled at first use; CompilerUnavailable where it cannot be)."""
+    models = {"plant_model": spec.plant_model}
+    models.update((field.name, getattr(spec.law, field.name))
+                  for field in dataclasses.fields(spec.law)
+                  if isinstance(getattr(spec.law, field.name), RigidBodyModel))
+    return {key: str(engine_library(model)) for key, model in models.items()}
+
+
+def encode_spec(spec: ClosedLoopSpec, dof: int, generated: dict[str, str] | None = None) -> dict:
+    """The spec as the compiled engine's one binding takes it (see SPEC_FIELDS); `generated`
+    (see generated_libraries) runs it on generated dynamics, None on Pinocchio's library."""
     plant, settings, sensors = spec.plant, spec.integration, spec.sensors
     refused = [(name, value, rule) for name, value, ok, rule in (
         ("plant.type", plant.kind, plant.kind == "dlcc", 'runs the dlcc plant, not MuJoCo'),
@@ -141,21 +154,31 @@ def encode_spec(spec: ClosedLoopSpec, dof: int) -> dict:
         "delay_samples": int(settings.delay_samples),
         "encoder_resolution": float(sensors.encoder_resolution),
         "position_noise": position_noise, "velocity_noise": velocity_noise,
-        "law": encode_law(spec.law),
+        "law": encode_law(spec.law), "generated": generated,
     }
 
 
-def run_compiled(spec: ClosedLoopSpec, progress=None) -> Trace:
+def run_compiled(spec: ClosedLoopSpec, progress=None, dynamics: str = "compiled") -> Trace:
     """`closedloop.run_fixed_step` of the spec on dlcc's plant, compiled; the Trace has tool
     positions.
 
+    dynamics: "compiled" (Pinocchio's library: the Python twin's numbers bit for bit),
+    "generated" (CasADi C of the arm's geometry, compiled at first use: agrees to round-off,
+    CompilerUnavailable where no C compiler works) or "auto" (generated, else compiled).
     `progress(steps_done, steps_total)` is called every 20,000 steps and at the end; Ctrl-C
     (or an exception from `progress`) abandons the run at the next such point.
     """
     kernel = load_kernel()
     t = spec.reference.t
+    generated = None
+    if dynamics in ("auto", "generated"):
+        try:
+            generated = generated_libraries(spec)
+        except CompilerUnavailable:
+            if dynamics == "generated":
+                raise
     try:
-        out = kernel.run(encode_spec(spec, spec.plant_model.dof), progress)
+        out = kernel.run(encode_spec(spec, spec.plant_model.dof, generated), progress)
     except ValueError as exc:  # the C++ side's invalid_argument
         if isinstance(exc, InputError):
             raise

@@ -279,14 +279,16 @@ def python_plant(spec: ClosedLoopSpec):
 
 def run_spec(spec: ClosedLoopSpec, engine: str,
              progress: Callable[[int, int], None] | None = None) -> Trace:
-    """Simulate a resolved closed loop on an engine ("compiled" or "python"; adaptive
-    integration always runs in Python)."""
+    """Simulate a resolved closed loop on an engine: "generated" or "compiled" (the compiled
+    loop on generated or on Pinocchio's library dynamics), "python" (its twin), or "auto"
+    (generated, or compiled where no C compiler is at hand). Adaptive integration always runs
+    in Python."""
     if spec.integration.integrator == "adaptive":
         return run_adaptive(spec)
-    if engine == "compiled":
+    if engine in ("auto", "generated", "compiled"):
         from dlcc.simulation.kernel import run_compiled
 
-        return run_compiled(spec, progress=progress)
+        return run_compiled(spec, progress=progress, dynamics=engine)
     return run_fixed_step(spec, python_plant(spec), progress=progress)
 
 

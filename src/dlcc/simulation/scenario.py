@@ -49,7 +49,11 @@ DEFAULT_SWITCHING_SHARE = 0.25  # sliding mode: K = this share of Us where the f
 LAW_KEYS = {"pid-fl": ("integral_pole", "ki"),
             "sliding-mode": ("lambda", "switching_gain", "boundary_layer"),
             "adaptive": ("lambda", "damping", "adaptation_gain", "initial_mass_kg")}
-ENGINES = ("auto", "compiled", "python")  # auto: compiled where the scenario allows it
+# generated: the compiled loop on CasADi C of the arm's dynamics; compiled: on Pinocchio's
+# library (bit for bit the Python twin's numbers); auto: generated where the scenario allows a
+# compiled loop and a C compiler is at hand, else compiled, else python
+ENGINES = ("auto", "generated", "compiled", "python")
+COMPILED_ENGINES = ("generated", "compiled")
 INTEGRATORS = ("rk4", "adaptive")
 PLANTS = ("dlcc", "mujoco")
 TRAJECTORIES = ("point-to-point", "circle", "hold")
@@ -226,7 +230,7 @@ class Scenario:
     speed_limit_factor: float = 3.0  # divergence: |qd| above this times the joint speed limit
     capacity: CapacitySpec = field(default_factory=CapacitySpec)
     tradeoff: TradeoffSpec = field(default_factory=TradeoffSpec)
-    engine: str = "auto"  # fixed-step loop: compiled (C++), python (its twin), or auto
+    engine: str = "auto"  # fixed-step loop: one of ENGINES
     payload: PayloadShape = field(default_factory=PayloadShape)  # payload_kg is its mass
     file: str = "<memory>"
     # dotted key -> value, as loaded: how it was made, not what it is (left out of equality)
@@ -242,10 +246,12 @@ class Scenario:
 
     @property
     def loop_engine(self) -> str:
-        """The engine that runs this scenario: "compiled" or "python" (InputError if neither)."""
+        """The engine that runs this scenario: "auto" (generated, or compiled where no C
+        compiler is at hand), "generated", "compiled" or "python" (InputError where the
+        scenario asks for a compiled engine it cannot run on)."""
         if self.engine == "auto":
-            return "compiled" if self.compiled_allowed else "python"
-        if self.engine == "compiled" and not self.compiled_allowed:
+            return "auto" if self.compiled_allowed else "python"
+        if self.engine in COMPILED_ENGINES and not self.compiled_allowed:
             raise InputError(self.file, "engine", self.engine, 'the compiled loop runs '
                              'integrator = "rk4" on the dlcc plant; use engine = "auto" or '
                              '"python" here')
