@@ -17,8 +17,6 @@
 #include <limits>
 #include <vector>
 
-#include <pinocchio/algorithm/frames.hpp>
-#include <pinocchio/algorithm/kinematics.hpp>
 
 #include "control_law.hpp"
 
@@ -108,13 +106,11 @@ inline void rk4_step(Dynamics& plant, const MotorLimits& limits, const Vector& c
   v = v + sixth * (w.a1 + 2.0 * (w.a2 + w.a3) + w.a4);
 }
 
-// The loop on `dynamics` (the plant's forward dynamics); `plant` gives the tool positions.
-inline LoopLogs run_fixed_step(const pinocchio::Model& plant, Dynamics& dynamics,
-                               const MotorLimits& limits, ControlLaw& law,
+// The loop on the plant's dynamics (its forward dynamics and tool positions).
+inline LoopLogs run_fixed_step(Dynamics& dynamics, const MotorLimits& limits, ControlLaw& law,
                                const LoopSettings& settings, const Vector& q0,
                                const Vector& qd0) {
-  const Eigen::Index dof = plant.nv, rows = settings.steps + 1;
-  pinocchio::Data data(plant);
+  const Eigen::Index dof = dynamics.dof(), rows = settings.steps + 1;
   LoopLogs logs;
   logs.q.resize(rows, dof);
   logs.qd.resize(rows, dof);
@@ -187,10 +183,7 @@ inline LoopLogs run_fixed_step(const pinocchio::Model& plant, Dynamics& dynamics
   logs.tool_position.resize(logs.filled, 3);
   for (Eigen::Index i = 0; i < logs.filled; ++i) {
     q = logs.q.row(i).transpose();
-    pinocchio::forwardKinematics(plant, data, ConstRef(q));
-    logs.tool_position.row(i) =
-        pinocchio::updateFramePlacement(plant, data, settings.tool_frame).translation()
-            .transpose();
+    logs.tool_position.row(i) = dynamics.tool_position(q, settings.tool_frame).transpose();
   }
   return logs;
 }

@@ -23,6 +23,8 @@
 
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody/data.hpp>
 #include <pinocchio/multibody/model.hpp>
@@ -53,6 +55,9 @@ class Dynamics {
   // M(q) a_r + C(q, v) v_r + G(q) (N m), C Pinocchio's Coriolis matrix.
   virtual void reference_torque(const Vector& q, const Vector& v, const Vector& v_r,
                                 const Vector& a_r, Vector& tau) = 0;
+  // The origin of the model's tool frame `frame` in the world (m); the generated engine's
+  // library has the tool frame built in.
+  virtual Eigen::Vector3d tool_position(const Vector& q, pinocchio::FrameIndex frame) = 0;
 };
 
 class PinocchioDynamics final : public Dynamics {
@@ -79,6 +84,10 @@ class PinocchioDynamics final : public Dynamics {
         matvec(pinocchio::computeCoriolisMatrix(model_, data_, ConstRef(q), ConstRef(v)), v_r);
     tau = inertial + coriolis +
           pinocchio::computeGeneralizedGravity(model_, data_, ConstRef(q));
+  }
+  Eigen::Vector3d tool_position(const Vector& q, pinocchio::FrameIndex frame) override {
+    pinocchio::forwardKinematics(model_, data_, ConstRef(q));
+    return pinocchio::updateFramePlacement(model_, data_, frame).translation();
   }
 
  private:
@@ -117,7 +126,7 @@ class GeneratedLibrary {
   GeneratedLibrary(const GeneratedLibrary&) = delete;
   GeneratedLibrary& operator=(const GeneratedLibrary&) = delete;
 
-  GeneratedFunction rnea, aba, gravity, reference_torque;
+  GeneratedFunction rnea, aba, gravity, reference_torque, tool_position;
 
  private:
   explicit GeneratedLibrary(const std::string& path) {
@@ -129,6 +138,7 @@ class GeneratedLibrary {
     aba = function("aba", 4);
     gravity = function("gravity", 2);
     reference_torque = function("reference_torque", 5);
+    tool_position = function("tool_position", 1);
   }
   GeneratedFunction function(const std::string& name, long long inputs) {
     GeneratedFunction f;
@@ -176,15 +186,16 @@ class GeneratedDynamics final : public Dynamics {
   GeneratedDynamics(std::shared_ptr<const GeneratedLibrary> library, const pinocchio::Model& model)
       : library_(std::move(library)), theta_(inertial_parameters(model)), dof_(model.nv) {
     const GeneratedFunction* all[] = {&library_->rnea, &library_->aba, &library_->gravity,
-                                      &library_->reference_torque};
+                                      &library_->reference_torque, &library_->tool_position};
     long long sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
     for (const GeneratedFunction* f : all) {
-      for (size_t i = 0; i + 1 < f->input_rows.size(); ++i)
+      const bool takes_theta = f != &library_->tool_position;
+      for (size_t i = 0; i + (takes_theta ? 1 : 0) < f->input_rows.size(); ++i)
         if (f->input_rows[i] != dof_)
           throw std::invalid_argument("the generated dynamics are for " +
                                       std::to_string(f->input_rows[i]) + " joints, the model has " +
                                       std::to_string(dof_));
-      if (f->input_rows.back() != theta_.size())
+      if (takes_theta && f->input_rows.back() != theta_.size())
         throw std::invalid_argument("the generated dynamics take " +
                                     std::to_string(f->input_rows.back()) +
                                     " inertial parameters, the model has " +
@@ -207,6 +218,14 @@ class GeneratedDynamics final : public Dynamics {
     call(library_->rnea, {q.data(), v.data(), a.data()}, tau);
   }
   void gravity(const Vector& q, Vector& g) override { call(library_->gravity, {q.data()}, g); }
+  Eigen::Vector3d tool_position(const Vector& q, pinocchio::FrameIndex) override {
+    Eigen::Vector3d out;
+    arg_[0] = q.data();
+    res_[0] = out.data();
+    if (library_->tool_position.eval(arg_.data(), res_.data(), iw_.data(), w_.data(), 0) != 0)
+      throw std::runtime_error("the generated tool position failed");
+    return out;
+  }
   void reference_torque(const Vector& q, const Vector& v, const Vector& v_r, const Vector& a_r,
                         Vector& tau) override {
     call(library_->reference_torque, {q.data(), v.data(), v_r.data(), a_r.data()}, tau);

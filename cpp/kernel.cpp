@@ -205,7 +205,7 @@ nb::dict run(nb::dict spec, std::optional<nb::callable> progress) {
                                     matrix(reference_qdd, rows, dof, "reference_qdd")};
     // The control period as the Python twin computes it: control_every * step.
     auto controller = dlcc::make_law(law.params, dof, control_every * step, reference);
-    logs = dlcc::run_fixed_step(plant, *plant_dynamics, limits, *controller, settings,
+    logs = dlcc::run_fixed_step(*plant_dynamics, limits, *controller, settings,
                                 vector(q0, dof, "q0"), vector(qd0, dof, "qd0"));
   }
   const Eigen::Index filled = logs.filled;

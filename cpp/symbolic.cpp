@@ -40,6 +40,8 @@
 #include <nanobind/stl/vector.h>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
 
@@ -278,13 +280,14 @@ VectorSX matvec(const Eigen::Matrix<SX, Eigen::Dynamic, Eigen::Dynamic>& matrix,
 }
 
 struct SerializedParametric {
-  std::string rnea, aba, gravity, reference_torque;
+  std::string rnea, aba, gravity, reference_torque, tool_position;
   long nq = 0, nv = 0, parameters = 0;
 };
 
-// rnea(q, v, a, theta), aba(q, v, tau, theta), gravity(q, theta) and
+// rnea(q, v, a, theta), aba(q, v, tau, theta), gravity(q, theta),
 // reference_torque(q, v, v_r, a_r, theta) = M(q) a_r + C(q, v) v_r + G(q), C Pinocchio's
-// Coriolis matrix: what the compiled loop's plant and control laws evaluate.
+// Coriolis matrix, and tool_position(q), the tool frame's origin in the world (m): what the
+// compiled loop's plant and control laws evaluate.
 SerializedParametric build_parametric(ModelNumbers& numbers) {
   const casadi_int count = kInertia * static_cast<casadi_int>(numbers.kinds.size()) +
                            static_cast<casadi_int>(numbers.armature.size());
@@ -316,19 +319,36 @@ SerializedParametric build_parametric(ModelNumbers& numbers) {
   const casadi::Function reference_torque(
     "reference_torque", {q, v, v_r, a_r, theta}, {column(reference)},
     {"q", "v", "v_r", "a_r", "theta"}, {"tau"});
+
+  if (numbers.payload_joint < 1 || numbers.payload_joint > model.njoints - 1)
+    throw std::invalid_argument("tool joint " + std::to_string(numbers.payload_joint) +
+                                " is not a joint of the model");
+  tidy(numbers.tool_placement, numbers.tidy_threshold);
+  ModelSX with_tool = model;
+  const auto tool = with_tool.addFrame(pinocchio::FrameTpl<SX>(
+    "tool", static_cast<pinocchio::JointIndex>(numbers.payload_joint), 0,
+    placement(numbers.tool_placement.data()), pinocchio::OP_FRAME));
+  DataSX tool_data(with_tool);
+  pinocchio::forwardKinematics(with_tool, tool_data, qe);
+  const VectorSX origin = pinocchio::updateFramePlacement(with_tool, tool_data, tool).translation();
+  const casadi::Function tool_position("tool_position", {q}, {column(origin)}, {"q"},
+                                       {"position"});
   return {rnea.serialize(), aba.serialize(), gravity.serialize(), reference_torque.serialize(),
-          static_cast<long>(model.nq), static_cast<long>(model.nv), static_cast<long>(count)};
+          tool_position.serialize(), static_cast<long>(model.nq), static_cast<long>(model.nv),
+          static_cast<long>(count)};
 }
 
 nb::dict parametric_dynamics(std::vector<std::string> kinds, std::vector<int64_t> parents,
                              Array2 axes, Array2 placements, int64_t armature_size,
-                             Array1 gravity, double tidy_threshold) {
+                             Array1 gravity, int64_t tool_joint, Array1 tool_placement,
+                             double tidy_threshold) {
   const size_t joints = kinds.size();
   if (parents.size() != joints)
     throw std::invalid_argument("parents: expected " + std::to_string(joints) + " values");
   check_shape(axes.shape(0), axes.shape(1), joints, 3, "axes");
   check_shape(placements.shape(0), placements.shape(1), joints, kPlacement, "placements");
   check_shape(gravity.shape(0), 1, 6, 1, "gravity");
+  check_shape(tool_placement.shape(0), 1, kPlacement, 1, "tool_placement");
   if (armature_size < 0) throw std::invalid_argument("armature_size must be >= 0");
   ModelNumbers numbers;
   numbers.kinds = std::move(kinds);
@@ -337,6 +357,8 @@ nb::dict parametric_dynamics(std::vector<std::string> kinds, std::vector<int64_t
   numbers.placements = copied(placements.data(), placements.size());
   numbers.armature.assign(static_cast<size_t>(armature_size), 0.0);
   numbers.gravity = copied(gravity.data(), gravity.size());
+  numbers.payload_joint = tool_joint;
+  numbers.tool_placement = copied(tool_placement.data(), tool_placement.size());
   numbers.tidy_threshold = tidy_threshold;
   SerializedParametric built;
   {
@@ -348,6 +370,7 @@ nb::dict parametric_dynamics(std::vector<std::string> kinds, std::vector<int64_t
   out["aba"] = built.aba;
   out["gravity"] = built.gravity;
   out["reference_torque"] = built.reference_torque;
+  out["tool_position"] = built.tool_position;
   out["nq"] = built.nq;
   out["nv"] = built.nv;
   out["parameters"] = built.parameters;
@@ -406,9 +429,11 @@ NB_MODULE(_symbolic, m) {
         "xx, xy, yy, xz, yz, zz) at tool_placement in payload_joint's frame; "
         "tidy_threshold > 0 zeroes placement entries smaller in magnitude first");
   m.def("parametric_dynamics", &parametric_dynamics, "kinds"_a, "parents"_a, "axes"_a,
-        "placements"_a, "armature_size"_a, "gravity"_a, "tidy_threshold"_a = 0.0,
-        "rnea(q, v, a, theta), aba(q, v, tau, theta), gravity(q, theta) and "
-        "reference_torque(q, v, v_r, a_r, theta), serialized, of the arm's geometry with the "
+        "placements"_a, "armature_size"_a, "gravity"_a, "tool_joint"_a, "tool_placement"_a,
+        "tidy_threshold"_a = 0.0,
+        "rnea(q, v, a, theta), aba(q, v, tau, theta), gravity(q, theta), "
+        "reference_torque(q, v, v_r, a_r, theta) and tool_position(q) (the origin of the "
+        "frame at tool_placement in tool_joint), serialized, of the arm's geometry with the "
         "inertial parameters theta symbolic: per joint the body's mass, com and inertia about "
         "the com (Symmetric3 order) in the joint frame, then the armature");
 }

@@ -250,7 +250,7 @@ def test_tradeoff_is_identical_with_either_engine_and_executor(small_study):
 
 def test_auto_engine_is_compiled_where_allowed():
     ptp = load_scenario("paper-ptp")
-    assert ptp.engine == "auto" and ptp.loop_engine == "compiled"
+    assert ptp.engine == "auto" and ptp.loop_engine == "auto"  # generated, else compiled
     assert load_scenario("paper-experiment").loop_engine == "python"  # MuJoCo plant
     assert dataclasses.replace(ptp, integrator="adaptive").loop_engine == "python"
     assert dataclasses.replace(ptp, engine="python").loop_engine == "python"

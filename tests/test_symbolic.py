@@ -8,6 +8,7 @@ joint type; measured: at most a few 1e-15.
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import warnings
 
@@ -16,11 +17,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from dlcc.control.laws import reference_torque
+from dlcc.dynamics.parameters import geometry_key, inertial_parameters
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.dynamics.symbolic import (
     PAYLOAD_PARAMETERS,
     SymbolicDynamics,
     load_symbolic,
+    parametric_dynamics,
     payload_parameters,
     symbolic_dynamics,
 )
@@ -276,3 +280,68 @@ def test_unsupported_joints_and_bad_arrays_are_refused():
         module.symbolic_dynamics(**{**one, "placements": np.zeros((2, 12))})
     with pytest.raises(ValueError, match="parent"):
         module.symbolic_dynamics(**{**one, "parents": [1]})
+
+
+# -- the parametric family: every inertial parameter an input (the generated engine's) --------
+
+def perturbed(arm: Robot, rng) -> Robot:
+    """The arm with other link masses, centres of mass, inertias, armature and a payload: its
+    geometry unchanged."""
+    description = arm.description
+    links = [dataclasses.replace(
+        link, mass=link.mass * rng.uniform(0.5, 1.5), com=link.com + rng.normal(0, 0.02, 3),
+        inertia=link.inertia * rng.uniform(0.5, 1.5), armature=link.armature * rng.uniform(0.5, 2))
+        for link in description.links]
+    changed = Robot(dataclasses.replace(description, links=tuple(links)))
+    return changed.with_payload(*random_payload(rng))
+
+
+def test_parametric_dynamics_agree_with_pinocchio_for_any_inertial_parameters(arm):
+    """One build of the geometry, many arms: rnea, aba, gravity and the laws' reference torque
+    (M a_r + C(q, v) v_r + G, Pinocchio's Coriolis matrix) of each arm's own theta."""
+    rng = np.random.default_rng(19)
+    dynamics = parametric_dynamics(arm)
+    assert dynamics.dof == arm.dof and dynamics.parameters == 11 * arm.dof
+    for _ in range(15):
+        robot = perturbed(arm, rng)
+        assert parametric_dynamics(robot) is dynamics  # the same geometry, the same build
+        theta = inertial_parameters(robot)
+        q, v, a = random_state(rng, robot)
+        v_r = rng.uniform(-3.0, 3.0, robot.dof)
+        model, data = robot.model, robot.data
+        tau = pin.rnea(model, data, q, v, a)
+        assert_agrees(np.asarray(dynamics.rnea(q, v, a, theta)).ravel(), tau, "rnea")
+        assert_agrees(np.asarray(dynamics.aba(q, v, tau, theta)).ravel(), a, "aba(rnea)")
+        torque = rng.uniform(-50.0, 50.0, robot.dof)
+        assert_agrees(np.asarray(dynamics.aba(q, v, torque, theta)).ravel(),
+                      pin.aba(model, data, q, v, torque), "aba")
+        assert_agrees(np.asarray(dynamics.gravity(q, theta)).ravel(),
+                      pin.computeGeneralizedGravity(model, data, q), "gravity")
+        assert_agrees(np.asarray(dynamics.reference_torque(q, v, v_r, a, theta)).ravel(),
+                      reference_torque(robot, q, v, v_r, a), "reference torque")
+
+
+def test_inertial_parameters_are_the_bodies_pinocchio_holds(seed6r):
+    loaded = seed6r.with_payload(1.5, [0.0, 0.02, 0.05])
+    theta = inertial_parameters(loaded)
+    model = loaded.model
+    for i, body in enumerate(list(model.inertias)[1:]):
+        entries = theta[10 * i:10 * i + 10]
+        rebuilt = pin.Inertia(entries[0], entries[1:4], np.zeros((3, 3)))
+        assert rebuilt.mass == body.mass
+        np.testing.assert_array_equal(entries[1:4], body.lever)
+        np.testing.assert_array_equal(
+            entries[4:], pin.Inertia(1.0, np.zeros(3), body.inertia).toDynamicParameters()[4:])
+    np.testing.assert_array_equal(theta[-6:], model.armature)
+    # the payload sits in the last body: its mass is the link's plus the payload's
+    assert theta[50] == pytest.approx(seed6r.model.inertias[6].mass + 1.5, rel=1e-15)
+
+
+def test_geometry_key_names_the_geometry_only(seed6r):
+    key = geometry_key(seed6r, 0.0)
+    assert geometry_key(seed6r.with_payload(3.0, [0.1, 0.0, 0.0]), 0.0) == key
+    assert geometry_key(seed6r, 1e-12) != key
+    links = list(seed6r.description.links)
+    links[1] = dataclasses.replace(links[1], a=links[1].a + 0.01)
+    longer = Robot(dataclasses.replace(seed6r.description, links=tuple(links)))
+    assert geometry_key(longer, 0.0) != key

@@ -40,19 +40,20 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
+from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import casadi
 import numpy as np
 
+from dlcc.dynamics.parameters import PARAMETRIC_FUNCTIONS, geometry_key
 from dlcc.dynamics.rigid_body import RigidBodyModel
-from dlcc.dynamics.symbolic import (
-    ParametricDynamics,
-    SymbolicDynamics,
-    parametric_dynamics,
-    symbolic_dynamics,
-)
 from dlcc.errors import CompilerUnavailable
+
+if TYPE_CHECKING:  # CasADi (0.4 s to import) only where code is generated or called through it
+    import casadi
+
+    from dlcc.dynamics.symbolic import ParametricDynamics, SymbolicDynamics
 
 LAYOUT = 1  # of the generated library (functions, names, flags): part of its hash
 FLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off")
@@ -110,11 +111,13 @@ def _cpu_signature() -> str:
 
 def library_key(symbolic: SymbolicDynamics | ParametricDynamics, native: bool = False) -> str:
     """The hash naming the library of `symbolic` compiled with or without -march=native."""
+    return _library_key(symbolic.key, getattr(symbolic, "FUNCTIONS", FUNCTIONS), native)
+
+
+def _library_key(build_key: str, functions: tuple[str, ...], native: bool) -> str:
     flags = FLAGS + (NATIVE_FLAGS if native else ())
-    functions = ParametricDynamics.FUNCTIONS if isinstance(symbolic, ParametricDynamics) \
-        else FUNCTIONS
-    parts = [f"layout {LAYOUT}", symbolic.key, "functions " + " ".join(functions),
-             f"casadi {casadi.__version__}",
+    parts = [f"layout {LAYOUT}", build_key, "functions " + " ".join(functions),
+             f"casadi {metadata.version('casadi')}",
              "flags " + " ".join(flags), f"{sys.platform} {platform.machine()}"]
     if native:
         parts.append("cpu " + _cpu_signature())
@@ -210,6 +213,8 @@ def _compile(functions: tuple[casadi.Function, ...], flags: tuple[str, ...],
              library: Path) -> float | None:
     """Generate and compile the library of `functions` unless it exists; seconds spent, or
     None."""
+    import casadi
+
     library.parent.mkdir(parents=True, exist_ok=True)
     with open(library.with_suffix(".lock"), "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
@@ -242,6 +247,8 @@ def _compile(functions: tuple[casadi.Function, ...], flags: tuple[str, ...],
 def compile_dynamics(symbolic: SymbolicDynamics, native: bool = False,
                      cache: Path | str | None = None) -> GeneratedDynamics:
     """The generated library of `symbolic`, compiled at first use (see the module)."""
+    import casadi
+
     flags = FLAGS + (NATIVE_FLAGS if native else ())
     key = library_key(symbolic, native)
     library = library_path(key, cache)
@@ -274,6 +281,8 @@ def generated_dynamics(robot: RigidBodyModel, native: bool = False,
     0.0 keeps every double of the model. cache: the folder for the library, by default
     `cache_folder()`. Raises CompilerUnavailable when it must compile and cannot.
     """
+    from dlcc.dynamics.symbolic import symbolic_dynamics
+
     return compile_dynamics(symbolic_dynamics(robot, zero_below), native, cache)
 
 
@@ -286,18 +295,21 @@ def engine_library(robot: RigidBodyModel, native: bool = False, zero_below: floa
                    cache: Path | str | None = None) -> Path:
     """The compiled library of the robot geometry's parametric dynamics (see
     dlcc.dynamics.symbolic.parametric_dynamics: rnea, aba, gravity, reference_torque of
-    (state, theta)), compiled at first use; what the compiled loop's generated engine loads.
-    Every robot with the same geometry (any masses, inertias, armature, payload) shares it.
+    (state, theta) and the tool position), compiled at first use; what the compiled loop's
+    generated engine loads. Every robot of the same geometry (any masses, inertias, armature,
+    payload) shares it; finding it compiled costs neither CasADi nor a symbolic build.
     Raises CompilerUnavailable when it must compile and cannot."""
-    parametric = parametric_dynamics(robot, zero_below)
-    key = library_key(parametric, native)
+    key = _library_key(geometry_key(robot, zero_below), PARAMETRIC_FUNCTIONS, native)
     library = library_path(key, cache)
     with _LOADED_LOCK:
         if library in _ENGINE_LIBRARIES:
             return library
     if not library.exists():
+        from dlcc.dynamics.symbolic import parametric_dynamics
+
+        parametric = parametric_dynamics(robot, zero_below)
         flags = FLAGS + (NATIVE_FLAGS if native else ())
-        _compile(tuple(getattr(parametric, name) for name in parametric.FUNCTIONS), flags,
+        _compile(tuple(getattr(parametric, name) for name in PARAMETRIC_FUNCTIONS), flags,
                  library)
     with _LOADED_LOCK:
         _ENGINE_LIBRARIES.add(library)

@@ -35,6 +35,12 @@ from typing import ClassVar
 import casadi
 import numpy as np
 
+from dlcc.dynamics.parameters import (
+    PARAMETRIC_FUNCTIONS,
+    SYMMETRIC3,
+    geometry_key,
+    model_numbers,
+)
 from dlcc.dynamics.rigid_body import RigidBodyModel
 from dlcc.errors import KernelUnavailable
 from dlcc.model.description import make_payload
@@ -44,8 +50,6 @@ PAYLOAD_PARAMETERS = ("mass", "com_x", "com_y", "com_z",
                       "inertia_zz")
 """The names of p's entries, in order (kg, m, kg m^2; the inertia about the com)."""
 
-_SYMMETRIC3 = ((0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (2, 2))  # Pinocchio's Symmetric3 order
-_UNALIGNED = ("RevoluteUnaligned", "PrismaticUnaligned")
 
 _MODULE: ModuleType | None = None
 _CACHE: dict[tuple[str, int, float], SymbolicDynamics] = {}
@@ -91,7 +95,7 @@ def payload_parameters(mass, com=None, inertia=None):
     symbolic = isinstance(mass, casadi.SX | casadi.MX)
     payload = make_payload(1.0 if symbolic else mass, com, inertia)
     rest = [payload.com[0], payload.com[1], payload.com[2],
-            *(payload.inertia[i, j] for i, j in _SYMMETRIC3)]
+            *(payload.inertia[i, j] for i, j in SYMMETRIC3)]
     if symbolic:
         return casadi.vertcat(mass, *rest)
     return np.array([payload.mass, *rest], dtype=float)
@@ -128,35 +132,6 @@ class SymbolicDynamics:
         return np.asarray(self.aba(q, v, tau, p), dtype=float).reshape(self.dof)
 
 
-def _model_numbers(robot: RigidBodyModel, zero_below: float) -> dict:
-    """The arguments of _symbolic.symbolic_dynamics, read from the robot's Pinocchio model."""
-    model = robot.model
-    kinds, parents, axes, placements, inertias = [], [], [], [], []
-    for i in range(1, model.njoints):
-        joint = model.joints[i]
-        kind = joint.shortname().removeprefix("JointModel")
-        kinds.append(kind)
-        parents.append(int(model.parents[i]))
-        axes.append(np.asarray(joint.extract().axis, dtype=float) if kind in _UNALIGNED
-                    else np.zeros(3))
-        placement = model.jointPlacements[i]
-        placements.append(np.concatenate([placement.rotation.ravel(), placement.translation]))
-        body = model.inertias[i]
-        inertias.append([body.mass, *body.lever, *(body.inertia[r, c] for r, c in _SYMMETRIC3)])
-    tool = model.frames[robot.tool_id]
-    return dict(
-        kinds=kinds, parents=parents,
-        axes=np.ascontiguousarray(axes, dtype=float).reshape(-1, 3),
-        placements=np.ascontiguousarray(placements, dtype=float).reshape(-1, 12),
-        inertias=np.ascontiguousarray(inertias, dtype=float).reshape(-1, 10),
-        armature=np.ascontiguousarray(model.armature, dtype=float),
-        gravity=np.ascontiguousarray(model.gravity.vector, dtype=float),
-        payload_joint=int(tool.parentJoint),
-        tool_placement=np.concatenate([tool.placement.rotation.ravel(),
-                                       tool.placement.translation]),
-        tidy_threshold=float(zero_below))
-
-
 def symbolic_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> SymbolicDynamics:
     """The robot's RNEA and ABA as CasADi functions with a payload p at its tool frame.
 
@@ -175,7 +150,7 @@ def symbolic_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> Symboli
         cached = _CACHE.get(cache_key)
     if cached is not None:
         return cached
-    built = load_symbolic().symbolic_dynamics(**_model_numbers(robot, zero_below))
+    built = load_symbolic().symbolic_dynamics(**model_numbers(robot, zero_below))
     dynamics = SymbolicDynamics(
         rnea=casadi.Function.deserialize(built["rnea"]),
         aba=casadi.Function.deserialize(built["aba"]),
@@ -195,41 +170,20 @@ class ParametricDynamics:
     rnea(q, v, a, theta) -> tau (N m); aba(q, v, tau, theta) -> a (rad/s^2);
     gravity(q, theta) -> G(q) (N m);
     reference_torque(q, v, v_r, a_r, theta) -> M(q) a_r + C(q, v) v_r + G(q) (N m), C
-    Pinocchio's Coriolis matrix (the torque of dlcc.control.laws.reference_torque).
+    Pinocchio's Coriolis matrix (the torque of dlcc.control.laws.reference_torque);
+    tool_position(q) -> the tool frame's origin (m, world frame).
     """
 
     rnea: casadi.Function
     aba: casadi.Function
     gravity: casadi.Function
     reference_torque: casadi.Function
+    tool_position: casadi.Function
     dof: int
     parameters: int  # len(theta)
-    key: str  # sha256 of the geometry (joints, placements, gravity) and zero_below
+    key: str  # sha256 of the geometry (joints, placements, gravity, tool frame), zero_below
 
-    FUNCTIONS: ClassVar[tuple[str, ...]] = ("rnea", "aba", "gravity", "reference_torque")
-
-
-def inertial_parameters(robot: RigidBodyModel) -> np.ndarray:
-    """theta of the robot as it is (kg, m, kg m^2): for each joint its body's mass, centre of
-    mass and inertia about it (Symmetric3 order) in the joint frame, as Pinocchio holds them
-    (the payload merged into its joint's body), then the armature (kg m^2)."""
-    model = robot.model
-    bodies = [[body.mass, *body.lever, *(body.inertia[r, c] for r, c in _SYMMETRIC3)]
-              for body in list(model.inertias)[1:]]
-    return np.concatenate([np.ravel(np.asarray(bodies, dtype=float)),
-                           np.asarray(model.armature, dtype=float)])
-
-
-def geometry_key(robot: RigidBodyModel, zero_below: float) -> str:
-    """The sha256 naming a parametric build: the geometry's numbers and zero_below."""
-    numbers = _model_numbers(robot, zero_below)
-    digest = hashlib.sha256(b"parametric 1")
-    for name in ("kinds", "parents"):
-        digest.update(repr(numbers[name]).encode())
-    for name in ("axes", "placements", "gravity"):
-        digest.update(np.ascontiguousarray(numbers[name]).tobytes())
-    digest.update(f"|zero_below {float(zero_below)!r}".encode())
-    return digest.hexdigest()
+    FUNCTIONS: ClassVar[tuple[str, ...]] = PARAMETRIC_FUNCTIONS
 
 
 def parametric_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> ParametricDynamics:
@@ -242,11 +196,12 @@ def parametric_dynamics(robot: RigidBodyModel, zero_below: float = 0.0) -> Param
         cached = _PARAMETRIC.get(key)
     if cached is not None:
         return cached
-    numbers = _model_numbers(robot, zero_below)
+    numbers = model_numbers(robot, zero_below)
     built = load_symbolic().parametric_dynamics(
         kinds=numbers["kinds"], parents=numbers["parents"], axes=numbers["axes"],
         placements=numbers["placements"], armature_size=len(numbers["armature"]),
-        gravity=numbers["gravity"], tidy_threshold=numbers["tidy_threshold"])
+        gravity=numbers["gravity"], tool_joint=numbers["payload_joint"],
+        tool_placement=numbers["tool_placement"], tidy_threshold=numbers["tidy_threshold"])
     dynamics = ParametricDynamics(
         **{name: casadi.Function.deserialize(built[name])
            for name in ParametricDynamics.FUNCTIONS},
