@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import ctypes
 import fcntl
+import functools
 import hashlib
 import os
 import platform
@@ -114,10 +115,16 @@ def library_key(symbolic: SymbolicDynamics | ParametricDynamics, native: bool = 
     return _library_key(symbolic.key, getattr(symbolic, "FUNCTIONS", FUNCTIONS), native)
 
 
+@functools.cache
+def _casadi_version() -> str:
+    """The installed CasADi release, read from its metadata (importing it takes 0.4 s)."""
+    return metadata.version("casadi")
+
+
 def _library_key(build_key: str, functions: tuple[str, ...], native: bool) -> str:
     flags = FLAGS + (NATIVE_FLAGS if native else ())
     parts = [f"layout {LAYOUT}", build_key, "functions " + " ".join(functions),
-             f"casadi {metadata.version('casadi')}",
+             f"casadi {_casadi_version()}",
              "flags " + " ".join(flags), f"{sys.platform} {platform.machine()}"]
     if native:
         parts.append("cpu " + _cpu_signature())
