@@ -7,9 +7,10 @@ Prints, per scenario (the issue's five; `--all`: every bundled one), the simulat
 search and the serial wall time of the old search (tests/bisection_reference.py, the search
 before issue 19) and of the secant search side by side, checking that both give the same
 capacity, status and first failure under each constraint; then the wall time of the 1 g
-search serially (compiled and Python engines), on 2 threads and on 2 processes (all must give
-the identical result; how many simulations each computed, the look-ahead's included, and in how
-many batches), `dlcc tradeoff paper-circle-torque` with 2 workers on threads and on
+search serially (generated, compiled and Python engines), on 2 threads and on 2 processes
+(identical results on each executor; the same DLCC on every engine, whose metrics differ by
+round-off between generated and library dynamics; how many simulations each computed, the
+look-ahead's included, and in how many batches), `dlcc tradeoff paper-circle-torque` with 2 workers on threads and on
 processes, and `import dlcc` (fresh interpreters, best of 5).
 """
 
@@ -33,8 +34,8 @@ from dlcc.simulation.scenario import bundled_scenarios, load_scenario
 
 SCENARIOS = ("paper-ptp", "puma560-ptp", "paper-circle-torque-ramp", "paper-circle-accuracy-ramp",
              "twolink-ptp")
-RUNS = (("compiled", 1, "processes"), ("compiled", 2, "threads"), ("compiled", 2, "processes"),
-        ("python", 1, "processes"))
+RUNS = (("generated", 1, "processes"), ("generated", 2, "threads"),
+        ("generated", 2, "processes"), ("compiled", 1, "processes"), ("python", 1, "processes"))
 
 
 def import_time(statement: str, repeats: int = 5) -> float:
@@ -113,7 +114,7 @@ def main() -> None:
     warnings.simplefilter("ignore", UserWarning)  # puma560's published inertias
     old_against_new(sorted(bundled_scenarios()) if args.all else SCENARIOS)
     scenario = load_scenario(args.scenario)
-    reference = None
+    reference, answer = {}, None
     for engine, workers, kind in RUNS:
         started = time.perf_counter()
         with make_executor(workers, None, kind) as pool:
@@ -125,10 +126,13 @@ def main() -> None:
         print(f"DLCC {args.scenario} ({engine}, {where}): {result.dlcc_kg:.3f} kg "
               f"({result.limited_by}), {n} simulations ({counted.computed} computed in "
               f"{counted.batches} batches), {wall:.2f} s ({wall / n * 1e3:.0f} ms per simulation)")
-        if reference is None:
-            reference = result.as_dict()
-        elif result.as_dict() != reference:
-            raise SystemExit("results differ between engines or executors")
+        family = "generated" if engine == "generated" else "library"  # compiled = python
+        if reference.setdefault(family, result.as_dict()) != result.as_dict():
+            raise SystemExit(f"results differ between executors on the {engine} engine")
+        if answer is None:
+            answer = (result.dlcc_kg, result.limited_by)
+        elif (result.dlcc_kg, result.limited_by) != answer:
+            raise SystemExit(f"the {engine} engine finds another DLCC")
     if not args.skip_tradeoff:
         for kind in ("threads", "processes"):
             started = time.perf_counter()

@@ -20,8 +20,7 @@ import numpy as np
 import pytest
 
 from dlcc.control.motors import MotorLimits
-from dlcc.dynamics.generated import engine_library, library_key
-from dlcc.dynamics.symbolic import parametric_dynamics
+from dlcc.dynamics.generated import engine_library
 from dlcc.errors import CompilerUnavailable
 from dlcc.outcomes import RunStatus
 from dlcc.simulation import kernel as kernel_module
@@ -121,9 +120,15 @@ def test_the_kernel_checks_the_library_against_the_model():
                                                     ["plant_model"]}})
 
 
-def test_native_build_is_a_separate_library(seed6r):
-    parametric = parametric_dynamics(seed6r, 1e-12)
-    assert library_key(parametric) != library_key(parametric, native=True)
+def test_native_build_is_asked_for_and_agrees_to_round_off(monkeypatch):
+    """DLCC_GENERATED_NATIVE=1: another library (built for this CPU), the same run to 1e-12."""
+    spec = spec_of("twolink-ptp", "sliding-mode")
+    default = generated_libraries(spec)
+    baseline = run_spec(spec, "generated")
+    monkeypatch.setenv(kernel_module.NATIVE_VARIABLE, "1")
+    native = generated_libraries(spec)
+    assert set(native.values()).isdisjoint(default.values())
+    assert_close_runs(run_spec(spec, "generated"), baseline)
 
 
 def test_without_a_compiler_auto_falls_back_and_generated_says_why(tmp_path, monkeypatch):

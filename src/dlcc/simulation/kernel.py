@@ -17,6 +17,7 @@ are that release's); importing it under another raises `KernelUnavailable` sayin
 from __future__ import annotations
 
 import dataclasses
+import os
 from types import ModuleType
 
 import numpy as np
@@ -29,6 +30,9 @@ from dlcc.simulation.closedloop import Trace, divergence_message
 from dlcc.simulation.spec import ClosedLoopSpec
 
 _MODULE: ModuleType | None = None
+# =1: the generated engine's libraries are compiled with -march=native (faster where the CPU
+# has AVX2/FMA; the runs then agree with the default build to round-off, not bit for bit)
+NATIVE_VARIABLE = "DLCC_GENERATED_NATIVE"
 
 
 def load_kernel() -> ModuleType:
@@ -111,12 +115,14 @@ def encode_law(law) -> dict:
 
 def generated_libraries(spec: ClosedLoopSpec) -> dict[str, str]:
     """For the plant's model and each of the law's, the path of its geometry's generated
-    dynamics library (compiled at first use; CompilerUnavailable where it cannot be)."""
+    dynamics library (compiled at first use; CompilerUnavailable where it cannot be), built
+    for this CPU (-march=native) where DLCC_GENERATED_NATIVE=1."""
     models = {"plant_model": spec.plant_model}
     models.update((field.name, getattr(spec.law, field.name))
                   for field in dataclasses.fields(spec.law)
                   if isinstance(getattr(spec.law, field.name), RigidBodyModel))
-    return {key: str(engine_library(model)) for key, model in models.items()}
+    native = os.environ.get(NATIVE_VARIABLE, "") == "1"
+    return {key: str(engine_library(model, native=native)) for key, model in models.items()}
 
 
 def encode_spec(spec: ClosedLoopSpec, dof: int, generated: dict[str, str] | None = None) -> dict:
