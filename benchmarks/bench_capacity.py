@@ -10,8 +10,8 @@ capacity, status and first failure under each constraint; then the wall time of 
 search serially (generated, compiled and Python engines), on 2 threads and on 2 processes
 (identical results on each executor; the same DLCC on every engine, whose metrics differ by
 round-off between generated and library dynamics; how many simulations each computed, the
-look-ahead's included, and in how many batches), `dlcc tradeoff paper-circle-torque` with 2 workers on threads and on
-processes, and `import dlcc` (fresh interpreters, best of 5).
+look-ahead's included, and in how many batches), `dlcc tradeoff paper-circle-torque` with 2
+workers on threads and on processes, and `import dlcc` (fresh interpreters, best of 5).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Benchmark: one closed-loop simulation per control law, compiled and Python, in one run.
+"""Benchmark: one closed-loop simulation per control law on each engine, in one run.
 
 Run on demand: `.venv/bin/python benchmarks/bench_laws.py [--scenario NAME] [--repeats N]`.
 Times the loop itself (`runner.run_spec` on a resolved ClosedLoopSpec, no metrics), the laws
@@ -15,7 +15,7 @@ from dataclasses import replace
 from dlcc.simulation.runner import closed_loop_spec, prepare, run_spec
 from dlcc.simulation.scenario import CONTROL_LAWS, load_scenario
 
-ENGINES = ("compiled", "python")
+ENGINES = ("generated", "compiled", "python")
 
 
 def main() -> None:
@@ -50,8 +50,10 @@ def main() -> None:
             cells.append(f"{engine} best {1e3 * best[(law, engine)]:7.1f} ms median "
                          f"{1e3 * values[len(values) // 2]:7.1f} ms "
                          f"(x{best[(law, engine)] / best[('fl', engine)]:.2f} of fl)")
-        ratio = best[(law, "python")] / best[(law, "compiled")]
-        print(f"  {law:13s} " + "  ".join(cells) + f"  compiled x{ratio:.1f} faster")
+        library = best[(law, "compiled")] / best[(law, "generated")]
+        twin = best[(law, "python")] / best[(law, "generated")]
+        print(f"  {law:13s} " + "  ".join(cells) + f"  generated x{library:.2f} faster than "
+              f"the library loop, x{twin:.1f} than the twin")
 
 
 if __name__ == "__main__":
