@@ -59,6 +59,7 @@ if TYPE_CHECKING:  # CasADi (0.4 s to import) only where code is generated or ca
 LAYOUT = 1  # of the generated library (functions, names, flags): part of its hash
 FLAGS = ("-O3", "-fPIC", "-shared", "-ffp-contract=off")
 NATIVE_FLAGS = ("-march=native",)
+LIBRARIES = ("-lm",)  # sin, cos, sincos: loadable also where the process has no libm loaded
 FUNCTIONS = ("rnea", "aba")
 ZERO_BELOW = 1e-12  # generated_dynamics' default: placement entries below it are round-off
 
@@ -124,6 +125,7 @@ def _casadi_version() -> str:
 def _library_key(build_key: str, functions: tuple[str, ...], native: bool) -> str:
     flags = FLAGS + (NATIVE_FLAGS if native else ())
     parts = [f"layout {LAYOUT}", build_key, "functions " + " ".join(functions),
+             "libraries " + " ".join(LIBRARIES),
              f"casadi {_casadi_version()}",
              "flags " + " ".join(flags), f"{sys.platform} {platform.machine()}"]
     if native:
@@ -236,7 +238,8 @@ def _compile(functions: tuple[casadi.Function, ...], flags: tuple[str, ...],
                 generator.add(function)
             generator.generate(folder + os.sep)
             built = Path(folder) / library.name
-            command = [*compiler, *flags, "-o", str(built), str(Path(folder) / source)]
+            command = [*compiler, *flags, "-o", str(built), str(Path(folder) / source),
+                       *LIBRARIES]
             try:
                 result = subprocess.run(command, capture_output=True, text=True, check=False)
             except OSError as exc:
