@@ -18,6 +18,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from test_kernel import prepared_on_dlcc_plant, with_law
 
 from dlcc.control.motors import MotorLimits
 from dlcc.dynamics.generated import engine_library
@@ -26,23 +27,15 @@ from dlcc.outcomes import RunStatus
 from dlcc.simulation import kernel as kernel_module
 from dlcc.simulation.closedloop import run_fixed_step
 from dlcc.simulation.kernel import generated_libraries, load_kernel, run_compiled
-from dlcc.simulation.runner import closed_loop_spec, prepare, python_plant, run_spec
-from dlcc.simulation.scenario import CONTROL_LAWS, PlantSpec, bundled_scenarios, load_scenario
+from dlcc.simulation.runner import closed_loop_spec, python_plant, run_spec
+from dlcc.simulation.scenario import CONTROL_LAWS, bundled_scenarios
 
 ANGLE_TOLERANCE_RAD = 1e-12
-_PREPARED: dict = {}
-
-
-def prepared_on_dlcc_plant(name: str):
-    if name not in _PREPARED:
-        scenario = dataclasses.replace(load_scenario(name), plant=PlantSpec(), integrator="rk4")
-        _PREPARED[name] = prepare(scenario)
-    return _PREPARED[name]
 
 
 def spec_of(name: str, law: str, payload_kg: float | None = None):
-    prepared = prepared_on_dlcc_plant(name)
-    controller = dataclasses.replace(prepared.scenario.controller, law=law)
+    prepared = prepared_on_dlcc_plant(name)  # shared with test_kernel's (the circles' IK)
+    controller = with_law(prepared.scenario, law).controller
     payload = max(prepared.scenario.payload_kg, 0.3) if payload_kg is None else payload_kg
     return closed_loop_spec(prepared, payload, controller)
 
