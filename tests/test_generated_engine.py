@@ -156,3 +156,16 @@ def test_concurrent_processes_build_one_library(tmp_path):
     assert len(paths) == 1
     built = list(tmp_path.glob("*.so"))
     assert [str(p) for p in built] == list(paths)
+
+
+def test_cli_without_a_compiler_says_what_to_do(tmp_path, monkeypatch, capsys):
+    from dlcc.cli import EXIT_NO_KERNEL, main
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    out = tmp_path / "run"
+    assert main(["simulate", "twolink-ptp", "--set", "engine=generated", "--no-plots",
+                 "--out", str(out)]) == EXIT_NO_KERNEL
+    err = capsys.readouterr().err
+    assert "compiler" in err and "CC" in err and "Traceback" not in err
+    assert not out.exists()
