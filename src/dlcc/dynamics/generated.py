@@ -65,7 +65,8 @@ ZERO_BELOW = 1e-12  # generated_dynamics' default: placement entries below it ar
 
 _LOADED: dict[Path, GeneratedDynamics] = {}
 _LOADED_LOCK = threading.Lock()
-_ENGINE_LIBRARIES: set[Path] = set()  # engine libraries known to exist in this process
+# engine libraries known to exist in this process: (key, cache, XDG_CACHE_HOME, HOME) -> path
+_ENGINE_LIBRARIES: dict[tuple, Path] = {}
 
 
 def cache_folder() -> Path:
@@ -122,6 +123,7 @@ def _casadi_version() -> str:
     return metadata.version("casadi")
 
 
+@functools.cache
 def _library_key(build_key: str, functions: tuple[str, ...], native: bool) -> str:
     flags = FLAGS + (NATIVE_FLAGS if native else ())
     parts = [f"layout {LAYOUT}", build_key, "functions " + " ".join(functions),
@@ -310,10 +312,13 @@ def engine_library(robot: RigidBodyModel, native: bool = False, zero_below: floa
     payload) shares it; finding it compiled costs neither CasADi nor a symbolic build.
     Raises CompilerUnavailable when it must compile and cannot."""
     key = _library_key(geometry_key(robot, zero_below), PARAMETRIC_FUNCTIONS, native)
-    library = library_path(key, cache)
+    where = (key, None if cache is None else str(cache), os.environ.get("XDG_CACHE_HOME"),
+             os.environ.get("HOME"))
     with _LOADED_LOCK:
-        if library in _ENGINE_LIBRARIES:
-            return library
+        known = _ENGINE_LIBRARIES.get(where)
+    if known is not None:
+        return known
+    library = library_path(key, cache)
     if not library.exists():
         from dlcc.dynamics.symbolic import parametric_dynamics
 
@@ -322,5 +327,5 @@ def engine_library(robot: RigidBodyModel, native: bool = False, zero_below: floa
         _compile(tuple(getattr(parametric, name) for name in PARAMETRIC_FUNCTIONS), flags,
                  library)
     with _LOADED_LOCK:
-        _ENGINE_LIBRARIES.add(library)
+        _ENGINE_LIBRARIES[where] = library
     return library

@@ -27,7 +27,20 @@ def model_numbers(robot: RigidBodyModel, zero_below: float) -> dict:
     """The arguments of dlcc._symbolic's builders, read from the robot's Pinocchio model
     (placement entries below `zero_below` are zeroed there, not here)."""
     model = robot.model
-    kinds, parents, axes, placements, inertias = [], [], [], [], []
+    inertias = [[body.mass, *body.lever, *(body.inertia[r, c] for r, c in SYMMETRIC3)]
+                for body in list(model.inertias)[1:]]
+    return dict(
+        **_geometry_numbers(robot),
+        inertias=np.ascontiguousarray(inertias, dtype=float).reshape(-1, 10),
+        armature=np.ascontiguousarray(model.armature, dtype=float),
+        tidy_threshold=float(zero_below))
+
+
+def _geometry_numbers(robot: RigidBodyModel) -> dict:
+    """The joints, their placements, gravity and the tool frame: what a parametric build
+    fixes."""
+    model = robot.model
+    kinds, parents, axes, placements = [], [], [], []
     for i in range(1, model.njoints):
         joint = model.joints[i]
         kind = joint.shortname().removeprefix("JointModel")
@@ -37,20 +50,15 @@ def model_numbers(robot: RigidBodyModel, zero_below: float) -> dict:
                     else np.zeros(3))
         placement = model.jointPlacements[i]
         placements.append(np.concatenate([placement.rotation.ravel(), placement.translation]))
-        body = model.inertias[i]
-        inertias.append([body.mass, *body.lever, *(body.inertia[r, c] for r, c in SYMMETRIC3)])
     tool = model.frames[robot.tool_id]
     return dict(
         kinds=kinds, parents=parents,
         axes=np.ascontiguousarray(axes, dtype=float).reshape(-1, 3),
         placements=np.ascontiguousarray(placements, dtype=float).reshape(-1, 12),
-        inertias=np.ascontiguousarray(inertias, dtype=float).reshape(-1, 10),
-        armature=np.ascontiguousarray(model.armature, dtype=float),
         gravity=np.ascontiguousarray(model.gravity.vector, dtype=float),
         payload_joint=int(tool.parentJoint),
         tool_placement=np.concatenate([tool.placement.rotation.ravel(),
-                                       tool.placement.translation]),
-        tidy_threshold=float(zero_below))
+                                       tool.placement.translation]))
 
 
 def inertial_parameters(robot: RigidBodyModel) -> np.ndarray:
@@ -66,7 +74,7 @@ def inertial_parameters(robot: RigidBodyModel) -> np.ndarray:
 
 def geometry_key(robot: RigidBodyModel, zero_below: float) -> str:
     """The sha256 naming a parametric build: the geometry's numbers and zero_below."""
-    numbers = model_numbers(robot, zero_below)
+    numbers = _geometry_numbers(robot)
     digest = hashlib.sha256(b"parametric 2")
     for name in ("kinds", "parents", "payload_joint"):
         digest.update(repr(numbers[name]).encode())
