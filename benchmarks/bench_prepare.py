@@ -3,8 +3,9 @@
 Run on demand: `.venv/bin/python benchmarks/bench_prepare.py [--repeats N] [--profile]`.
 
 1. `runner.run(prepared)` (what `dlcc.simulate()` costs on a prepared scenario: the payload's
-   models, the loop, the metrics and the result) against `kernel.run_compiled` alone on models
-   built beforehand (the loop itself), timed alternately; issue 19's target is <= 1.15 x.
+   models, the loop, the metrics and the result) against `runner.run_spec` alone on a spec
+   built beforehand (the loop itself, on the scenario's engine), timed alternately; issue
+   19's target is <= 1.15 x.
 2. The reference's tool path: the batch forward kinematics of `Robot.tool_positions` against
    one checked `tool_position` call per sample (what `prepare` did before), and `prepare` as a
    whole. The two paths give the same bits (tests/test_dynamics.py holds them to it).
@@ -25,9 +26,7 @@ import time
 
 import numpy as np
 
-from dlcc.control.controller import Gains
-from dlcc.simulation.kernel import run_compiled
-from dlcc.simulation.runner import _controller_model, _true_load, prepare, run
+from dlcc.simulation.runner import closed_loop_spec, prepare, run, run_spec
 from dlcc.simulation.scenario import load_scenario
 
 SCENARIOS = ("paper-ptp", "puma560-ptp", "twolink-ptp")
@@ -35,23 +34,13 @@ CLOCKS = ("wall", "cpu")  # CPU time: less disturbed by work sharing the cores
 
 
 def loop_call(prepared):
-    """run_compiled exactly as run() calls it, on models built (and archived) beforehand."""
+    """The loop exactly as run() calls it (runner.run_spec on the scenario's engine), on a
+    spec built (and its models archived) beforehand."""
     scenario = prepared.scenario
-    payload = scenario.payload_kg
-    plant, controller = _true_load(prepared, payload), _controller_model(prepared, payload)
-    plant.archive, controller.archive  # noqa: B018 (serialized once, outside the timing)
-    gains = Gains(kp=scenario.controller.kp, kd=scenario.controller.kd)
-    q0 = prepared.reference.q[0] + (scenario.initial_joint_offset
-                                    if scenario.initial_joint_offset is not None else 0.0)
-    speed_limit = scenario.speed_limit_factor * prepared.robot.description.qd_max
-
-    def call():
-        return run_compiled(plant, prepared.limits, controller, gains, prepared.reference, q0,
-                            np.zeros(prepared.robot.dof), control_every=scenario.control_every,
-                            sensors=scenario.sensors,
-                            delay_samples=scenario.control_delay_samples,
-                            speed_limit=speed_limit)
-    return call
+    spec = closed_loop_spec(prepared, scenario.payload_kg)
+    spec.plant_model.archive  # noqa: B018 (serialized once, outside the timing)
+    engine = scenario.loop_engine
+    return lambda: run_spec(spec, engine)
 
 
 def alternate(calls: dict, repeats: int) -> dict[str, dict[str, list[float]]]:
@@ -86,8 +75,8 @@ def bench_scenario(name: str, repeats: int) -> None:
     prepared = prepare(scenario)
     robot, qs = prepared.robot, prepared.reference.q
     print(f"{name}: {len(qs)} samples, engine {scenario.loop_engine}, {repeats} repeats")
-    report(alternate({"run_compiled (loop)": loop_call(prepared),
-                      "run(prepared)": lambda: run(prepared)}, repeats), "run_compiled (loop)")
+    report(alternate({"run_spec (loop)": loop_call(prepared),
+                      "run(prepared)": lambda: run(prepared)}, repeats), "run_spec (loop)")
     report(alternate({
         "tool path, per call": lambda: np.array([robot.tool_position(q) for q in qs]),
         "tool path, batch": lambda: robot.tool_positions(qs),
