@@ -49,3 +49,15 @@ class ThresholdStatus(StrEnum):
     PASSES_AT_LOW = "passes-at-low"  # passes over the whole interval: threshold <= low
     FAILS_AT_HIGH = "fails-at-high"  # fails even at high
     INVALID = "invalid"  # the scenario is refused at high: no passing value to find
+
+
+class OptimalStatus(StrEnum):
+    """How an optimal-control solve (IPOPT) ended; IPOPT's own return status is kept beside."""
+
+    SOLVED = "solved"  # Solve_Succeeded: a local optimum to IPOPT's tolerance
+    ACCEPTABLE = "acceptable"  # Solved_To_Acceptable_Level: a local optimum, looser tolerance
+    INFEASIBLE = "infeasible"  # Infeasible_Problem_Detected: no payload >= 0 fits the bounds
+    ITERATION_LIMIT = "iteration-limit"  # Maximum_Iterations_Exceeded
+    TIME_LIMIT = "time-limit"  # Maximum_CpuTime_Exceeded, Maximum_WallTime_Exceeded
+    INTERRUPTED = "interrupted"  # User_Requested_Stop (Ctrl-C)
+    FAILED = "failed"  # any other IPOPT outcome (restoration failed, invalid number, ...)

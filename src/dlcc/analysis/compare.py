@@ -10,8 +10,6 @@ Cartesian differences (max, RMS, final) are reported.
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,75 +20,15 @@ from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError
 from dlcc.model.description import resolve_robot_path
 from dlcc.records import fields_equal
-from dlcc.schema import (
-    MAX_CSV_BYTES,
+from dlcc.schema import (  # the joint-log reader lives with the other file checks
     MAX_JSON_BYTES,
+    JointLog,
     check_array,
     check_number,
-    parse_decimal,
+    load_joint_log,
     read_text,
 )
 from dlcc.simulation.metrics import cartesian_error
-
-TIME_COLUMN = "t_s"
-
-
-def joint_columns(dof: int) -> tuple[str, ...]:
-    """The joint-angle columns of a log for a dof-joint arm: q1_rad ... q{dof}_rad."""
-    return tuple(f"q{j}_rad" for j in range(1, dof + 1))
-
-
-@dataclass(frozen=True, eq=False)
-class JointLog:
-    """Joint angles q (N, dof) rad at times t (N,) s."""
-
-    t: np.ndarray
-    q: np.ndarray
-
-    __eq__ = fields_equal
-
-
-def load_joint_log(path: str | Path, dof: int = 6) -> JointLog:
-    """Read a measured (or simulated) joint-angle CSV of a dof-joint arm; errors name the line
-    and column."""
-    path = Path(path)
-    rows = csv.reader(io.StringIO(read_text(path, MAX_CSV_BYTES), newline=""))
-    try:
-        return _parse_joint_log(path, rows, joint_columns(dof))
-    except csv.Error as exc:
-        raise InputError(path, f"line {rows.line_num}", "", f"not valid CSV ({exc})") from None
-
-
-def _parse_joint_log(path: Path, rows, joints: tuple[str, ...]) -> JointLog:
-    header = next(rows, None)
-    if header is None:
-        raise InputError(path, "line 1", "", "empty file: needs a header line naming "
-                         f"{TIME_COLUMN}, {', '.join(joints)}")
-    header = [name.strip() for name in header]
-    missing = [c for c in (TIME_COLUMN, *joints) if c not in header]
-    if missing:
-        raise InputError(path, "line 1 (header)", ",".join(header),
-                         f"missing column {missing[0]} (needs {TIME_COLUMN}, "
-                         f"{', '.join(joints)})")
-    wanted = [header.index(c) for c in (TIME_COLUMN, *joints)]
-    values = []
-    for row in rows:
-        line = rows.line_num
-        if not row or all(not cell.strip() for cell in row):
-            continue
-        if len(row) != len(header):
-            raise InputError(path, f"line {line}", ",".join(row),
-                             f"has {len(row)} cells, the header has {len(header)}")
-        record = [parse_decimal(path, f"line {line}, column {header[index]}", row[index])
-                  for index in wanted]
-        if values and record[0] <= values[-1][0]:
-            raise InputError(path, f"line {line}, column {TIME_COLUMN}", record[0],
-                             f"time must increase (previous row: {values[-1][0]})")
-        values.append(record)
-    if len(values) < 2:
-        raise InputError(path, "rows", len(values), "needs at least two data rows")
-    data = np.array(values)
-    return JointLog(t=data[:, 0], q=data[:, 1:])
 
 
 @dataclass(frozen=True, eq=False)

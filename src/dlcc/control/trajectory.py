@@ -1,4 +1,4 @@
-"""Desired joint trajectories: point-to-point profiles and a Cartesian circle.
+"""Desired joint trajectories: point-to-point profiles, a Cartesian circle, a joint table.
 
 Every trajectory has ``sample(t) -> (q, qd, qdd)`` for an array of times t (s), each of shape
 (len(t), dof) in rad, rad/s, rad/s^2.
@@ -9,6 +9,13 @@ cubic 3 u^2 - 2 u^3 (zero velocity), or trapezoidal velocity (constant accelerat
 
 Circle (Sec. 3.2, Fig. 6): p(t) = c + r (cos phi u + sin phi v) with the tool orientation held;
 joint references by inverse kinematics at each sample, qd = J^-1 V_d, qdd = J^-1 (A_d - Jdot qd).
+
+Joint table: samples (t_k, q_k) of a rest-to-rest motion (an optimal trajectory, a recorded
+one) interpolated by a C2 cubic spline with zero speed at both ends, or, where the table also
+gives speeds and accelerations, by the quintic Hermite polynomials matching q, qd and qdd at
+every sample (C2 and local: an acceleration step stays within one sample interval instead of
+ringing through the spline); q held before and after.
+A table whose spline is not pinned down by its samples is refused (`check_table_density`).
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import BPoly, CubicSpline
 
 from dlcc.dynamics.kinematics import solve_ik
 from dlcc.dynamics.robot import Robot
@@ -163,3 +171,113 @@ class CartesianCircle:
                 f"number reaches {worst:.3g} (threshold {self.singularity_condition:.3g})",
                 stacklevel=2)
         return q, qd, qdd
+
+
+TABLE_TOLERANCE_RAD = 1e-5  # the largest interpolation error a joint table may have (rad)
+MIN_TABLE_SAMPLES = 5
+
+
+def _table_spline(t: np.ndarray, q: np.ndarray) -> CubicSpline:
+    """The C2 cubic spline through (t, q) with zero speed at both ends (rest to rest)."""
+    return CubicSpline(t, q, axis=0, bc_type="clamped")
+
+
+def table_interpolation_error(t: np.ndarray, q: np.ndarray) -> tuple[float, int, float]:
+    """An estimate of a joint table's interpolation error (rad): the largest difference, at
+    the samples left out, between the spline through every sample and the spline through
+    every other one (the error of a cubic spline falls 4 to 16 times with the spacing, so
+    this overestimates the table's own error); with the joint (0-based) and time (s) where.
+    """
+    keep = np.arange(0, len(t), 2)
+    if keep[-1] != len(t) - 1:
+        keep = np.append(keep, len(t) - 1)
+    left_out = np.setdiff1d(np.arange(len(t)), keep)
+    difference = np.abs(_table_spline(t[keep], q[keep])(t[left_out]) - q[left_out])
+    sample, joint = divmod(int(np.argmax(difference)), q.shape[1])
+    return float(difference.max()), joint, float(t[left_out[sample]])
+
+
+def check_table_density(t: np.ndarray, q: np.ndarray,
+                        tolerance_rad: float = TABLE_TOLERANCE_RAD) -> str | None:
+    """Why a joint table (t (K,) s, q (K, dof) rad) cannot be a reference, or None if it can:
+    too few samples, times not starting at 0 or not increasing, values not finite, or
+    samples too sparse for the spline to follow the motion within tolerance_rad."""
+    if t.ndim != 1 or q.ndim != 2 or len(t) != len(q):
+        return f"needs times (K,) and angles (K, dof); got {t.shape} and {q.shape}"
+    if len(t) < MIN_TABLE_SAMPLES:
+        return f"has {len(t)} samples; a joint table needs at least {MIN_TABLE_SAMPLES}"
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+        return "holds a value that is not finite"
+    if t[0] != 0.0:
+        return f"must start at t = 0 s (starts at {t[0]:.6g} s)"
+    if np.any(np.diff(t) <= 0.0):
+        at = int(np.argmax(np.diff(t) <= 0.0)) + 1
+        return f"times must increase (sample {at + 1} at {t[at]:.6g} s)"
+    error, joint, time = table_interpolation_error(t, q)
+    if not error <= tolerance_rad:
+        return (f"is sampled too sparsely: its spline through every other sample differs from "
+                f"the spline through all by {error:.3g} rad (joint {joint + 1}, t = {time:.4g} "
+                f"s), more than {tolerance_rad:g} rad; sample the motion more densely")
+    return None
+
+
+@dataclass(frozen=True)
+class JointTable:
+    """A rest-to-rest joint motion given as samples q (K, dof) rad at times t (K,) s from 0,
+    optionally with speeds qd (rad/s) and accelerations qdd (rad/s^2) at them; interpolated as
+    the module docstring says, held at q[-1] after t[-1] (and at q[0] before 0). ValueError
+    for a table `check_table_density` refuses or rates of another shape."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray | None = None
+    qdd: np.ndarray | None = None
+    _curve: object = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        t, q = np.asarray(self.t, dtype=float), np.asarray(self.q, dtype=float)
+        problem = check_table_density(t, q)
+        if problem is not None:
+            raise ValueError(f"joint table {problem}")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "q", q)
+        if (self.qd is None) != (self.qdd is None):
+            raise ValueError("joint table: give both speeds and accelerations, or neither")
+        if self.qd is None:
+            object.__setattr__(self, "_curve", _table_spline(t, q))
+            return
+        qd, qdd = np.asarray(self.qd, dtype=float), np.asarray(self.qdd, dtype=float)
+        if qd.shape != q.shape or qdd.shape != q.shape or not (
+                np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
+            raise ValueError(f"joint table: speeds and accelerations must be finite arrays of "
+                             f"the angles' shape {q.shape}")
+        object.__setattr__(self, "qd", qd)
+        object.__setattr__(self, "qdd", qdd)
+        object.__setattr__(self, "_curve", [BPoly.from_derivatives(
+            t, np.stack([q[:, j], qd[:, j], qdd[:, j]], axis=1)) for j in range(q.shape[1])])
+
+    @property
+    def duration(self) -> float:
+        """The motion's length (s): the last sample's time."""
+        return float(self.t[-1])
+
+    @property
+    def q_start(self) -> np.ndarray:
+        return self.q[0]
+
+    @property
+    def q_goal(self) -> np.ndarray:
+        return self.q[-1]
+
+    def _evaluate(self, t: np.ndarray, order: int) -> np.ndarray:
+        if isinstance(self._curve, list):
+            return np.column_stack([curve(t, order) for curve in self._curve])
+        return self._curve(t, order)
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Desired (q, qd, qdd) at times t (s), each (len(t), dof)."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        inside = ((t >= 0.0) & (t <= self.duration))[:, None]
+        clipped = np.clip(t, 0.0, self.duration)
+        return (self._evaluate(clipped, 0), np.where(inside, self._evaluate(clipped, 1), 0.0),
+                np.where(inside, self._evaluate(clipped, 2), 0.0))

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.control.motors import MotorLimits
-from dlcc.control.trajectory import CartesianCircle, PointToPoint
+from dlcc.control.trajectory import CartesianCircle, JointTable, PointToPoint
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError, UnreachableError
 from dlcc.outcomes import RunStatus
@@ -27,6 +27,7 @@ from dlcc.simulation.scenario import (
     ControllerSpec,
     Endpoint,
     HoldSpec,
+    JointTableSpec,
     Scenario,
     load_scenario,
 )
@@ -48,7 +49,7 @@ class Prepared:
 
     scenario: Scenario
     robot: Robot  # without payload
-    trajectory: PointToPoint | CartesianCircle
+    trajectory: PointToPoint | CartesianCircle | JointTable
     reference: Reference
     tool_desired: np.ndarray  # (N, 3) m
     limits: MotorLimits
@@ -171,9 +172,12 @@ def _endpoint_q(robot: Robot, end: Endpoint, name: str, scenario: Scenario) -> n
                          str(exc)) from None
 
 
-def build_trajectory(robot: Robot, scenario: Scenario) -> PointToPoint | CartesianCircle:
+def build_trajectory(robot: Robot, scenario: Scenario
+                     ) -> PointToPoint | CartesianCircle | JointTable:
     """The desired motion of a scenario (IK of Cartesian end points where needed)."""
     spec = scenario.trajectory
+    if isinstance(spec, JointTableSpec):  # checked when the scenario was loaded
+        return JointTable(t=spec.t, q=spec.q, qd=spec.qd, qdd=spec.qdd)
     if isinstance(spec, CircleSpec):
         return CartesianCircle(
             robot=robot, centre=spec.centre, radius=spec.radius, normal=spec.normal,
@@ -225,8 +229,8 @@ def prepare(scenario: Scenario | str) -> Prepared:
         raise InputError(scenario.file, "trajectory", "circle", str(exc)) from None
     check_reference_limits(robot, reference, scenario)
     tool_desired = robot.tool_positions(reference.q)
-    goal = (robot.tool_position(trajectory.q_goal) if isinstance(trajectory, PointToPoint)
-            else tool_desired[-1])
+    goal = (robot.tool_position(trajectory.q_goal)
+            if isinstance(trajectory, PointToPoint | JointTable) else tool_desired[-1])
     return Prepared(scenario=scenario, robot=robot, trajectory=trajectory,
                     reference=reference, tool_desired=tool_desired,
                     limits=MotorLimits.from_motors(robot.description.motors), goal_position=goal)

@@ -24,6 +24,7 @@ from dlcc.control.controller import (
     pid_gains,
 )
 from dlcc.control.laws import LAWS
+from dlcc.control.trajectory import check_table_density
 from dlcc.errors import InputError
 from dlcc.model.description import (
     breaks_triangle_inequality,
@@ -36,6 +37,7 @@ from dlcc.schema import (
     Table,
     apply_overrides,
     bundled_descriptions,
+    load_joint_log,
     path_exists,
     read_toml,
     resolve_bundled,
@@ -52,7 +54,7 @@ LAW_KEYS = {"pid-fl": ("integral_pole", "ki"),
 ENGINES = ("auto", "compiled", "python")  # auto: compiled where the scenario allows it
 INTEGRATORS = ("rk4", "adaptive")
 PLANTS = ("dlcc", "mujoco")
-TRAJECTORIES = ("point-to-point", "circle", "hold")
+TRAJECTORIES = ("point-to-point", "circle", "hold", "table")
 # Every sample costs about 350 bytes of arrays and 1 KB of timeseries.csv: 1e6 steps (1000 s
 # at 1 ms) is about 0.35 GB in memory, refused before anything is allocated.
 MAX_STEPS = 1_000_000
@@ -161,6 +163,20 @@ class HoldSpec:
 
 @dataclass(frozen=True)
 @value_type
+class JointTableSpec:
+    """A sampled joint motion (a CSV with t_s and q1_rad ..., optionally qd1_rad_s ... and
+    qdd1_rad_s2 ...; dlcc optimal-capacity writes one): its file, and the times t (K,) s,
+    angles q (K, dof) rad and, where given, speeds (rad/s) and accelerations (rad/s^2)."""
+
+    file: str  # resolved path
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray | None = None
+    qdd: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+@value_type
 class PayloadShape:
     """The load's shape, kept as the search changes its mass: centre of mass in the tool frame
     (m) and inertia about it per kg of load (m^2; a solid sphere of radius r: 0.4 r^2 I)."""
@@ -218,7 +234,7 @@ class Scenario:
     integrator: str
     error_bound_m: float
     controller: ControllerSpec
-    trajectory: PointToPointSpec | CircleSpec | HoldSpec
+    trajectory: PointToPointSpec | CircleSpec | HoldSpec | JointTableSpec
     plant: PlantSpec = field(default_factory=PlantSpec)
     sensors: Sensors = field(default_factory=Sensors)
     control_delay_samples: int = 0
@@ -568,10 +584,25 @@ def _endpoint(table: Table, key: str, dof: int) -> Endpoint:
     return point
 
 
+def _joint_table(table: Table, dof: int) -> JointTableSpec:
+    """[trajectory] type = "table": the CSV named by `file` (relative to the scenario's folder)."""
+    name = table.string("file")
+    path = Path(name)
+    if not path.is_absolute():
+        path = Path(table.source).parent / path
+    log = load_joint_log(path, dof, rates=True)
+    problem = check_table_density(log.t, log.q)  # CSV numbers are finite decimals
+    if problem is not None:
+        raise table.error("file", name, f"the joint table in {path} {problem}")
+    return JointTableSpec(file=str(path.resolve()), t=log.t, q=log.q, qd=log.qd, qdd=log.qdd)
+
+
 def _trajectory(table: Table, step: float, dof: int
-                ) -> PointToPointSpec | CircleSpec | HoldSpec:
+                ) -> PointToPointSpec | CircleSpec | HoldSpec | JointTableSpec:
     kind = table.string("type", choices=TRAJECTORIES)
-    if kind == "hold":
+    if kind == "table":
+        spec = _joint_table(table, dof)
+    elif kind == "hold":
         spec = HoldSpec(at=_endpoint(table, "at", dof),
                         duration=table.number("duration", minimum=step, maximum=MAX_MOTION_S))
     elif kind == "point-to-point":
