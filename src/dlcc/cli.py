@@ -2,7 +2,8 @@
 
 Exit status: 0 success; 2 bad input (the message names file, field, value and rule);
 3 a simulation diverged; 4 the compiled kernel cannot be loaded (the message says what to
-reinstall); 130 interrupted (Ctrl-C at any moment: one line, no traceback).
+reinstall); 5 the optimal-control problem was not solved (IPOPT's status says why); 130
+interrupted (Ctrl-C at any moment: one line, no traceback).
 Heavy modules are imported inside the commands, so an early Ctrl-C is caught too.
 """
 
@@ -22,6 +23,7 @@ from dlcc.outcomes import RunStatus, SearchStatus
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
 EXIT_NO_KERNEL = 4
+EXIT_NOT_SOLVED = 5
 EXIT_INTERRUPTED = 130
 
 PAPER_IK_TABLE = (  # seed paper, Sec. 3.1 and Eqs. 20-21
@@ -552,6 +554,73 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
     return status
 
 
+def _capacity_text(capacity, timed: bool = True) -> str:
+    """An inverse-dynamics or holding capacity as text: kg and where (and when) it binds."""
+    if capacity.payload_kg is None:
+        return "none (beyond the bounds even unloaded)"
+    if capacity.joint is None:
+        return "unbounded"
+    when = f" at {capacity.time_s:.4g} s" if timed else ""
+    return f"{capacity.payload_kg:.4g} kg (joint {capacity.joint + 1}{when})"
+
+
+def _cmd_optimal(args: argparse.Namespace) -> int:
+    from dlcc.analysis.optimal import SolverSettings, optimal_capacity
+    from dlcc.io.output import (
+        check_output_folder,
+        optimal_figures,
+        result_folder_name,
+        write_optimal,
+    )
+
+    scenario = _scenario(args)
+    folder = (Path(args.out) if args.out else
+              Path("dlcc-out") / result_folder_name(f"{scenario.name}-optimal"))
+    check_output_folder(folder)
+    settings = SolverSettings(rk4_steps=args.rk4_steps, max_iterations=args.max_iterations,
+                              hessian=args.hessian)
+    progress = _Progress(f"optimal-capacity {args.scenario}", unit="solve")
+    try:
+        result = optimal_capacity(scenario, args.intervals, refinements=args.refinements,
+                                  objective=args.objective, path=args.path,
+                                  payload_kg=args.payload_kg, check_replay=not args.no_replay,
+                                  progress=progress, settings=settings)
+    finally:
+        progress.close()
+    write_optimal(result, folder, plots=False)
+    _record_overrides(folder / "optimal.json", scenario)
+    payload = result.objective == "payload"
+    best = result.best
+    print(f"{result.scenario}: optimal-control {'DLCC' if payload else 'minimum time'} "
+          f"({result.path} path, rest to rest, IPOPT; {best.rk4_steps or 'exact'} "
+          f"{'RK4 steps' if best.rk4_steps else 'path motion'} per interval)")
+    print(f"  inverse-dynamics capacity of the scenario's motion: "
+          f"{_capacity_text(result.inverse_dynamics)}")
+    print(f"  holding capacity at rest: start {_capacity_text(result.holding_start, False)}, "
+          f"goal {_capacity_text(result.holding_goal, False)}")
+    for solve in result.solutions:
+        answer = (f"{solve.payload_kg:.6g} kg" if payload else f"{solve.duration_s:.6g} s") \
+            if solve.solved else "no number"
+        print(f"  N = {solve.intervals:4d}: {answer:>13}  {solve.status} "
+              f"(IPOPT: {solve.solver_status}), {solve.iterations} iterations, "
+              f"{solve.wall_time_s:.2f} s")
+    if result.replay is not None:
+        replay = result.replay
+        where = (f" (joint {replay.violation_joint} at {replay.violation_time_s:.4g} s)"
+                 if replay.violation_joint else "")
+        print(f"  replay (FL knowing the load, step {1e3 * scenario.step:g} ms): "
+              f"{replay.status}; torque beyond its bound {replay.max_violation_nm:.3g} N m"
+              f"{where}, max torque ratio {replay.max_torque_ratio:.4f}, max error "
+              f"{1e3 * replay.max_error_m:.3g} mm")
+    print(f"  outputs in {folder}/ (optimal.csv: the motion as a joint table)")
+    _draw(args, folder, optimal_figures(result))
+    if not best.solved:
+        print(f"dlcc: optimal-capacity: not solved at N = {best.intervals}: {best.status} "
+              f"(IPOPT: {best.solver_status}): {best.message}", file=sys.stderr)
+        return EXIT_NOT_SOLVED
+    return 0
+
+
 def _add_set(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
@@ -612,6 +681,45 @@ def build_parser() -> argparse.ArgumentParser:
     _add_no_plots(laws)
     _add_set(laws)
     laws.set_defaults(run=_cmd_controllers)
+    from dlcc.analysis.optimal import (
+        DEFAULT_INTERVALS,
+        DEFAULT_REFINEMENTS,
+        HESSIANS,
+        OBJECTIVES,
+        PATHS,
+        SolverSettings,
+    )
+
+    solver = SolverSettings()
+
+    optimal = commands.add_parser(
+        "optimal-capacity", help="optimal-control DLCC (CasADi + IPOPT): the heaviest payload "
+        "any motion carries between the scenario's end poses in its time")
+    optimal.add_argument("scenario")
+    optimal.add_argument("--intervals", type=int, default=DEFAULT_INTERVALS,
+                         help=f"shooting intervals N of the first solve (default "
+                         f"{DEFAULT_INTERVALS}); then 2N, 4N")
+    optimal.add_argument("--refinements", type=int, default=DEFAULT_REFINEMENTS,
+                         help=f"solves after the first, each doubling N (default "
+                         f"{DEFAULT_REFINEMENTS})")
+    optimal.add_argument("--path", choices=PATHS, default="free",
+                         help="free motion, or the scenario's joint path with its timing free")
+    optimal.add_argument("--objective", choices=OBJECTIVES, default="payload",
+                         help="largest payload in the scenario's time, or shortest time for "
+                         "--payload-kg (default the scenario's payload_kg)")
+    optimal.add_argument("--payload-kg", type=float, help="payload of --objective time (kg)")
+    optimal.add_argument("--hessian", choices=HESSIANS, default=solver.hessian,
+                         help="IPOPT's Hessian: exact, or limited-memory (BFGS)")
+    optimal.add_argument("--rk4-steps", type=int, default=solver.rk4_steps,
+                         help=f"RK4 steps per shooting interval (default {solver.rk4_steps})")
+    optimal.add_argument("--max-iterations", type=int, default=solver.max_iterations,
+                         help=f"IPOPT's iteration limit (default {solver.max_iterations})")
+    optimal.add_argument("--no-replay", action="store_true",
+                         help="skip the replay of the optimal motion through the closed loop")
+    optimal.add_argument("--out", help="output folder (default dlcc-out/<scenario>-optimal)")
+    _add_set(optimal)
+    _add_no_plots(optimal)
+    optimal.set_defaults(run=_cmd_optimal)
     commands.add_parser("studies", help="list the bundled studies").set_defaults(
         run=_cmd_studies)
     study = commands.add_parser("study", help="sweep, Monte Carlo or sensitivity study of the "

@@ -816,3 +816,84 @@ def controllers_figure(result) -> Figure:
     figure.legend(fontsize=8, loc="outside lower center", ncols=len(names) + 1)
     ax.set_title(f"{result.scenario}: dynamic load carrying capacity by control law")
     return figure
+
+
+def _optimal_title(result, what: str) -> str:
+    best = result.best
+    answer = (f"{best.payload_kg:.4g} kg in {best.duration_s:.4g} s" if best.solved
+              else f"{best.status} (IPOPT: {best.solver_status})")
+    return f"{result.scenario}: {what} (optimal, N = {best.intervals}: {answer})"
+
+
+def optimal_joints(result) -> Figure:
+    """The optimal joint paths (rad) beside the scenario's own motion, the shooting nodes
+    marked."""
+    best = result.best
+    figure = _angle_grid(_optimal_title(result, "joint angles"), [
+        (result.reference_t, result.reference_q, {"color": "0.35", "ls": "--", "lw": 1.0},
+         "scenario's motion"),
+        (best.t, best.q, {"color": COLOURS[0]}, "optimal"),
+        (best.t_nodes, best.q_nodes, {"color": COLOURS[0], "ls": "", "marker": "o", "ms": 2.5},
+         "shooting nodes")])
+    return figure
+
+
+BINDING_SHARE = 0.01  # a torque within this share of Us of its bound is drawn as binding
+
+
+def optimal_torques(result) -> Figure:
+    """The optimal torques (N m) against their speed-dependent bounds; shaded where a torque
+    rides its bound (within BINDING_SHARE of the stall torque)."""
+    best = result.best
+    dof = best.u.shape[1]
+    figure, axes = _grid(_optimal_title(result, "torques and motor bounds"), dof)
+    for j, ax in enumerate(axes):
+        ax.plot(best.t, best.u[:, j], color=COLOURS[0], lw=1.2, label="optimal U")
+        ax.plot(best.t, best.u_max[:, j], color="r", ls=":", lw=1.0, label="U_max(w)")
+        ax.plot(best.t, best.u_min[:, j], color="r", ls="-.", lw=1.0, label="U_min(w)")
+        stall = 0.5 * (best.u_max[0, j] - best.u_min[0, j])  # Us: the band is 2 Us wide
+        riding = ((best.u_max[:, j] - best.u[:, j] < BINDING_SHARE * stall)
+                  | (best.u[:, j] - best.u_min[:, j] < BINDING_SHARE * stall))
+        if riding.any():
+            ax.fill_between(best.t, 0.0, 1.0, where=riding, transform=ax.get_xaxis_transform(),
+                            color="r", alpha=0.15, lw=0, step="mid", label="at its bound")
+        ax.set_ylabel(f"U{j + 1} (N m)")
+        ax.grid(alpha=0.3)
+    _finish_grid(figure, axes)
+    return figure
+
+
+def optimal_convergence(result) -> Figure:
+    """The optimum (payload in kg, or duration in s) against the number of intervals, with
+    the inverse-dynamics capacity of the scenario's motion and the holding capacities."""
+    figure, ax = plt.subplots(figsize=(7, 4.2), layout="constrained")
+    payload = result.objective == "payload"
+    solved = [s for s in result.solutions if s.solved]
+    if solved:
+        ax.plot([s.intervals for s in solved],
+                [s.payload_kg if payload else s.duration_s for s in solved], "o-",
+                label="optimal " + ("payload" if payload else "duration"))
+    for s in result.solutions:
+        if not s.solved:
+            ax.axvline(s.intervals, color="0.5", ls=":", lw=1)
+            ax.text(s.intervals, 0.5, f" {s.status}", transform=ax.get_xaxis_transform(),
+                    rotation=90, fontsize=8, va="center")
+    if payload:
+        for capacity, style, name in ((result.inverse_dynamics, "--",
+                                       "inverse-dynamics capacity of the scenario's motion"),
+                                      (result.holding_start, ":", "holding capacity at start"),
+                                      (result.holding_goal, "-.", "holding capacity at goal")):
+            value = capacity.payload_kg
+            if value is not None and np.isfinite(value):
+                ax.axhline(value, color="0.3", ls=style, lw=1,
+                           label=f"{name}: {value:.4g} kg")
+    ax.set_xscale("log", base=2)
+    ax.set_xticks([s.intervals for s in result.solutions],
+                  [str(s.intervals) for s in result.solutions])
+    ax.set_xlabel("shooting intervals N")
+    ax.set_ylabel("payload (kg)" if payload else "duration (s)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"{result.scenario}: optimal-control {'DLCC' if payload else 'minimum time'}"
+                 f" against N ({result.path} path)", fontsize=10)
+    return figure

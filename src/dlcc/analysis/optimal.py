@@ -65,8 +65,11 @@ OBJECTIVES = ("payload", "time")  # maximise the payload in T, or minimise T for
 PATHS = ("free", "fixed")  # the motion free, or the scenario's joint path with a free timing
 HESSIANS = ("exact", "limited-memory")  # IPOPT's hessian_approximation
 DEFAULT_INTERVALS = 20
+DEFAULT_REFINEMENTS = 2  # solves at N, 2N, 4N
 MAX_INTERVALS = 2000
 DENSE_STEP_S = 0.001  # s: the longest spacing of the dense samples (a joint table for the replay)
+DENSE_ARRAYS = ("t", "q", "qd", "qdd", "u", "u_min", "u_max")  # an OptimalSolution's samples
+REFERENCE_SAMPLES = 201  # the scenario's own motion kept beside the optimum (figures)
 REST_SPEED = 1e-9  # rad/s: a reference this slow at its ends starts and ends at rest
 
 # IPOPT's return status (casadi's `stats()["return_status"]`) -> dlcc's outcome
@@ -100,6 +103,11 @@ class InverseDynamicsCapacity:
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    @classmethod
+    def from_dict(cls, data: dict) -> InverseDynamicsCapacity:
+        return cls(payload_kg=json_float(data["payload_kg"]), joint=data["joint"],
+                   time_s=data["time_s"])
+
 
 def torque_affine_in_mass(dynamics: SymbolicDynamics, unit: np.ndarray, q: np.ndarray,
                           qd: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -122,6 +130,19 @@ def inverse_dynamics_capacity(prepared: Prepared, t: np.ndarray | None = None
         t, q, qd, qdd = reference.t, reference.q, reference.qd, reference.qdd
     else:
         q, qd, qdd = prepared.trajectory.sample(t)
+    return motion_capacity(prepared, t, q, qd, qdd)
+
+
+def holding_capacity(prepared: Prepared, pose: np.ndarray) -> InverseDynamicsCapacity:
+    """The largest payload (kg) the arm holds at rest at a joint pose (rad): |g| <= Us."""
+    rest = np.zeros((1, len(pose)))
+    return motion_capacity(prepared, np.zeros(1), np.asarray(pose, float)[None, :], rest, rest)
+
+
+def motion_capacity(prepared: Prepared, t: np.ndarray, q: np.ndarray, qd: np.ndarray,
+                    qdd: np.ndarray) -> InverseDynamicsCapacity:
+    """The largest payload (kg) of the scenario's load shape whose RNEA torque along samples
+    (t (K,) s; q, qd, qdd (K, dof)) stays inside the motor bounds at every one."""
     dynamics = symbolic_dynamics(prepared.robot.with_payload(0.0))
     tau0, tau1 = torque_affine_in_mass(dynamics, _unit_payload(prepared.scenario), q, qd, qdd)
     lo, hi = prepared.limits.bounds(qd)
@@ -182,6 +203,8 @@ class OptimalSolution:
     qd: np.ndarray
     qdd: np.ndarray
     u: np.ndarray
+    u_min: np.ndarray  # the motor bounds at the dense samples' speeds (N m)
+    u_max: np.ndarray
     t_nodes: np.ndarray
     q_nodes: np.ndarray
     qd_nodes: np.ndarray
@@ -193,17 +216,32 @@ class OptimalSolution:
     def solved(self) -> bool:
         return self.status in (OptimalStatus.SOLVED, OptimalStatus.ACCEPTABLE)
 
-    def as_dict(self) -> dict:
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(U_min, U_max) (N m) at the dense samples' speeds, as the motors give them."""
+        return self.u_min, self.u_max
+
+    def as_dict(self, samples: bool = True) -> dict:
+        """The solve as a JSON-ready record; without samples, the dense arrays are left out
+        (optimal.csv holds them)."""
         return {f.name: (getattr(self, f.name).tolist()
                          if isinstance(getattr(self, f.name), np.ndarray) else
-                         getattr(self, f.name)) for f in dataclasses.fields(self)}
+                         getattr(self, f.name)) for f in dataclasses.fields(self)
+                if samples or f.name not in DENSE_ARRAYS}
+
+    def without_samples(self) -> OptimalSolution:
+        """The same solve with its dense samples dropped (the nodes kept)."""
+        dof = self.q_nodes.shape[1] if self.q_nodes.ndim == 2 else 0
+        return replace(self, t=np.zeros(0), **{name: np.zeros((0, dof))
+                                              for name in DENSE_ARRAYS if name != "t"})
 
     @classmethod
     def from_dict(cls, data: dict) -> OptimalSolution:
-        arrays = {"t", "q", "qd", "qdd", "u", "t_nodes", "q_nodes", "qd_nodes", "u_intervals"}
+        arrays = {"t", "q", "qd", "qdd", "u", "u_min", "u_max", "t_nodes", "q_nodes",
+                  "qd_nodes", "u_intervals"}
         values = {}
         for f in dataclasses.fields(cls):
-            value = data[f.name]
+            value = data.get(f.name, []) if f.name in DENSE_ARRAYS else data[f.name]
             if f.name in arrays:
                 dof = len(data["q_nodes"][0]) if data["q_nodes"] else 0
                 value = np.array(value, dtype=float)
@@ -563,7 +601,8 @@ def _finish(opti: casadi.Opti, problem: _Problem, n: int, rk4_steps: int, object
                    OptimalStatus.ITERATION_LIMIT: "IPOPT reached its iteration limit",
                    }.get(status, f"IPOPT stopped: {solver_status}")
     empty = np.zeros((0, dof))
-    arrays = dict(t=np.zeros(0), q=empty, qd=empty, qdd=empty, u=empty, t_nodes=np.zeros(0),
+    arrays = dict(t=np.zeros(0), q=empty, qd=empty, qdd=empty, u=empty, u_min=empty,
+                  u_max=empty, t_nodes=np.zeros(0),
                   q_nodes=empty, qd_nodes=empty, u_intervals=empty)
     defect_rad = excess = None
     if solved:
@@ -571,6 +610,7 @@ def _finish(opti: casadi.Opti, problem: _Problem, n: int, rk4_steps: int, object
         arrays = _dense(x_opt, u_opt, sampler, t_value)
         defect_rad = open_loop()
         low, high = problem.prepared.limits.bounds(arrays["qd"])
+        arrays.update(u_min=low, u_max=high)
         excess = float(max(0.0, np.max(np.maximum(arrays["u"] - high, low - arrays["u"]))))
     return OptimalSolution(
         objective=objective, path=path, intervals=n, rk4_steps=rk4_steps, status=status,
@@ -688,8 +728,12 @@ class OptimalResult:
     objective: str
     path: str
     inverse_dynamics: InverseDynamicsCapacity
+    holding_start: InverseDynamicsCapacity  # at rest at the start pose: an upper bound
+    holding_goal: InverseDynamicsCapacity  # at rest at the goal pose: an upper bound
     solutions: tuple[OptimalSolution, ...]
     replay: Replay | None
+    reference_t: np.ndarray  # the scenario's own motion (s, rad), for comparison
+    reference_q: np.ndarray
 
     __eq__ = fields_equal
 
@@ -715,20 +759,28 @@ class OptimalResult:
                 "path": self.path, "payload_kg": self.payload_kg,
                 "duration_s": self.best.duration_s, "status": self.best.status,
                 "inverse_dynamics": self.inverse_dynamics.as_dict(),
+                "holding_start": self.holding_start.as_dict(),
+                "holding_goal": self.holding_goal.as_dict(),
                 "convergence": self.convergence(),
                 "replay": None if self.replay is None else self.replay.as_dict(),
-                "solutions": [s.as_dict() for s in self.solutions]}
+                "reference_t": self.reference_t.tolist(),
+                "reference_q": self.reference_q.tolist(),
+                "solutions": [s.as_dict(samples=False) for s in self.solutions]}
 
     @classmethod
     def from_dict(cls, data: dict) -> OptimalResult:
-        inverse = data["inverse_dynamics"]
+        """The result from its optimal.json record (the finest solve without its dense
+        samples, which optimal.csv holds: see `load`)."""
         return cls(scenario=data["scenario"], robot=data["robot"],
                    objective=data["objective"], path=data["path"],
-                   inverse_dynamics=InverseDynamicsCapacity(
-                       payload_kg=json_float(inverse["payload_kg"]), joint=inverse["joint"],
-                       time_s=inverse["time_s"]),
+                   inverse_dynamics=InverseDynamicsCapacity.from_dict(data["inverse_dynamics"]),
+                   holding_start=InverseDynamicsCapacity.from_dict(data["holding_start"]),
+                   holding_goal=InverseDynamicsCapacity.from_dict(data["holding_goal"]),
                    solutions=tuple(OptimalSolution.from_dict(s) for s in data["solutions"]),
-                   replay=None if data["replay"] is None else Replay.from_dict(data["replay"]))
+                   replay=None if data["replay"] is None else Replay.from_dict(data["replay"]),
+                   reference_t=np.array(data["reference_t"], dtype=float),
+                   reference_q=np.array(data["reference_q"], dtype=float).reshape(
+                       len(data["reference_t"]), -1))
 
     def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
         """optimal.json and optimal.csv (the finest motion) into folder as a unit, then the
@@ -740,14 +792,14 @@ class OptimalResult:
     @classmethod
     def load(cls, folder: str | Path) -> OptimalResult:
         """The result a `save` (or `dlcc optimal-capacity`) wrote into folder."""
-        from dlcc.io.rundir import read_result_json
+        from dlcc.io.rundir import load_optimal
 
-        return cls.from_dict(read_result_json(Path(folder) / "optimal.json"))
+        return load_optimal(folder)
 
 
 def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVALS, *,
-                     refinements: int = 2, objective: str = "payload", path: str = "free",
-                     payload_kg: float | None = None, check_replay: bool = True,
+                     refinements: int = DEFAULT_REFINEMENTS, objective: str = "payload",
+                     path: str = "free", payload_kg: float | None = None, check_replay: bool = True,
                      progress: Callable[[int, int], None] | None = None,
                      **options) -> OptimalResult:
     """The optimal-control DLCC (or minimum time) of a scenario at intervals * 2^i intervals,
@@ -760,6 +812,7 @@ def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVAL
         raise InputError(scenario.file, "refinements", refinements, "must be 0 to 4")
     prepared = prepare(scenario)
     inverse = inverse_dynamics_capacity(prepared)
+    problem = _problem(prepared)
     counts = [intervals * 2**i for i in range(refinements + 1)]
     solutions = []
     for done, n in enumerate(counts):
@@ -768,7 +821,12 @@ def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVAL
         if progress is not None:
             progress(done + 1, len(counts))
     best = solutions[-1]
+    solutions = [s.without_samples() for s in solutions[:-1]] + [best]
     checked = replay(prepared, best) if check_replay and best.solved else None
+    shown = np.linspace(0.0, prepared_motion_duration(prepared), REFERENCE_SAMPLES)
     return OptimalResult(scenario=scenario.name, robot=scenario.robot, objective=objective,
-                         path=path, inverse_dynamics=inverse, solutions=tuple(solutions),
-                         replay=checked)
+                         path=path, inverse_dynamics=inverse,
+                         holding_start=holding_capacity(prepared, problem.q_start),
+                         holding_goal=holding_capacity(prepared, problem.q_goal),
+                         solutions=tuple(solutions), replay=checked, reference_t=shown,
+                         reference_q=prepared.trajectory.sample(shown)[0])

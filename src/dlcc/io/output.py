@@ -446,3 +446,35 @@ def write_joint_log(path: Path, t: np.ndarray, q: np.ndarray) -> Path:
     """A joint-angle CSV in the measured-data format (t_s, q1_rad ... q6_rad)."""
     header = ["t_s"] + [f"q{j + 1}_rad" for j in range(q.shape[1])]
     return write_csv(path, header, np.column_stack([t, q]))
+
+
+def optimal_table(solution) -> tuple[list[str], np.ndarray]:
+    """Header and columns of an optimal motion's dense samples: a joint table (t_s, q*_rad,
+    qd*_rad_s, qdd*_rad_s2) with the torque and its bounds (u*_nm, u_min*_nm, u_max*_nm)."""
+    dof = solution.q.shape[1]
+    lo, hi = solution.bounds
+    groups = [("q{}_rad", solution.q), ("qd{}_rad_s", solution.qd),
+              ("qdd{}_rad_s2", solution.qdd), ("u{}_nm", solution.u), ("u_min{}_nm", lo),
+              ("u_max{}_nm", hi)]
+    header = ["t_s"] + [pattern.format(j + 1) for pattern, _ in groups for j in range(dof)]
+    return header, np.column_stack([solution.t] + [values for _, values in groups])
+
+
+def optimal_figures(result) -> Figures:
+    """The optimal motion beside the scenario's, its torques against their bounds (if solved),
+    and the convergence in N."""
+    figures = [("optimal_convergence.png", _plotted("optimal_convergence", result))]
+    if result.best.solved:
+        figures = [("optimal_joints.png", _plotted("optimal_joints", result)),
+                   ("optimal_torques.png", _plotted("optimal_torques", result)), *figures]
+    return figures
+
+
+def write_optimal(result, out: Path, plots: bool = True) -> list[Path]:
+    """optimal.json and optimal.csv (the finest solve's motion: a joint table a scenario's
+    [trajectory] type = "table" reads) into folder out, then the figures (unless plots is
+    False)."""
+    with staged_folder(out) as stage:
+        written = [write_json(stage / "optimal.json", result.as_dict()),
+                   write_csv(stage / "optimal.csv", *optimal_table(result.best))]
+    return _written(out, written, optimal_figures(result), plots)

@@ -129,3 +129,31 @@ def load_run(run_dir: str | Path) -> SimulationResult:
         status=RunStatus(summary["status"]), message=summary.get("message", ""),
         t=columns("t_s")[:, 0], tool_position=columns("x_m", "y_m", "z_m"),
         tool_position_desired=columns("x_d_m", "y_d_m", "z_d_m"), metrics=metrics, **arrays)
+
+
+OPTIMAL_SAMPLES = ("q", "qd", "qdd", "u", "u_min", "u_max")  # optimal.csv's column groups
+
+
+def load_optimal(folder: str | Path):
+    """optimal.json and optimal.csv (the finest solve's dense samples) back into an
+    OptimalResult."""
+    from dataclasses import replace
+
+    from dlcc.analysis.optimal import OptimalResult
+    from dlcc.io.output import optimal_table
+
+    folder = Path(folder)
+    result = OptimalResult.from_dict(read_result_json(folder / "optimal.json"))
+    best = result.best
+    if not best.solved:
+        return result
+    table, header = _read_table(folder / "optimal.csv")
+    expected, _ = optimal_table(best)
+    if header != expected:
+        raise InputError(folder / "optimal.csv", "line 1 (header)", ",".join(header),
+                         f"must be {','.join(expected)} (as dlcc optimal-capacity writes it)")
+    dof = best.q_nodes.shape[1]
+    groups = {name: table[:, 1 + i * dof:1 + (i + 1) * dof]
+              for i, name in enumerate(OPTIMAL_SAMPLES)}
+    return replace(result, solutions=(*result.solutions[:-1],
+                                      replace(best, t=table[:, 0], **groups)))
