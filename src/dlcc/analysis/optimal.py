@@ -575,12 +575,13 @@ def _finish(opti: casadi.Opti, problem: _Problem, n: int, rk4_steps: int, object
     start = time.perf_counter()
     try:
         opti.solve()
-    except RuntimeError as exc:  # an evaluation error IPOPT could not recover from
-        stats, message = opti.stats(), str(exc)
+    except RuntimeError as exc:  # IPOPT did not succeed (its status says how), or an error
+        stats = opti.stats()
+        message = "" if "return_status" in stats else f"CasADi: {exc}"
     else:
         stats, message = opti.stats(), ""
     wall = time.perf_counter() - start
-    solver_status = str(stats.get("return_status", "unknown"))
+    solver_status = str(stats.get("return_status", "not run"))
     status = optimal_status(solver_status)
     if not stats.get("success", False) and status in (OptimalStatus.SOLVED,
                                                        OptimalStatus.ACCEPTABLE):
@@ -600,6 +601,8 @@ def _finish(opti: casadi.Opti, problem: _Problem, n: int, rk4_steps: int, object
                    "payload >= 0 can be carried under these bounds",
                    OptimalStatus.ITERATION_LIMIT: "IPOPT reached its iteration limit",
                    }.get(status, f"IPOPT stopped: {solver_status}")
+    if not solved:
+        message += _holding_diagnosis(problem, m_value if objective == "time" else 0.0)
     empty = np.zeros((0, dof))
     arrays = dict(t=np.zeros(0), q=empty, qd=empty, qdd=empty, u=empty, u_min=empty,
                   u_max=empty, t_nodes=np.zeros(0),
@@ -620,6 +623,20 @@ def _finish(opti: casadi.Opti, problem: _Problem, n: int, rk4_steps: int, object
         solver_time_s=float(stats.get("t_wall_total", wall)),
         variables=int(opti.nx), constraints=int(opti.ng), defect_rad=defect_rad,
         bound_excess_nm=excess, **arrays)
+
+
+def _holding_diagnosis(problem: _Problem, mass_kg: float) -> str:
+    """Why the problem cannot be solved, where the closed form shows it: the arm cannot hold
+    mass_kg at rest at an end pose (an empty string otherwise)."""
+    notes = []
+    for name, pose in (("start", problem.q_start), ("goal", problem.q_goal)):
+        held = holding_capacity(problem.prepared, pose)
+        if held.payload_kg is None:
+            notes.append(f"the motors cannot hold the unloaded arm at rest at the {name} pose")
+        elif held.payload_kg < mass_kg:
+            notes.append(f"the motors hold at most {held.payload_kg:.4g} kg at rest at the "
+                         f"{name} pose (joint {held.joint + 1})")
+    return "".join(f"; {note}" for note in notes)
 
 
 def _load(problem: _Problem, mass_kg: float) -> np.ndarray:

@@ -1,0 +1,325 @@
+"""The optimal-control DLCC (dlcc.analysis.optimal, `dlcc optimal-capacity`) on twolink-ptp.
+
+The checks are independent of the code under test where they can be: Pinocchio's own RNEA and
+ABA (not the symbolic functions IPOPT sees), scipy's SLSQP on a single-shooting transcription
+of the same problem, and the planar arm's gravity torques in closed form.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import minimize
+
+from dlcc.analysis.optimal import (
+    IPOPT_STATUS,
+    OptimalResult,
+    SolverSettings,
+    holding_capacity,
+    inverse_dynamics_capacity,
+    optimal_capacity,
+    optimal_status,
+    solve,
+)
+from dlcc.cli import EXIT_BAD_INPUT, EXIT_NOT_SOLVED, main
+from dlcc.errors import InputError
+from dlcc.outcomes import OptimalStatus, RunStatus
+from dlcc.simulation.runner import prepare, run
+from dlcc.simulation.scenario import load_scenario
+
+G = 9.81  # m/s^2, twolink's gravity along -y
+
+
+@pytest.fixture(scope="module")
+def prepared():
+    return prepare("twolink-ptp")
+
+
+@pytest.fixture(scope="module")
+def result():
+    """The analysis at N = 10, 20, 40 with the replay (about 3 s)."""
+    return optimal_capacity("twolink-ptp", 10, refinements=2)
+
+
+def test_inverse_dynamics_capacity_is_the_largest_mass_pinocchio_allows(prepared):
+    """At the capacity, Pinocchio's RNEA of the quintic carrying it stays inside every bound;
+    a part in 10^6 more breaks one (the torque is affine in the mass: closed form per sample)."""
+    found = inverse_dynamics_capacity(prepared)
+    reference = prepared.reference
+    picked = slice(None)  # every sample of the 1 ms grid
+    lo, hi = prepared.limits.bounds(reference.qd[picked])
+
+    def worst_excess(mass: float) -> float:
+        arm = prepared.robot.with_payload(mass)
+        tau = np.array([arm.inverse_dynamics(q, qd, qdd) for q, qd, qdd in zip(
+            reference.q[picked], reference.qd[picked], reference.qdd[picked], strict=True)])
+        return float(np.max(np.maximum(tau - hi, lo - tau)))
+
+    assert 0.1 < found.payload_kg < 1.0
+    assert worst_excess(found.payload_kg) <= 1e-9
+    assert worst_excess(found.payload_kg * (1 + 1e-6)) > 0.0
+    assert found.joint == 0 and 0.0 < found.time_s < 2.0
+
+
+def test_holding_capacity_is_the_planar_arms_gravity_in_closed_form(prepared):
+    """Holding m at the tip of two 1 m, 1 kg links: g1 = G (1.5 c1 + 0.5 c12 + m (c1 + c12)),
+    g2 = G c12 (0.5 + m), each within +-Us."""
+    stall = prepared.limits.stall_torque
+    for pose in (np.array([0.6, 0.9]), np.array([-1.2, 0.4]), np.array([0.3, -2.0])):
+        c1, c12 = np.cos(pose[0]), np.cos(pose.sum())
+        unloaded = G * np.array([1.5 * c1 + 0.5 * c12, 0.5 * c12])
+        per_kg = G * np.array([c1 + c12, c12])
+        expected = min((stall[j] * np.sign(per_kg[j]) - unloaded[j]) / per_kg[j]
+                       for j in range(2))
+        assert holding_capacity(prepared, pose).payload_kg == pytest.approx(expected, rel=1e-12)
+
+
+def test_every_solve_succeeds_between_the_bounds_it_must_respect(result):
+    """Solved at each N, never below the scenario's own motion's capacity, never above what
+    the arm holds at rest at either end."""
+    inverse = result.inverse_dynamics.payload_kg
+    for solution in result.solutions:
+        assert solution.status == OptimalStatus.SOLVED
+        assert solution.solver_status == "Solve_Succeeded"
+        assert inverse < solution.payload_kg
+        assert solution.payload_kg <= result.holding_start.payload_kg
+        assert solution.payload_kg <= result.holding_goal.payload_kg
+    assert result.payload_kg > 3 * inverse  # the motion, not the motors, limits the quintic
+
+
+def test_the_capacity_converges_in_n(result):
+    """N, 2N, 4N: each refinement changes the optimum less than the one before, and the
+    transcription's own integration error (node defect) falls."""
+    payloads = [s.payload_kg for s in result.solutions]
+    steps = np.abs(np.diff(payloads))
+    assert steps[1] < steps[0]
+    defects = [s.defect_rad for s in result.solutions]
+    assert defects[2] < defects[1] < defects[0]
+    assert defects[2] < 1e-5
+
+
+def test_the_optimal_torques_drive_pinocchios_arm_to_the_goal(result, prepared):
+    """The optimal piecewise-constant torques, integrated by scipy (RK45, tight tolerances) on
+    Pinocchio's ABA of the arm carrying the optimal payload, end at the goal at rest, inside
+    the bounds at every node."""
+    best = result.best
+    arm = prepared.robot.with_payload(best.payload_kg)
+    t_nodes, torques = best.t_nodes, best.u_intervals
+    state = np.concatenate([best.q_nodes[0], np.zeros(2)])
+    lo_excess = hi_excess = -np.inf
+    for k in range(best.intervals):
+        def field(_, x, u=torques[k]):
+            return np.concatenate([x[2:], arm.forward_dynamics(x[:2], x[2:], u)])
+
+        state = solve_ivp(field, (t_nodes[k], t_nodes[k + 1]), state, rtol=1e-11,
+                          atol=1e-12).y[:, -1]
+        lo, hi = prepared.limits.bounds(state[2:])
+        hi_excess = max(hi_excess, float(np.max(torques[k] - hi)))
+        lo_excess = max(lo_excess, float(np.max(lo - torques[k])))
+    assert np.max(np.abs(state[:2] - prepared.trajectory.q_goal)) < 1e-4
+    assert np.max(np.abs(state[2:])) < 1e-3
+    assert max(lo_excess, hi_excess) < 1e-3  # N m, against Us = 60 and 20 N m
+
+
+def test_scipy_single_shooting_finds_the_same_optimum(prepared, result):
+    """The same discrete problem (N = 10, two RK4 steps per interval) transcribed by single
+    shooting on Pinocchio's ABA and solved by scipy's SLSQP from the same warm start."""
+    n, duration = 10, 2.0
+    ipopt = result.solutions[0]
+    assert ipopt.intervals == n
+    robot, limits = prepared.robot, prepared.limits
+    stall, slope = limits.stall_torque, limits.slope
+    q_start, q_goal = prepared.trajectory.q_start, prepared.trajectory.q_goal
+
+    @functools.lru_cache(maxsize=64)
+    def arm(mass: float):
+        return robot.with_payload(max(mass, 0.0))
+
+    @functools.lru_cache(maxsize=8)
+    def shoot(key: bytes):
+        z = np.frombuffer(key)
+        model, torques = arm(float(z[-1])), z[:-1].reshape(n, 2) * stall
+        q, v, step = q_start.copy(), np.zeros(2), duration / n / 2
+        speeds = [v]
+        for u in torques:
+            for _ in range(2):
+                def f(q, v, u=u):
+                    return v, model.forward_dynamics(q, v, u)
+                k1 = f(q, v)
+                k2 = f(q + step / 2 * k1[0], v + step / 2 * k1[1])
+                k3 = f(q + step / 2 * k2[0], v + step / 2 * k2[1])
+                k4 = f(q + step * k3[0], v + step * k3[1])
+                q = q + step / 6 * (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0])
+                v = v + step / 6 * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1])
+            speeds.append(v)
+        return torques, q, np.array(speeds), model
+
+    def ends(z):
+        _, q, speeds, _ = shoot(z.tobytes())
+        return np.concatenate([q - q_goal, speeds[-1]])
+
+    def inside(z):
+        torques, _, speeds, model = shoot(z.tobytes())
+        margins = []
+        for v in (speeds[:-1], speeds[1:]):
+            margins += [(stall - slope * v - torques).ravel(),
+                        (torques + stall + slope * v).ravel()]
+        for pose in (q_start, q_goal):
+            held = model.gravity(pose)
+            margins += [stall - held, stall + held]
+        return np.concatenate(margins) / 10.0
+
+    start_kg = inverse_dynamics_capacity(prepared).payload_kg
+    middle = np.linspace(0.0, duration, n + 1)[:-1] + duration / n / 2
+    loaded = robot.with_payload(start_kg)
+    warm = np.array([loaded.inverse_dynamics(*state) for state in zip(
+        *prepared.trajectory.sample(middle), strict=True)]) / stall
+    found = minimize(lambda z: -z[-1], np.r_[warm.ravel(), start_kg],
+                     jac=lambda z: np.r_[np.zeros(2 * n), -1.0], method="SLSQP",
+                     constraints=[{"type": "eq", "fun": ends}, {"type": "ineq", "fun": inside}],
+                     bounds=[(-2.0, 2.0)] * (2 * n) + [(0.0, None)],
+                     options={"maxiter": 200, "ftol": 1e-12})
+    assert found.success, found.message
+    assert found.x[-1] == pytest.approx(ipopt.payload_kg, rel=1e-6)
+
+
+def test_the_replay_tracks_the_optimum_with_a_small_torque_excess(result):
+    """The closed loop (FL knowing the load) follows the joint table: sub-millimetre error and
+    the commanded torque at most 1 % beyond its bound (where the optimum rides it)."""
+    replay = result.replay
+    assert replay.status == RunStatus.OK
+    assert replay.payload_kg == result.payload_kg
+    assert replay.max_error_m < 1e-3
+    assert replay.max_torque_ratio < 1.01
+    assert replay.table_error_rad < 1e-5
+
+
+def test_the_fixed_path_carries_less_than_the_free_motion_more_than_the_quintic(prepared,
+                                                                                result):
+    fixed, free = solve(prepared, 10, path="fixed"), result.solutions[0]
+    assert fixed.status == OptimalStatus.SOLVED and fixed.rk4_steps == 0
+    assert inverse_dynamics_capacity(prepared).payload_kg < fixed.payload_kg < free.payload_kg
+    # the path is the straight joint line from start to goal
+    direction = prepared.trajectory.q_goal - prepared.trajectory.q_start
+    along = (fixed.q - prepared.trajectory.q_start) / direction
+    assert np.allclose(along[:, 0], along[:, 1], atol=1e-12)
+
+
+def test_minimum_time_at_the_optimal_payload_is_the_scenarios_duration(prepared, result):
+    """The two problems are each other's inverse: the shortest time carrying the largest
+    payload of 2 s is 2 s; lighter loads go faster."""
+    heaviest = result.solutions[0]
+    quickest = solve(prepared, 10, objective="time", payload_kg=heaviest.payload_kg)
+    assert quickest.status == OptimalStatus.SOLVED
+    assert quickest.payload_kg == heaviest.payload_kg
+    assert quickest.duration_s == pytest.approx(2.0, abs=2e-3)
+    unloaded = solve(prepared, 6, objective="time", payload_kg=0.0)
+    assert unloaded.duration_s < quickest.duration_s
+
+
+def test_an_arm_that_cannot_hold_itself_is_reported_infeasible():
+    scenario = load_scenario("twolink-ptp", {"robot.motors.stall_torque": [5.0, 5.0]})
+    solution = solve(scenario, 6)
+    assert solution.status == OptimalStatus.INFEASIBLE
+    assert solution.solver_status == "Infeasible_Problem_Detected"
+    assert solution.payload_kg is None and solution.duration_s is None and len(solution.t) == 0
+    assert "cannot hold the unloaded arm at rest at the start pose" in solution.message
+
+
+def test_a_payload_beyond_the_holding_capacity_has_no_minimum_time(prepared):
+    solution = solve(prepared, 6, objective="time", payload_kg=10.0)
+    assert solution.status == OptimalStatus.INFEASIBLE and solution.duration_s is None
+    assert "hold at most 2.426 kg at rest at the start pose (joint 2)" in solution.message
+
+
+def test_the_iteration_limit_is_reported_as_such(prepared):
+    solution = solve(prepared, 10, settings=SolverSettings(max_iterations=3))
+    assert solution.status == OptimalStatus.ITERATION_LIMIT
+    assert solution.solver_status == "Maximum_Iterations_Exceeded"
+    assert solution.payload_kg is None and solution.iterations == 3
+
+
+def test_ipopt_statuses_map_to_outcomes():
+    assert optimal_status("Solve_Succeeded") == OptimalStatus.SOLVED
+    assert optimal_status("Restoration_Failed") == OptimalStatus.FAILED
+    assert optimal_status("Invalid_Number_Detected") == OptimalStatus.FAILED
+    assert set(IPOPT_STATUS.values()) == set(OptimalStatus) - {OptimalStatus.FAILED}
+
+
+@pytest.mark.parametrize(("options", "field"), [
+    ({"intervals": 1}, "intervals"), ({"path": "circle"}, "path"),
+    ({"objective": "energy"}, "objective"), ({"settings": SolverSettings(rk4_steps=0)},
+                                             "rk4_steps"),
+    ({"settings": SolverSettings(hessian="bfgs")}, "hessian"),
+    ({"objective": "time", "payload_kg": -1.0}, "payload_kg")])
+def test_bad_settings_are_refused_by_name(prepared, options, field):
+    with pytest.raises(InputError) as caught:
+        solve(prepared, **options)
+    assert caught.value.field == field
+
+
+def test_a_motion_that_does_not_rest_at_its_ends_is_refused(prepared):
+    """(A circle without ramp starts moving: the prepared reference here is made so.)"""
+    moving = dataclasses.replace(prepared, reference=dataclasses.replace(
+        prepared.reference, qd=prepared.reference.qd + 0.1))
+    with pytest.raises(InputError, match="rest-to-rest"):
+        solve(moving, 4)
+
+
+def test_the_result_saves_and_loads_back_equal(result, tmp_path):
+    written = result.save(tmp_path / "out", plots=False)
+    assert {p.name for p in written} == {"optimal.json", "optimal.csv"}
+    assert OptimalResult.load(tmp_path / "out") == result
+    header = (tmp_path / "out" / "optimal.csv").read_text().splitlines()[0].split(",")
+    assert header[:3] == ["t_s", "q1_rad", "q2_rad"] and "u_max2_nm" in header
+
+
+def test_the_optimal_motion_is_a_scenario_trajectory(result, tmp_path):
+    """optimal.csv is a joint table a scenario's trajectory reads; simulated with the optimal
+    load known to FL, the arm follows it as the replay did."""
+    result.save(tmp_path / "out", plots=False)
+    (tmp_path / "along.toml").write_text(
+        'name = "along-optimum"\nrobot = "twolink"\n'
+        f"payload_kg = {result.payload_kg!r}\nduration = 2.5\n"
+        '[controller]\nmodel_payload = "true"\nnatural_frequency = 15.0\n'
+        '[trajectory]\ntype = "table"\nfile = "out/optimal.csv"\n')
+    scenario = load_scenario(tmp_path / "along.toml")
+    assert np.array_equal(scenario.trajectory.q, result.best.q)
+    assert np.array_equal(scenario.trajectory.qdd, result.best.qdd)
+    simulated = run(prepare(scenario))
+    assert simulated.status == RunStatus.OK
+    assert simulated.metrics.max_error_m == pytest.approx(result.replay.max_error_m, rel=1e-9)
+
+
+def test_cli_prints_the_convergence_and_writes_the_folder(tmp_path, capsys):
+    out = tmp_path / "optimal"
+    assert main(["optimal-capacity", "twolink-ptp", "--intervals", "6", "--refinements", "1",
+                 "--no-replay", "--no-plots", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "N =    6" in printed and "N =   12" in printed and "Solve_Succeeded" in printed
+    data = json.loads((out / "optimal.json").read_text())
+    assert [c["intervals"] for c in data["convergence"]] == [6, 12]
+    assert data["replay"] is None and data["status"] == "solved"
+
+
+def test_cli_reports_an_unsolved_problem_by_its_status(tmp_path, capsys):
+    out = tmp_path / "weak"
+    code = main(["optimal-capacity", "twolink-ptp", "--intervals", "6", "--refinements", "0",
+                 "--set", "robot.motors.stall_torque=[5.0, 5.0]", "--no-plots",
+                 "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == EXIT_NOT_SOLVED
+    assert "infeasible (IPOPT: Infeasible_Problem_Detected)" in captured.err
+    assert "no number" in captured.out
+    assert json.loads((out / "optimal.json").read_text())["payload_kg"] is None
+
+
+def test_cli_refuses_bad_arguments(tmp_path, capsys):
+    assert main(["optimal-capacity", "twolink-ptp", "--intervals", "1",
+                 "--out", str(tmp_path / "x")]) == EXIT_BAD_INPUT
+    assert "intervals" in capsys.readouterr().err
