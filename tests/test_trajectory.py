@@ -1,4 +1,5 @@
-"""Desired trajectories: point-to-point profiles (Sec. 3.1) and the Cartesian circle (Sec. 3.2)."""
+"""Desired trajectories: point-to-point profiles (Sec. 3.1), the Cartesian circle (Sec. 3.2) and
+sampled joint tables."""
 
 from __future__ import annotations
 
@@ -11,8 +12,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dlcc.control.trajectory import CartesianCircle, PointToPoint, profile
-from dlcc.errors import UnreachableError
+from dlcc.control.trajectory import (
+    CartesianCircle,
+    JointTable,
+    PointToPoint,
+    check_table_density,
+    profile,
+)
+from dlcc.errors import InputError, UnreachableError
 from dlcc.simulation.runner import build_trajectory
 from dlcc.simulation.scenario import load_scenario
 
@@ -190,3 +197,67 @@ def test_circle_plane_basis_is_orthonormal(seed6r):
         np.testing.assert_allclose(np.linalg.norm(p, axis=1), 1.0, rtol=1e-14)
         np.testing.assert_allclose(np.einsum("ij,ij->i", p, v), 0.0, atol=1e-12)
         np.testing.assert_allclose(a, -(2 * np.pi) ** 2 * p, atol=1e-12)  # centripetal
+
+
+# --- joint tables ------------------------------------------------------------------------------
+
+QUINTIC = PointToPoint(q_start=np.array([-1.2, 0.4]), q_goal=np.array([0.6, 0.9]), duration=2.0)
+
+
+def test_a_densely_sampled_quintic_is_followed_with_its_derivatives():
+    """The cubic spline of a quintic sampled every 1 ms matches it between the samples: q to
+    1e-9 rad, qd and qdd to the spline's h^3 and h^2 orders; at rest at both ends, held after."""
+    t = np.linspace(0.0, 2.0, 2001)
+    table = JointTable(t=t, q=QUINTIC.sample(t)[0])
+    between = np.linspace(0.0, 2.0, 777)
+    for got, want, tolerance in zip(table.sample(between), QUINTIC.sample(between),
+                                    (1e-9, 1e-5, 1e-2), strict=True):
+        assert np.max(np.abs(got - want)) < tolerance
+    after = table.sample(np.array([2.0, 2.5]))
+    assert np.array_equal(after[0][1], after[0][0]) and not after[1][1].any()
+    assert np.allclose(after[0][1], table.q[-1], rtol=0.0, atol=1e-15)
+    assert not table.sample(np.array([0.0]))[1].any()
+
+
+def test_a_table_with_rates_is_exact_at_its_samples_and_local_between():
+    """With speeds and accelerations the quintic Hermite pieces match q, qd, qdd at every
+    sample, and an acceleration step stays inside its sample interval."""
+    t = np.linspace(0.0, 1.0, 1001)
+    qdd = np.where(t < 0.5, 1.0, -1.0)[:, None]  # bang-bang: rest to rest over 0.25 rad
+    qd = np.where(t < 0.5, t, 1.0 - t)[:, None]
+    q = np.where(t < 0.5, t**2 / 2, 0.25 - (1.0 - t) ** 2 / 2)[:, None]
+    table = JointTable(t=t, q=q, qd=qd, qdd=qdd)
+    # round-off of the polynomial pieces grows as eps / h^k for the k-th derivative (h 1 ms)
+    for got, want, tolerance in zip(table.sample(t), (q, qd, qdd), (1e-14, 1e-11, 1e-8),
+                                    strict=True):
+        assert np.max(np.abs(got - want)) < tolerance
+    fine = np.linspace(0.0, 1.0, 10001)
+    acceleration = table.sample(fine)[2][:, 0]
+    outside = (fine < 0.499) | (fine > 0.5)
+    assert np.allclose(np.abs(acceleration[outside]), 1.0, rtol=0.0, atol=1e-8)
+    assert np.all(np.abs(acceleration) < 2.0)  # the quintic across the step overshoots it
+
+
+@pytest.mark.parametrize(("t", "reason"), [
+    (np.linspace(0.0, 2.0, 5), "sampled too sparsely"),
+    (np.linspace(0.0, 2.0, 4), "at least 5"),
+    (np.linspace(0.1, 2.0, 401), "start at t = 0"),
+])
+def test_tables_that_cannot_be_a_reference_are_refused(t, reason):
+    assert reason in check_table_density(t, QUINTIC.sample(t)[0])
+    with pytest.raises(ValueError, match=reason):
+        JointTable(t=t, q=QUINTIC.sample(t)[0])
+
+
+def test_a_scenario_names_the_table_file_it_refuses(tmp_path):
+    t = np.linspace(0.0, 2.0, 9)
+    rows = "\n".join(f"{a:.17g},{b:.17g},{c:.17g}" for a, (b, c) in zip(
+        t, QUINTIC.sample(t)[0], strict=True))
+    (tmp_path / "sparse.csv").write_text("t_s,q1_rad,q2_rad\n" + rows + "\n")
+    (tmp_path / "s.toml").write_text(
+        'name = "table"\nrobot = "twolink"\nduration = 2.5\n[controller]\n'
+        'natural_frequency = 15.0\n[trajectory]\ntype = "table"\nfile = "sparse.csv"\n')
+    with pytest.raises(InputError) as caught:
+        load_scenario(tmp_path / "s.toml")
+    assert caught.value.field == "trajectory.file" and "sampled too sparsely" in caught.value.rule
+    assert str(tmp_path / "sparse.csv") in caught.value.rule

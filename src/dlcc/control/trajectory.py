@@ -13,8 +13,8 @@ joint references by inverse kinematics at each sample, qd = J^-1 V_d, qdd = J^-1
 Joint table: samples (t_k, q_k) of a rest-to-rest motion (an optimal trajectory, a recorded
 one) interpolated by a C2 cubic spline with zero speed at both ends, or, where the table also
 gives speeds and accelerations, by the quintic Hermite polynomials matching q, qd and qdd at
-every sample (C2 and local: an acceleration step stays within one sample interval instead of
-ringing through the spline); q held before and after.
+every sample (C2 and local: an acceleration step stays within its sample interval, where the
+quintic piece overshoots it, instead of ringing through the spline); q held before and after.
 A table whose spline is not pinned down by its samples is refused (`check_table_density`).
 """
 
