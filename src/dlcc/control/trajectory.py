@@ -24,7 +24,6 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.interpolate import BPoly, CubicSpline
 
 from dlcc.dynamics.kinematics import solve_ik
 from dlcc.dynamics.robot import Robot
@@ -177,8 +176,10 @@ TABLE_TOLERANCE_RAD = 1e-5  # the largest interpolation error a joint table may 
 MIN_TABLE_SAMPLES = 5
 
 
-def _table_spline(t: np.ndarray, q: np.ndarray) -> CubicSpline:
+def _table_spline(t: np.ndarray, q: np.ndarray):
     """The C2 cubic spline through (t, q) with zero speed at both ends (rest to rest)."""
+    from scipy.interpolate import CubicSpline  # scipy only where a table is used
+
     return CubicSpline(t, q, axis=0, bc_type="clamped")
 
 
@@ -251,6 +252,8 @@ class JointTable:
                 np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
             raise ValueError(f"joint table: speeds and accelerations must be finite arrays of "
                              f"the angles' shape {q.shape}")
+        from scipy.interpolate import BPoly
+
         object.__setattr__(self, "qd", qd)
         object.__setattr__(self, "qdd", qdd)
         object.__setattr__(self, "_curve", [BPoly.from_derivatives(
