@@ -323,3 +323,13 @@ def test_cli_refuses_bad_arguments(tmp_path, capsys):
     assert main(["optimal-capacity", "twolink-ptp", "--intervals", "1",
                  "--out", str(tmp_path / "x")]) == EXIT_BAD_INPUT
     assert "intervals" in capsys.readouterr().err
+
+
+def test_cli_draws_the_three_figures_after_the_results(tmp_path, capsys):
+    out = tmp_path / "drawn"
+    assert main(["optimal-capacity", "twolink-ptp", "--intervals", "6", "--refinements", "0",
+                 "--no-replay", "--out", str(out)]) == 0
+    listed = json.loads((out / "dlcc-manifest.json").read_text())["files"]
+    assert {"optimal_joints.png", "optimal_torques.png", "optimal_convergence.png",
+            "optimal.json", "optimal.csv"} <= set(listed)
+    assert all((out / name).stat().st_size > 10_000 for name in listed if name.endswith(".png"))

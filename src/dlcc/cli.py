@@ -608,7 +608,7 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
         replay = result.replay
         where = (f" (joint {replay.violation_joint} at {replay.violation_time_s:.4g} s)"
                  if replay.violation_joint else "")
-        print(f"  replay (FL knowing the load, step {1e3 * scenario.step:g} ms): "
+        print(f"  replay (FL knowing the load, step {1e3 * replay.step_s:.4g} ms): "
               f"{replay.status}; torque beyond its bound {replay.max_violation_nm:.3g} N m"
               f"{where}, max torque ratio {replay.max_torque_ratio:.4f}, max error "
               f"{1e3 * replay.max_error_m:.3g} mm")
