@@ -33,6 +33,7 @@ from dlcc.simulation.runner import prepare, run
 from dlcc.simulation.scenario import load_scenario
 
 G = 9.81  # m/s^2, twolink's gravity along -y
+SHOOTING = SolverSettings(transcription="shooting")
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +43,8 @@ def prepared():
 
 @pytest.fixture(scope="module")
 def result():
-    """The analysis at N = 10, 20, 40 with the replay (about 3 s)."""
-    return optimal_capacity("twolink-ptp", 10, refinements=2)
+    """The analysis by multiple shooting at N = 10, 20, 40 with the replay (about 3 s)."""
+    return optimal_capacity("twolink-ptp", 10, refinements=2, settings=SHOOTING)
 
 
 def test_inverse_dynamics_capacity_is_the_largest_mass_pinocchio_allows(prepared):
@@ -199,6 +200,18 @@ def test_the_replay_tracks_the_optimum_with_a_small_torque_excess(result):
     assert replay.table_error_rad < 1e-5
 
 
+def test_collocation_and_shooting_approach_each_other_as_n_grows(prepared, result):
+    """Two transcriptions of one continuous problem (the torque constant on an interval, or
+    the acceleration): their gap halves with each doubling of N, and collocation's motion is
+    exact (no integration defect)."""
+    collocated = [solve(prepared, n) for n in (10, 20, 40)]
+    assert all(s.transcription == "collocation" and s.defect_rad == 0.0 for s in collocated)
+    gaps = [abs(a.payload_kg - b.payload_kg) for a, b in zip(
+        collocated, result.solutions, strict=True)]
+    assert gaps[2] < 0.7 * gaps[1] < 0.7**2 * gaps[0]
+    assert all(result.inverse_dynamics.payload_kg < s.payload_kg for s in collocated)
+
+
 def test_the_fixed_path_carries_less_than_the_free_motion_more_than_the_quintic(prepared,
                                                                                 result):
     fixed, free = solve(prepared, 10, path="fixed"), result.solutions[0]
@@ -214,11 +227,12 @@ def test_minimum_time_at_the_optimal_payload_is_the_scenarios_duration(prepared,
     """The two problems are each other's inverse: the shortest time carrying the largest
     payload of 2 s is 2 s; lighter loads go faster."""
     heaviest = result.solutions[0]
-    quickest = solve(prepared, 10, objective="time", payload_kg=heaviest.payload_kg)
+    quickest = solve(prepared, 10, objective="time", payload_kg=heaviest.payload_kg,
+                     settings=SHOOTING)
     assert quickest.status == OptimalStatus.SOLVED
     assert quickest.payload_kg == heaviest.payload_kg
     assert quickest.duration_s == pytest.approx(2.0, abs=2e-3)
-    unloaded = solve(prepared, 6, objective="time", payload_kg=0.0)
+    unloaded = solve(prepared, 6, objective="time", payload_kg=0.0, settings=SHOOTING)
     assert unloaded.duration_s < quickest.duration_s
 
 
@@ -238,7 +252,8 @@ def test_a_payload_beyond_the_holding_capacity_has_no_minimum_time(prepared):
 
 
 def test_the_iteration_limit_is_reported_as_such(prepared):
-    solution = solve(prepared, 10, settings=SolverSettings(max_iterations=3))
+    solution = solve(prepared, 10, settings=SolverSettings(transcription="shooting",
+                                                          max_iterations=3))
     assert solution.status == OptimalStatus.ITERATION_LIMIT
     assert solution.solver_status == "Maximum_Iterations_Exceeded"
     assert solution.payload_kg is None and solution.iterations == 3

@@ -577,8 +577,8 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
     folder = (Path(args.out) if args.out else
               Path("dlcc-out") / result_folder_name(f"{scenario.name}-optimal"))
     check_output_folder(folder)
-    settings = SolverSettings(rk4_steps=args.rk4_steps, max_iterations=args.max_iterations,
-                              hessian=args.hessian)
+    settings = SolverSettings(transcription=args.transcription, rk4_steps=args.rk4_steps,
+                              max_iterations=args.max_iterations, hessian=args.hessian)
     progress = _Progress(f"optimal-capacity {args.scenario}", unit="solve")
     try:
         result = optimal_capacity(scenario, args.intervals, refinements=args.refinements,
@@ -591,9 +591,10 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
     _record_overrides(folder / "optimal.json", scenario)
     payload = result.objective == "payload"
     best = result.best
+    method = (f"multiple shooting, {best.rk4_steps} RK4 steps per interval" if best.rk4_steps
+              else "inverse-dynamics collocation")
     print(f"{result.scenario}: optimal-control {'DLCC' if payload else 'minimum time'} "
-          f"({result.path} path, rest to rest, IPOPT; {best.rk4_steps or 'exact'} "
-          f"{'RK4 steps' if best.rk4_steps else 'path motion'} per interval)")
+          f"({result.path} path, rest to rest; {method}; IPOPT)")
     print(f"  inverse-dynamics capacity of the scenario's motion: "
           f"{_capacity_text(result.inverse_dynamics)}")
     print(f"  holding capacity at rest: start {_capacity_text(result.holding_start, False)}, "
@@ -687,6 +688,7 @@ def build_parser() -> argparse.ArgumentParser:
         HESSIANS,
         OBJECTIVES,
         PATHS,
+        TRANSCRIPTIONS,
         SolverSettings,
     )
 
@@ -708,6 +710,11 @@ def build_parser() -> argparse.ArgumentParser:
                          help="largest payload in the scenario's time, or shortest time for "
                          "--payload-kg (default the scenario's payload_kg)")
     optimal.add_argument("--payload-kg", type=float, help="payload of --objective time (kg)")
+    optimal.add_argument("--transcription", choices=TRANSCRIPTIONS,
+                         default=solver.transcription,
+                         help="multiple shooting (RK4 of the ABA, the torque constant on an "
+                         "interval) or collocation in inverse-dynamics form (the acceleration "
+                         "constant, RNEA torques: much cheaper on 6 joints)")
     optimal.add_argument("--hessian", choices=HESSIANS, default=solver.hessian,
                          help="IPOPT's Hessian: exact, or limited-memory (BFGS)")
     optimal.add_argument("--rk4-steps", type=int, default=solver.rk4_steps,
