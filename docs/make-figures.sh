@@ -9,6 +9,7 @@ done
 dlcc plot "$work/torque" "$work/accuracy" --out "$work/circle"
 dlcc plot "$work/torque-ramp" "$work/accuracy-ramp" --out "$work/circle-ramp"
 dlcc animate "$work/accuracy-ramp" --frames 12 --out "$work/arm.gif"
+dlcc optimal-capacity twolink-ptp --out "$work/optimal" > /dev/null
 # docs/tradeoff.png is dlcc-out/paper-circle-torque/tradeoff.png of
 # `dlcc tradeoff paper-circle-torque --workers 2` (about 2.5 min), shrunk the same way.
 # docs/paper-ptp-threshold.png and docs/puma560-motor-sizing.png are threshold.png and
@@ -26,7 +27,9 @@ pick = {"circle/path_3d.png": "circle-path.png", "circle/joint_torques.png": "ci
         "circle/tracking_error.png": "circle-error.png",
         "circle-ramp/path_3d.png": "circle-ramp-path.png",
         "circle-ramp/joint_torques.png": "circle-ramp-torques.png",
-        "circle-ramp/tracking_error.png": "circle-ramp-error.png"}
+        "circle-ramp/tracking_error.png": "circle-ramp-error.png",
+        "optimal/optimal_joints.png": "optimal-twolink-ptp-joints.png",
+        "optimal/optimal_torques.png": "optimal-twolink-ptp-torques.png"}
 for source, target in pick.items():
     Image.open(work / source).convert("RGB").quantize(colors=128).save(docs / target,
                                                                        optimize=True)

@@ -842,18 +842,21 @@ BINDING_SHARE = 0.01  # a torque within this share of Us of its bound is drawn a
 
 
 def optimal_torques(result) -> Figure:
-    """The optimal torques (N m) against their speed-dependent bounds; shaded where a torque
-    rides its bound (within BINDING_SHARE of the stall torque)."""
+    """The optimal torques (N m) against their speed-dependent bounds; shaded over every
+    interval in which a torque reaches its bound (within BINDING_SHARE of the stall torque)."""
     best = result.best
     dof = best.u.shape[1]
+    interval = np.clip(np.searchsorted(best.t_nodes, best.t, side="right") - 1, 0,
+                       best.intervals - 1)
     figure, axes = _grid(_optimal_title(result, "torques and motor bounds"), dof)
     for j, ax in enumerate(axes):
         ax.plot(best.t, best.u[:, j], color=COLOURS[0], lw=1.2, label="optimal U")
         ax.plot(best.t, best.u_max[:, j], color="r", ls=":", lw=1.0, label="U_max(w)")
         ax.plot(best.t, best.u_min[:, j], color="r", ls="-.", lw=1.0, label="U_min(w)")
         stall = 0.5 * (best.u_max[0, j] - best.u_min[0, j])  # Us: the band is 2 Us wide
-        riding = ((best.u_max[:, j] - best.u[:, j] < BINDING_SHARE * stall)
-                  | (best.u[:, j] - best.u_min[:, j] < BINDING_SHARE * stall))
+        close = ((best.u_max[:, j] - best.u[:, j] < BINDING_SHARE * stall)
+                 | (best.u[:, j] - best.u_min[:, j] < BINDING_SHARE * stall))
+        riding = np.isin(interval, interval[close])
         if riding.any():
             ax.fill_between(best.t, 0.0, 1.0, where=riding, transform=ax.get_xaxis_transform(),
                             color="r", alpha=0.15, lw=0, step="mid", label="at its bound")
