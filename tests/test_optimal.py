@@ -64,7 +64,7 @@ def test_inverse_dynamics_capacity_is_the_largest_mass_pinocchio_allows(prepared
     assert 0.1 < found.payload_kg < 1.0
     assert worst_excess(found.payload_kg) <= 1e-9
     assert worst_excess(found.payload_kg * (1 + 1e-6)) > 0.0
-    assert found.joint == 0 and 0.0 < found.time_s < 2.0
+    assert found.joint == 1 and 0.0 < found.time_s < 2.0
 
 
 def test_holding_capacity_is_the_planar_arms_gravity_in_closed_form(prepared):

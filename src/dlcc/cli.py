@@ -561,7 +561,7 @@ def _capacity_text(capacity, timed: bool = True) -> str:
     if capacity.joint is None:
         return "unbounded"
     when = f" at {capacity.time_s:.4g} s" if timed else ""
-    return f"{capacity.payload_kg:.4g} kg (joint {capacity.joint + 1}{when})"
+    return f"{capacity.payload_kg:.4g} kg (joint {capacity.joint}{when})"
 
 
 def _cmd_optimal(args: argparse.Namespace) -> int:

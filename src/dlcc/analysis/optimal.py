@@ -13,26 +13,29 @@ between the scenario's start and goal joint poses (its IK'd goals) in its durati
 controller and no trajectory is given: the number is the upper bound of what any control law
 along any motion reaches on that arm with those motors.
 
-Transcription (`solve`): multiple shooting on N equal intervals, the torque U constant on each
-(scaled by the stall torque), the state advanced by `rk4_steps` RK4 steps of the symbolic ABA
-(dlcc.dynamics.symbolic: Pinocchio's own algorithm on CasADi symbols, the payload's mass a
-symbol and its shape the scenario's `[payload]`); the torque bounds are imposed with the
-speed at both ends of every interval (the bound is linear in the speed, so it holds along an
-interval whose speed is monotone), the joint limits at the nodes, and the holding torques
-g(q_start), g(q_goal) inside [-Us, Us] (the arm rests there before and after the motion).
-IPOPT solves it (MUMPS), warm started from the scenario's own motion at its inverse-dynamics
-capacity. Variants: `path="fixed"` keeps the scenario's joint path (the straight joint line of
-a point-to-point motion) and optimises only its time scaling s(t) (piecewise-constant path
-acceleration, the torque by the symbolic RNEA at both ends of every interval);
-`objective="time"` minimises the duration T for a given payload.
+Transcription (`solve`) on N equal intervals, in one of two forms. Collocation in
+inverse-dynamics form (the default): q and qd at the nodes, the acceleration constant on each
+interval (q exactly piecewise quadratic), the torque by the symbolic RNEA at both ends of every
+interval. Multiple shooting: the torque U constant on each interval (scaled by the stall
+torque), the state advanced by `rk4_steps` RK4 steps of the symbolic ABA. Both run on
+dlcc.dynamics.symbolic (Pinocchio's own algorithms on CasADi symbols, the payload's mass a
+symbol and its shape the scenario's `[payload]`); the torque bounds are imposed with the speed
+at both ends of every interval (the bound is linear in the speed), the joint limits at the
+nodes, and the holding torques g(q_start), g(q_goal) inside [-Us, Us] (the arm rests there
+before and after the motion). IPOPT solves it (MUMPS), warm started from the scenario's own
+motion at its inverse-dynamics capacity. Variants: `path="fixed"` keeps the scenario's joint
+path (the straight joint line of a point-to-point motion) and optimises only its time scaling
+s(t) (collocation on s); `objective="time"` minimises the duration T for a given payload.
 
 Checks (`optimal_capacity`): the same problem at N, 2N and 4N intervals (convergence); the
 inverse-dynamics ("perfect tracking") capacity of the scenario's own motion, which the optimum
 must not fall below (`inverse_dynamics_capacity`: the torque of a fixed motion is affine in the
 payload's mass, so the largest mass is a closed-form minimum over samples and joints); and a
 replay of the optimal motion, as a sampled joint table, through dlcc's closed loop (the FL law
-knowing the load, the scenario's step), reporting the largest torque-bound violation and
-tracking error. IPOPT's outcome is an `OptimalStatus`; only a solved problem has a payload.
+knowing the load, a step of at most 1 ms on the table's samples), reporting the largest
+torque-bound violation and tracking error; the holding capacities at the two end poses, which
+the optimum cannot exceed. IPOPT's outcome is an `OptimalStatus`; only a solved problem has a
+payload.
 """
 
 from __future__ import annotations
@@ -98,7 +101,7 @@ class InverseDynamicsCapacity:
     the motor bounds at every sample, and where it binds; None where even 0 kg does not."""
 
     payload_kg: float | None
-    joint: int | None  # 0-based binding joint
+    joint: int | None  # the binding joint, 1-based
     time_s: float | None  # when it binds
 
     def as_dict(self) -> dict:
@@ -156,7 +159,7 @@ def motion_capacity(prepared: Prepared, t: np.ndarray, q: np.ndarray, qd: np.nda
     value = float(largest[sample, joint])
     if not math.isfinite(value):
         return InverseDynamicsCapacity(math.inf, None, None)
-    return InverseDynamicsCapacity(value, joint, float(t[sample]))
+    return InverseDynamicsCapacity(value, joint + 1, float(t[sample]))
 
 
 def _unit_payload(scenario: Scenario) -> np.ndarray:
@@ -708,7 +711,7 @@ def _holding_diagnosis(problem: _Problem, mass_kg: float) -> str:
             notes.append(f"the motors cannot hold the unloaded arm at rest at the {name} pose")
         elif held.payload_kg < mass_kg:
             notes.append(f"the motors hold at most {held.payload_kg:.4g} kg at rest at the "
-                         f"{name} pose (joint {held.joint + 1})")
+                         f"{name} pose (joint {held.joint})")
     return "".join(f"; {note}" for note in notes)
 
 
@@ -917,6 +920,8 @@ def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVAL
     for done, n in enumerate(counts):
         solutions.append(solve(prepared, n, objective=objective, path=path,
                                payload_kg=payload_kg, **options))
+        if solutions[-1].status == OptimalStatus.INTERRUPTED:  # Ctrl-C inside IPOPT
+            raise KeyboardInterrupt
         if progress is not None:
             progress(done + 1, len(counts))
     best = solutions[-1]
