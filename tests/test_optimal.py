@@ -271,7 +271,7 @@ def test_ipopt_statuses_map_to_outcomes():
     ({"objective": "energy"}, "objective"), ({"settings": SolverSettings(rk4_steps=0)},
                                              "rk4_steps"),
     ({"settings": SolverSettings(hessian="bfgs")}, "hessian"),
-    ({"objective": "time", "payload_kg": -1.0}, "payload_kg")])
+    ({"objective": "time", "payload_kg": -1.0}, "payload_kg"), ({"payload_kg": 1.0}, "payload_kg")])
 def test_bad_settings_are_refused_by_name(prepared, options, field):
     with pytest.raises(InputError) as caught:
         solve(prepared, **options)

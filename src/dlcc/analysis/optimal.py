@@ -379,6 +379,9 @@ def solve(prepared: Prepared | Scenario | str, intervals: int = DEFAULT_INTERVAL
         duration_s = motion
     if not (math.isfinite(duration_s) and duration_s > 0):
         raise InputError(scenario.file, "duration_s", duration_s, "must be a number > 0 (s)")
+    if objective == "payload" and payload_kg is not None:
+        raise InputError(scenario.file, "payload_kg", payload_kg, 'a payload is given only to '
+                         'objective "time" (the payload objective optimises it)')
     if objective == "time":
         payload_kg = scenario.payload_kg if payload_kg is None else float(payload_kg)
         if not (math.isfinite(payload_kg) and payload_kg >= 0):
