@@ -212,6 +212,16 @@ def test_collocation_and_shooting_approach_each_other_as_n_grows(prepared, resul
     assert all(result.inverse_dynamics.payload_kg < s.payload_kg for s in collocated)
 
 
+def test_a_coarse_shooting_motion_is_not_replayed_and_says_why():
+    """At N = 10 the shooting nodes miss the integrated motion by 6e-4 rad: its joint table is
+    inconsistent at that level, so the replay is refused with the reason, never run."""
+    coarse = optimal_capacity("twolink-ptp", 10, refinements=0, settings=SHOOTING)
+    assert coarse.best.solved and coarse.best.defect_rad > 1e-4
+    assert coarse.replay is None
+    assert "sampled too sparsely" in coarse.replay_refused
+    assert "shooting nodes' defect" in coarse.replay_refused
+
+
 def test_the_fixed_path_carries_less_than_the_free_motion_more_than_the_quintic(prepared,
                                                                                 result):
     fixed, free = solve(prepared, 10, path="fixed"), result.solutions[0]

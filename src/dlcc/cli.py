@@ -605,6 +605,15 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
         print(f"  N = {solve.intervals:4d}: {answer:>13}  {solve.status} "
               f"(IPOPT: {solve.solver_status}), {solve.iterations} iterations, "
               f"{solve.wall_time_s:.2f} s")
+    gain = result.gain_over_motion
+    if payload and gain is not None:
+        print(f"  optimum / the scenario's motion's capacity: {gain:.3f}")
+        if gain < 1.0:
+            warnings.warn("the optimum lies below the inverse-dynamics capacity of the "
+                          "scenario's own motion: IPOPT found a worse local optimum, or N is "
+                          "too coarse; try more --intervals", stacklevel=1)
+    if result.replay_refused:
+        print(f"  replay refused: {result.replay_refused}")
     if result.replay is not None:
         replay = result.replay
         where = (f" (joint {replay.violation_joint} at {replay.violation_time_s:.4g} s)"

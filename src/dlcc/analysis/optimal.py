@@ -50,7 +50,7 @@ from pathlib import Path
 import casadi
 import numpy as np
 
-from dlcc.control.trajectory import JointTable, PointToPoint, profile
+from dlcc.control.trajectory import TABLE_TOLERANCE_RAD, JointTable, PointToPoint, profile
 from dlcc.dynamics.symbolic import SymbolicDynamics, payload_parameters, symbolic_dynamics
 from dlcc.errors import InputError
 from dlcc.outcomes import OptimalStatus, RunStatus
@@ -803,7 +803,8 @@ def replay(prepared: Prepared, solution: OptimalSolution) -> Replay:
     """Track a solved optimal motion with dlcc's closed loop and measure what it breaks."""
     from dlcc.control.trajectory import table_interpolation_error
 
-    table_error = table_interpolation_error(solution.t, solution.q)[0]
+    table_error = table_interpolation_error(solution.t, solution.q, solution.qd,
+                                            solution.qdd)[0]
     scenario = replay_scenario(prepared, solution)
     result = run(prepare(scenario))
     excess = np.maximum(result.tau_command - result.tau_max, result.tau_min - result.tau_command)
@@ -839,6 +840,7 @@ class OptimalResult:
     replay: Replay | None
     reference_t: np.ndarray  # the scenario's own motion (s, rad), for comparison
     reference_q: np.ndarray
+    replay_refused: str = ""  # why dlcc refused to simulate the optimal motion, if it did
 
     __eq__ = fields_equal
 
@@ -850,6 +852,15 @@ class OptimalResult:
     @property
     def payload_kg(self) -> float | None:
         return self.best.payload_kg
+
+    @property
+    def gain_over_motion(self) -> float | None:
+        """The optimum over the inverse-dynamics capacity of the scenario's own motion (>= 1
+        for an honest optimum; None where either is missing or the motion carries nothing)."""
+        own = self.inverse_dynamics.payload_kg
+        if self.payload_kg is None or not own or not math.isfinite(own):
+            return None
+        return self.payload_kg / own
 
     def convergence(self) -> list[dict]:
         """Per solve: intervals, status, payload (kg), duration (s), iterations, wall time."""
@@ -868,6 +879,7 @@ class OptimalResult:
                 "holding_goal": self.holding_goal.as_dict(),
                 "convergence": self.convergence(),
                 "replay": None if self.replay is None else self.replay.as_dict(),
+                "replay_refused": self.replay_refused,
                 "reference_t": self.reference_t.tolist(),
                 "reference_q": self.reference_q.tolist(),
                 "solutions": [s.as_dict(samples=False) for s in self.solutions]}
@@ -883,6 +895,7 @@ class OptimalResult:
                    holding_goal=InverseDynamicsCapacity.from_dict(data["holding_goal"]),
                    solutions=tuple(OptimalSolution.from_dict(s) for s in data["solutions"]),
                    replay=None if data["replay"] is None else Replay.from_dict(data["replay"]),
+                   replay_refused=data["replay_refused"],
                    reference_t=np.array(data["reference_t"], dtype=float),
                    reference_q=np.array(data["reference_q"], dtype=float).reshape(
                        len(data["reference_t"]), -1))
@@ -929,11 +942,22 @@ def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVAL
             progress(done + 1, len(counts))
     best = solutions[-1]
     solutions = [s.without_samples() for s in solutions[:-1]] + [best]
-    checked = replay(prepared, best) if check_replay and best.solved else None
+    checked, refused = None, ""
+    if check_replay and best.solved:
+        try:
+            checked = replay(prepared, best)
+        except InputError as exc:  # e.g. the motion between nodes beyond a speed limit
+            refused = exc.rule
+        except ValueError as exc:  # the joint table refused (too sparse for its interpolant)
+            refused = str(exc)
+            if best.defect_rad and best.defect_rad > TABLE_TOLERANCE_RAD:
+                refused += (f" (here the shooting nodes' defect, {best.defect_rad:.3g} rad, "
+                            "breaks the table: more intervals shrink it)")
     shown = np.linspace(0.0, prepared_motion_duration(prepared), REFERENCE_SAMPLES)
     return OptimalResult(scenario=scenario.name, robot=scenario.robot, objective=objective,
                          path=path, inverse_dynamics=inverse,
                          holding_start=holding_capacity(prepared, problem.q_start),
                          holding_goal=holding_capacity(prepared, problem.q_goal),
                          solutions=tuple(solutions), replay=checked, reference_t=shown,
-                         reference_q=prepared.trajectory.sample(shown)[0])
+                         reference_q=prepared.trajectory.sample(shown)[0],
+                         replay_refused=refused)

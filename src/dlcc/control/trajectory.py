@@ -183,42 +183,65 @@ def _table_spline(t: np.ndarray, q: np.ndarray):
     return CubicSpline(t, q, axis=0, bc_type="clamped")
 
 
-def table_interpolation_error(t: np.ndarray, q: np.ndarray) -> tuple[float, int, float]:
+def _table_curve(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None,
+                 qdd: np.ndarray | None):
+    """f(times, order) -> (len(times), dof): the table's interpolant (see the module)."""
+    if qd is None:
+        spline = _table_spline(t, q)
+        return lambda times, order: spline(times, order)
+    from scipy.interpolate import BPoly
+
+    pieces = [BPoly.from_derivatives(t, np.stack([q[:, j], qd[:, j], qdd[:, j]], axis=1))
+              for j in range(q.shape[1])]
+    return lambda times, order: np.column_stack([piece(times, order) for piece in pieces])
+
+
+def table_interpolation_error(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None,
+                              qdd: np.ndarray | None = None) -> tuple[float, int, float]:
     """An estimate of a joint table's interpolation error (rad): the largest difference, at
-    the samples left out, between the spline through every sample and the spline through
-    every other one (the error of a cubic spline falls 4 to 16 times with the spacing, so
-    this overestimates the table's own error); with the joint (0-based) and time (s) where.
-    """
+    the samples left out, between the table's interpolant (with its rates where given)
+    through every other sample and the samples themselves (the error falls at least 4 times
+    with the spacing, so this overestimates the table's own error); with the joint (0-based)
+    and time (s) where."""
     keep = np.arange(0, len(t), 2)
     if keep[-1] != len(t) - 1:
         keep = np.append(keep, len(t) - 1)
     left_out = np.setdiff1d(np.arange(len(t)), keep)
-    difference = np.abs(_table_spline(t[keep], q[keep])(t[left_out]) - q[left_out])
+    rates = (None, None) if qd is None else (qd[keep], qdd[keep])
+    difference = np.abs(_table_curve(t[keep], q[keep], *rates)(t[left_out], 0) - q[left_out])
     sample, joint = divmod(int(np.argmax(difference)), q.shape[1])
     return float(difference.max()), joint, float(t[left_out[sample]])
 
 
-def check_table_density(t: np.ndarray, q: np.ndarray,
+def check_table_density(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None,
+                        qdd: np.ndarray | None = None,
                         tolerance_rad: float = TABLE_TOLERANCE_RAD) -> str | None:
-    """Why a joint table (t (K,) s, q (K, dof) rad) cannot be a reference, or None if it can:
-    too few samples, times not starting at 0 or not increasing, values not finite, or
-    samples too sparse for the spline to follow the motion within tolerance_rad."""
+    """Why a joint table (t (K,) s, q (K, dof) rad, optionally speeds qd and accelerations
+    qdd) cannot be a reference, or None if it can: too few samples, times not starting at 0
+    or not increasing, values not finite, rates of another shape, or samples too sparse for
+    the interpolant to follow the motion within tolerance_rad."""
     if t.ndim != 1 or q.ndim != 2 or len(t) != len(q):
         return f"needs times (K,) and angles (K, dof); got {t.shape} and {q.shape}"
     if len(t) < MIN_TABLE_SAMPLES:
         return f"has {len(t)} samples; a joint table needs at least {MIN_TABLE_SAMPLES}"
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+    if (qd is None) != (qdd is None):
+        return "needs both speeds and accelerations, or neither"
+    rates = () if qd is None else (qd, qdd)
+    if any(rate.shape != q.shape for rate in rates):
+        return f"needs speeds and accelerations of the angles' shape {q.shape}"
+    if not (np.all(np.isfinite(t)) and all(np.all(np.isfinite(a)) for a in (q, *rates))):
         return "holds a value that is not finite"
     if t[0] != 0.0:
         return f"must start at t = 0 s (starts at {t[0]:.6g} s)"
     if np.any(np.diff(t) <= 0.0):
         at = int(np.argmax(np.diff(t) <= 0.0)) + 1
         return f"times must increase (sample {at + 1} at {t[at]:.6g} s)"
-    error, joint, time = table_interpolation_error(t, q)
+    error, joint, time = table_interpolation_error(t, q, qd, qdd)
     if not error <= tolerance_rad:
-        return (f"is sampled too sparsely: its spline through every other sample differs from "
-                f"the spline through all by {error:.3g} rad (joint {joint + 1}, t = {time:.4g} "
-                f"s), more than {tolerance_rad:g} rad; sample the motion more densely")
+        return (f"is sampled too sparsely: its interpolant through every other sample misses "
+                f"the samples between by up to {error:.3g} rad (joint {joint + 1}, t = "
+                f"{time:.4g} s), more than {tolerance_rad:g} rad; sample the motion more "
+                "densely")
     return None
 
 
@@ -237,27 +260,14 @@ class JointTable:
 
     def __post_init__(self) -> None:
         t, q = np.asarray(self.t, dtype=float), np.asarray(self.q, dtype=float)
-        problem = check_table_density(t, q)
+        qd, qdd = (None if rate is None else np.asarray(rate, dtype=float)
+                   for rate in (self.qd, self.qdd))
+        problem = check_table_density(t, q, qd, qdd)
         if problem is not None:
             raise ValueError(f"joint table {problem}")
-        object.__setattr__(self, "t", t)
-        object.__setattr__(self, "q", q)
-        if (self.qd is None) != (self.qdd is None):
-            raise ValueError("joint table: give both speeds and accelerations, or neither")
-        if self.qd is None:
-            object.__setattr__(self, "_curve", _table_spline(t, q))
-            return
-        qd, qdd = np.asarray(self.qd, dtype=float), np.asarray(self.qdd, dtype=float)
-        if qd.shape != q.shape or qdd.shape != q.shape or not (
-                np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))):
-            raise ValueError(f"joint table: speeds and accelerations must be finite arrays of "
-                             f"the angles' shape {q.shape}")
-        from scipy.interpolate import BPoly
-
-        object.__setattr__(self, "qd", qd)
-        object.__setattr__(self, "qdd", qdd)
-        object.__setattr__(self, "_curve", [BPoly.from_derivatives(
-            t, np.stack([q[:, j], qd[:, j], qdd[:, j]], axis=1)) for j in range(q.shape[1])])
+        for name, value in (("t", t), ("q", q), ("qd", qd), ("qdd", qdd)):
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "_curve", _table_curve(t, q, qd, qdd))
 
     @property
     def duration(self) -> float:
@@ -273,8 +283,6 @@ class JointTable:
         return self.q[-1]
 
     def _evaluate(self, t: np.ndarray, order: int) -> np.ndarray:
-        if isinstance(self._curve, list):
-            return np.column_stack([curve(t, order) for curve in self._curve])
         return self._curve(t, order)
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

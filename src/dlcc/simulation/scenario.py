@@ -591,7 +591,7 @@ def _joint_table(table: Table, dof: int) -> JointTableSpec:
     if not path.is_absolute():
         path = Path(table.source).parent / path
     log = load_joint_log(path, dof, rates=True)
-    problem = check_table_density(log.t, log.q)  # CSV numbers are finite decimals
+    problem = check_table_density(log.t, log.q, log.qd, log.qdd)
     if problem is not None:
         raise table.error("file", name, f"the joint table in {path} {problem}")
     return JointTableSpec(file=str(path.resolve()), t=log.t, q=log.q, qd=log.qd, qdd=log.qdd)
