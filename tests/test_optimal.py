@@ -13,6 +13,8 @@ import json
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
@@ -20,17 +22,22 @@ from dlcc.analysis.optimal import (
     IPOPT_STATUS,
     OptimalResult,
     SolverSettings,
+    _unit_payload,
     holding_capacity,
     inverse_dynamics_capacity,
     optimal_capacity,
     optimal_status,
     solve,
+    torque_affine_in_mass,
 )
 from dlcc.cli import EXIT_BAD_INPUT, EXIT_NOT_SOLVED, main
+from dlcc.dynamics.robot import load_robot
+from dlcc.dynamics.symbolic import symbolic_dynamics
 from dlcc.errors import InputError
 from dlcc.outcomes import OptimalStatus, RunStatus
 from dlcc.simulation.runner import prepare, run
-from dlcc.simulation.scenario import load_scenario
+from dlcc.simulation.scenario import PayloadShape, load_scenario
+from dlcc.simulation.spec import payload_robot
 
 G = 9.81  # m/s^2, twolink's gravity along -y
 SHOOTING = SolverSettings(transcription="shooting")
@@ -65,6 +72,26 @@ def test_inverse_dynamics_capacity_is_the_largest_mass_pinocchio_allows(prepared
     assert worst_excess(found.payload_kg) <= 1e-9
     assert worst_excess(found.payload_kg * (1 + 1e-6)) > 0.0
     assert found.joint == 1 and 0.0 < found.time_s < 2.0
+
+
+@settings(deadline=None, max_examples=25)
+@given(mass=st.floats(0.0, 20.0), com=st.lists(st.floats(-0.3, 0.3), min_size=3, max_size=3),
+       radius=st.floats(0.0, 0.2), seed=st.integers(0, 2**32 - 1))
+def test_the_torque_is_affine_in_the_mass_for_any_load_shape(mass, com, radius, seed):
+    """tau0 + m tau1 is Pinocchio's RNEA of the arm carrying m kg of that shape (a sphere
+    of the radius at the com), on random states of seed6r."""
+    scenario = load_scenario("paper-ptp")  # its robot, seed6r
+    shape = PayloadShape(com=np.array(com), inertia_per_kg=0.4 * radius**2 * np.eye(3))
+    scenario = dataclasses.replace(scenario, payload=shape)
+    robot = load_robot("seed6r")
+    rng = np.random.default_rng(seed)
+    q, qd, qdd = (rng.uniform(-2.0, 2.0, (3, 6)) for _ in range(3))
+    tau0, tau1 = torque_affine_in_mass(symbolic_dynamics(robot.with_payload(0.0)),
+                                       _unit_payload(scenario), q, qd, qdd)
+    loaded = payload_robot(robot, shape, mass)
+    expected = np.array([loaded.inverse_dynamics(*state) for state in zip(q, qd, qdd,
+                                                                           strict=True)])
+    assert np.allclose(tau0 + mass * tau1, expected, rtol=1e-10, atol=1e-9)
 
 
 def test_holding_capacity_is_the_planar_arms_gravity_in_closed_form(prepared):

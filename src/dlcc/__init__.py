@@ -1,7 +1,8 @@
 """dlcc: feedback-linearization control of 6R arms and their dynamic load carrying capacity.
 
 Top-level API: `load_robot`, `load_scenario`, `simulate(scenario)`, `capacity(scenario)`,
-`controllers(scenario)` (the DLCC under each control law), `load_study` and `study(spec)`
+`controllers(scenario)` (the DLCC under each control law), `optimal_capacity(scenario)` (the
+optimal-control DLCC, CasADi + IPOPT), `load_study` and `study(spec)`
 (sweeps, Monte Carlo, sensitivity); the control laws are `dlcc.control.laws`; the gain sweep is
 `dlcc.analysis.tradeoff`. The names are resolved on first use, so `import dlcc`
 does not pay for Pinocchio, SciPy, MuJoCo, Dask or matplotlib until something needs them.
@@ -17,6 +18,7 @@ from dlcc.errors import InputError, UnreachableError
 if TYPE_CHECKING:
     from dlcc.analysis.capacity_search import capacity
     from dlcc.analysis.controllers import ControllersResult, controllers
+    from dlcc.analysis.optimal import OptimalResult, optimal_capacity
     from dlcc.analysis.study import StudyResult, study
     from dlcc.analysis.study_spec import load_study
     from dlcc.dynamics.robot import Robot, load_robot
@@ -26,13 +28,14 @@ if TYPE_CHECKING:
 _LAZY = {"capacity": "dlcc.analysis.capacity_search", "Robot": "dlcc.dynamics.robot",
          "controllers": "dlcc.analysis.controllers",
          "ControllersResult": "dlcc.analysis.controllers",
+         "optimal_capacity": "dlcc.analysis.optimal", "OptimalResult": "dlcc.analysis.optimal",
          "load_robot": "dlcc.dynamics.robot",
          "simulate": "dlcc.simulation.runner", "load_scenario": "dlcc.simulation.scenario",
          "study": "dlcc.analysis.study", "StudyResult": "dlcc.analysis.study",
          "load_study": "dlcc.analysis.study_spec"}
 
-__all__ = ["ControllersResult", "InputError", "Robot", "StudyResult", "UnreachableError",
-           "capacity", "controllers",
+__all__ = ["ControllersResult", "InputError", "OptimalResult", "Robot", "StudyResult",
+           "UnreachableError", "capacity", "controllers", "optimal_capacity",
            "load_robot", "load_scenario", "load_study", "simulate", "study"]
 __version__ = "0.1.0"
 
