@@ -348,6 +348,34 @@ def test_the_optimal_motion_is_a_scenario_trajectory(result, tmp_path):
     assert simulated.metrics.max_error_m == pytest.approx(result.replay.max_error_m, rel=1e-9)
 
 
+def test_the_masses_a_motion_fits_end_where_pinocchio_reaches_a_bound(result, tmp_path):
+    """Along the optimal motion (as a table scenario) the interval of masses whose RNEA stays
+    inside the bounds ends exactly where Pinocchio's RNEA reaches one; its top is within a
+    few per cent of the optimum (the table is checked at every 1 ms, the optimum at nodes)."""
+    result.save(tmp_path / "out", plots=False)
+    (tmp_path / "along.toml").write_text(
+        'name = "along-optimum"\nrobot = "twolink"\nduration = 2.5\n'
+        '[controller]\nnatural_frequency = 15.0\n'
+        '[trajectory]\ntype = "table"\nfile = "out/optimal.csv"\n')
+    along = prepare(load_scenario(tmp_path / "along.toml"))
+    found = inverse_dynamics_capacity(along)
+    low, high = found.feasible_from_kg, found.feasible_to_kg
+    assert 0.0 <= low < high and abs(high / result.payload_kg - 1.0) < 0.05
+    assert found.payload_kg == (high if low == 0.0 else None)
+    reference = along.reference
+    bounds = along.limits.bounds(reference.qd)
+
+    def worst_excess(mass: float) -> float:
+        arm = along.robot.with_payload(mass)
+        tau = np.array([arm.inverse_dynamics(*state) for state in zip(
+            reference.q, reference.qd, reference.qdd, strict=True)])
+        return float(np.max(np.maximum(tau - bounds[1], bounds[0] - tau)))
+
+    assert worst_excess(high) <= 1e-9 and worst_excess(high * (1 + 1e-6)) > 0.0
+    if low > 0.0:
+        assert worst_excess(low) <= 1e-9 and worst_excess(low * (1 - 1e-6)) > 0.0
+
+
 def test_cli_prints_the_convergence_and_writes_the_folder(tmp_path, capsys):
     out = tmp_path / "optimal"
     assert main(["optimal-capacity", "twolink-ptp", "--intervals", "6", "--refinements", "1",

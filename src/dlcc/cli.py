@@ -557,7 +557,10 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
 def _capacity_text(capacity, timed: bool = True) -> str:
     """An inverse-dynamics or holding capacity as text: kg and where (and when) it binds."""
     if capacity.payload_kg is None:
-        return "none (beyond the bounds even unloaded)"
+        if capacity.feasible_from_kg is None:
+            return "none (beyond the bounds at every payload)"
+        return (f"none (beyond the bounds unloaded; inside them from "
+                f"{capacity.feasible_from_kg:.4g} to {capacity.feasible_to_kg:.4g} kg)")
     if capacity.joint is None:
         return "unbounded"
     when = f" at {capacity.time_s:.4g} s" if timed else ""

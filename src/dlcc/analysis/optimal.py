@@ -98,11 +98,15 @@ def optimal_status(return_status: str) -> OptimalStatus:
 @dataclass(frozen=True)
 class InverseDynamicsCapacity:
     """The largest payload (kg) whose inverse-dynamics torque along a fixed motion stays inside
-    the motor bounds at every sample, and where it binds; None where even 0 kg does not."""
+    the motor bounds at every sample (every lighter one does too), and where it binds; None
+    where even 0 kg does not. feasible_from_kg to feasible_to_kg: the masses that do (None:
+    no mass does)."""
 
     payload_kg: float | None
     joint: int | None  # the binding joint, 1-based
     time_s: float | None  # when it binds
+    feasible_from_kg: float | None = None
+    feasible_to_kg: float | None = None
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -110,7 +114,8 @@ class InverseDynamicsCapacity:
     @classmethod
     def from_dict(cls, data: dict) -> InverseDynamicsCapacity:
         return cls(payload_kg=json_float(data["payload_kg"]), joint=data["joint"],
-                   time_s=data["time_s"])
+                   time_s=data["time_s"], feasible_from_kg=json_float(data["feasible_from_kg"]),
+                   feasible_to_kg=json_float(data["feasible_to_kg"]))
 
 
 def torque_affine_in_mass(dynamics: SymbolicDynamics, unit: np.ndarray, q: np.ndarray,
@@ -146,20 +151,26 @@ def holding_capacity(prepared: Prepared, pose: np.ndarray) -> InverseDynamicsCap
 def motion_capacity(prepared: Prepared, t: np.ndarray, q: np.ndarray, qd: np.ndarray,
                     qdd: np.ndarray) -> InverseDynamicsCapacity:
     """The largest payload (kg) of the scenario's load shape whose RNEA torque along samples
-    (t (K,) s; q, qd, qdd (K, dof)) stays inside the motor bounds at every one."""
+    (t (K,) s; q, qd, qdd (K, dof)) stays inside the motor bounds at every one, with the
+    interval of masses that do (a motion can demand a load: the optimum of one does)."""
     dynamics = symbolic_dynamics(prepared.robot.with_payload(0.0))
     tau0, tau1 = torque_affine_in_mass(dynamics, _unit_payload(prepared.scenario), q, qd, qdd)
     lo, hi = prepared.limits.bounds(qd)
-    if np.any(tau0 > hi) or np.any(tau0 < lo):
-        return InverseDynamicsCapacity(None, None, None)
     with np.errstate(divide="ignore", invalid="ignore"):
         largest = np.where(tau1 > 0, (hi - tau0) / tau1,
-                           np.where(tau1 < 0, (lo - tau0) / tau1, np.inf))
+                           np.where(tau1 < 0, (lo - tau0) / tau1,
+                                    np.where((tau0 <= hi) & (tau0 >= lo), np.inf, -np.inf)))
+        smallest = np.where(tau1 > 0, (lo - tau0) / tau1,
+                            np.where(tau1 < 0, (hi - tau0) / tau1, -np.inf))
+    low, high = max(0.0, float(np.max(smallest))), float(np.min(largest))
+    feasible = (low, high) if low <= high else (None, None)
+    if np.any(tau0 > hi) or np.any(tau0 < lo):
+        return InverseDynamicsCapacity(None, None, None, *feasible)
     sample, joint = divmod(int(np.argmin(largest)), largest.shape[1])
     value = float(largest[sample, joint])
     if not math.isfinite(value):
-        return InverseDynamicsCapacity(math.inf, None, None)
-    return InverseDynamicsCapacity(value, joint + 1, float(t[sample]))
+        return InverseDynamicsCapacity(math.inf, None, None, *feasible)
+    return InverseDynamicsCapacity(value, joint + 1, float(t[sample]), *feasible)
 
 
 def _unit_payload(scenario: Scenario) -> np.ndarray:
