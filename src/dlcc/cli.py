@@ -711,7 +711,7 @@ def build_parser() -> argparse.ArgumentParser:
         "any motion carries between the scenario's end poses in its time")
     optimal.add_argument("scenario")
     optimal.add_argument("--intervals", type=int, default=DEFAULT_INTERVALS,
-                         help=f"shooting intervals N of the first solve (default "
+                         help=f"intervals N of the first solve (default "
                          f"{DEFAULT_INTERVALS}); then 2N, 4N")
     optimal.add_argument("--refinements", type=int, default=DEFAULT_REFINEMENTS,
                          help=f"solves after the first, each doubling N (default "
