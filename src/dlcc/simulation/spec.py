@@ -24,7 +24,7 @@ from dlcc.control.laws import (
     SlidingMode,
 )
 from dlcc.control.motors import MotorLimits
-from dlcc.control.trajectory import CartesianCircle, PointToPoint
+from dlcc.control.trajectory import CartesianCircle, JointTable, PointToPoint
 from dlcc.dynamics.robot import Robot
 from dlcc.simulation.scenario import (
     DEFAULT_SWITCHING_SHARE,
@@ -72,7 +72,7 @@ class ClosedLoopSpec:
     limits: MotorLimits
     law: ControlLaw
     reference: Reference  # sampled on the simulation grid
-    trajectory: PointToPoint | CartesianCircle  # the same, continuous (adaptive integration)
+    trajectory: PointToPoint | CartesianCircle | JointTable  # the same, continuous
     integration: Integration
     sensors: Sensors
     q0: np.ndarray  # rad
@@ -133,7 +133,8 @@ def _lambda(lam: np.ndarray | None, kp: np.ndarray) -> np.ndarray:
 
 def make_spec(plant_model: Robot, limits: MotorLimits, law: ControlLaw, reference: Reference,
               q0: np.ndarray, qd0: np.ndarray | None = None, *,
-              trajectory: PointToPoint | CartesianCircle | None = None, control_every: int = 1,
+              trajectory: PointToPoint | CartesianCircle | JointTable | None = None,
+              control_every: int = 1,
               delay_samples: int = 0, speed_limit: np.ndarray | float = np.inf,
               sensors: Sensors | None = None, integrator: str = "rk4",
               plant: PlantSpec | None = None) -> ClosedLoopSpec:
