@@ -164,22 +164,31 @@ JointSX joint(const std::string& kind, const double* axis) {
 }
 
 // The arm on casadi::SX with the symbolic payload p added to the payload joint's body.
-ModelSX symbolic_model(ModelNumbers& numbers, const SX& p) {
+// The joints of the model, in order, each in its parent at its placement (tidied first);
+// returns their ids.
+std::vector<pinocchio::JointIndex> add_joints(ModelSX& model, ModelNumbers& numbers) {
   tidy(numbers.placements, numbers.tidy_threshold);
-  tidy(numbers.tool_placement, numbers.tidy_threshold);
-  ModelSX model;
-  const size_t joints = numbers.kinds.size();
-  for (size_t i = 0; i < joints; ++i) {
+  std::vector<pinocchio::JointIndex> ids;
+  for (size_t i = 0; i < numbers.kinds.size(); ++i) {
     const int64_t parent = numbers.parents[i];
     if (parent < 0 || parent > static_cast<int64_t>(i))
       throw std::invalid_argument("joint " + std::to_string(i + 1) + ": parent " +
                                   std::to_string(parent) + " is not an earlier joint");
-    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(parent),
-                                   joint(numbers.kinds[i], &numbers.axes[3 * i]),
-                                   placement(&numbers.placements[kPlacement * i]),
-                                   "joint" + std::to_string(i + 1));
-    model.inertias[id] = inertia(&numbers.inertias[kInertia * i]);
+    ids.push_back(model.addJoint(static_cast<pinocchio::JointIndex>(parent),
+                                 joint(numbers.kinds[i], &numbers.axes[3 * i]),
+                                 placement(&numbers.placements[kPlacement * i]),
+                                 "joint" + std::to_string(i + 1)));
   }
+  return ids;
+}
+
+ModelSX symbolic_model(ModelNumbers& numbers, const SX& p) {
+  tidy(numbers.tool_placement, numbers.tidy_threshold);
+  ModelSX model;
+  const auto ids = add_joints(model, numbers);
+  const size_t joints = ids.size();
+  for (size_t i = 0; i < joints; ++i)
+    model.inertias[ids[i]] = inertia(&numbers.inertias[kInertia * i]);
   if (static_cast<size_t>(model.nv) != numbers.armature.size())
     throw std::invalid_argument("armature: expected " + std::to_string(model.nv) + " values");
   model.armature = Eigen::Map<const Eigen::VectorXd>(numbers.armature.data(), model.nv)
@@ -245,21 +254,13 @@ Serialized build(ModelNumbers& numbers) {
 // (joints, placements, gravity) is fixed, so one build serves every payload and every mass,
 // centre of mass, inertia and rotor inertia of the same arm.
 ModelSX parametric_model(ModelNumbers& numbers, const SX& theta) {
-  tidy(numbers.placements, numbers.tidy_threshold);
   ModelSX model;
-  const size_t joints = numbers.kinds.size();
+  const auto ids = add_joints(model, numbers);
+  const size_t joints = ids.size();
   for (size_t i = 0; i < joints; ++i) {
-    const int64_t parent = numbers.parents[i];
-    if (parent < 0 || parent > static_cast<int64_t>(i))
-      throw std::invalid_argument("joint " + std::to_string(i + 1) + ": parent " +
-                                  std::to_string(parent) + " is not an earlier joint");
-    const auto id = model.addJoint(static_cast<pinocchio::JointIndex>(parent),
-                                   joint(numbers.kinds[i], &numbers.axes[3 * i]),
-                                   placement(&numbers.placements[kPlacement * i]),
-                                   "joint" + std::to_string(i + 1));
     VectorSX body(kInertia);
     for (int k = 0; k < kInertia; ++k) body[k] = theta(kInertia * static_cast<casadi_int>(i) + k);
-    model.inertias[id] = pinocchio::InertiaTpl<SX>(
+    model.inertias[ids[i]] = pinocchio::InertiaTpl<SX>(
       body[0], body.segment<3>(1), pinocchio::Symmetric3Tpl<SX>(body.segment<6>(4)));
   }
   model.armature = VectorSX(model.nv);

@@ -584,9 +584,7 @@ def _fixed_path(problem: _Problem, n: int, settings: SolverSettings, objective: 
             q = problem.q_start + np.outer(position, delta)
             qd = np.outer(rate, delta)
             qdd = np.outer(np.full_like(offsets, a_opt[k]), delta)
-            u = np.asarray(dynamics.rnea.map(len(offsets))(
-                q.T, qd.T, qdd.T, np.tile(load[:, None], (1, len(offsets))))).T
-            return q, qd, qdd, u
+            return q, qd, qdd, _torques(dynamics, q, qd, qdd, load)
 
         u_opt = np.column_stack([sampler(k, np.zeros(1))[3][0] for k in range(n)])
         return x_opt, u_opt, sampler, lambda: 0.0  # s(t) is exact: no integration error
@@ -646,15 +644,21 @@ def _free_collocation(problem: _Problem, n: int, settings: SolverSettings, objec
                 offsets**2 / 2, a_opt[:, k])
             qd = x_opt[dof:, k] + np.outer(offsets, a_opt[:, k])
             qdd = np.tile(a_opt[:, k], (len(offsets), 1))
-            u = np.asarray(dynamics.rnea.map(len(offsets))(
-                q.T, qd.T, qdd.T, np.tile(load[:, None], (1, len(offsets))))).T
-            return q, qd, qdd, u
+            return q, qd, qdd, _torques(dynamics, q, qd, qdd, load)
 
         u_opt = np.column_stack([sampler(k, np.zeros(1))[3][0] for k in range(n)])
         return x_opt, u_opt, sampler, lambda: 0.0  # q(t) is exact: no integration error
 
     return _finish(opti, problem, n, 0, objective, "free", mass, duration, extract,
                    payload_kg, "collocation")
+
+
+def _torques(dynamics, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+             load: np.ndarray) -> np.ndarray:
+    """The RNEA torques (N m) of (K, dof) samples of the motion with the load's parameters."""
+    samples = len(q)
+    return np.asarray(dynamics.rnea.map(samples)(
+        q.T, qd.T, qdd.T, np.tile(load[:, None], (1, samples)))).T
 
 
 def _finish(opti: casadi.Opti, problem: _Problem, n: int, rk4_steps: int, objective: str,
