@@ -460,7 +460,7 @@ def _free_path(problem: _Problem, n: int, settings: SolverSettings, objective: s
                payload_kg, duration_s: float, motion: float,
                initial_payload_kg: float) -> OptimalSolution:
     dof = problem.dynamics.dof
-    q_min, q_max, qd_max, stall, slope = _limits_of(problem)
+    *_, stall, slope = _limits_of(problem)
     opti = casadi.Opti()
     mass, duration = _decision_variables(opti, objective, payload_kg, duration_s,
                                          initial_payload_kg)
@@ -478,17 +478,10 @@ def _free_path(problem: _Problem, n: int, settings: SolverSettings, objective: s
     for speed in (x[dof:, :-1], x[dof:, 1:]):  # the bound at both ends of every interval
         opti.subject_to(casadi.vec(u - stall_n + slope_n * speed) <= 0)
         opti.subject_to(casadi.vec(-stall_n - slope_n * speed - u) <= 0)
-    opti.subject_to(opti.bounded(np.tile(q_min[:, None], (1, n + 1)), x[:dof, :],
-                                 np.tile(q_max[:, None], (1, n + 1))))
-    opti.subject_to(opti.bounded(np.tile(-qd_max[:, None], (1, n + 1)), x[dof:, :],
-                                 np.tile(qd_max[:, None], (1, n + 1))))
-    _holding(opti, problem, p, stall)
-    # warm start: the scenario's motion (time-scaled to the duration asked for)
-    trajectory = problem.prepared.trajectory
-    nodes = np.linspace(0.0, duration_s, n + 1)
-    scale = motion / duration_s
-    q0, qd0, _ = trajectory.sample(nodes * scale)
-    opti.set_initial(x, np.vstack([q0.T, qd0.T * scale]))
+    # limits, holding at the ends, and the warm start: the scenario's motion (time-scaled to
+    # the duration asked for)
+    trajectory, nodes, scale, qd0 = _limits_and_start(opti, problem, x, p, stall, n,
+                                                       duration_s, motion)
     middle = (nodes[:-1] + nodes[1:]) / 2
     qm, qdm, qddm = trajectory.sample(middle * scale)
     guess = problem.dynamics.rnea.map(n)(
@@ -600,7 +593,7 @@ def _free_collocation(problem: _Problem, n: int, settings: SolverSettings, objec
     each interval (so q is exactly piecewise quadratic), the torque by the symbolic RNEA at
     both ends of every interval."""
     dynamics, dof = problem.dynamics, problem.dynamics.dof
-    q_min, q_max, qd_max, stall, slope = _limits_of(problem)
+    *_, stall, slope = _limits_of(problem)
     opti = casadi.Opti()
     mass, duration = _decision_variables(opti, objective, payload_kg, duration_s,
                                          initial_payload_kg)
@@ -620,16 +613,7 @@ def _free_collocation(problem: _Problem, n: int, settings: SolverSettings, objec
         tau = rnea(q[:, k], v[:, k], acceleration, casadi.repmat(p, 1, n))
         opti.subject_to(casadi.vec(tau - stall_n + slope_n * v[:, k]) <= 0)
         opti.subject_to(casadi.vec(-stall_n - slope_n * v[:, k] - tau) <= 0)
-    opti.subject_to(opti.bounded(np.tile(q_min[:, None], (1, n + 1)), q,
-                                 np.tile(q_max[:, None], (1, n + 1))))
-    opti.subject_to(opti.bounded(np.tile(-qd_max[:, None], (1, n + 1)), v,
-                                 np.tile(qd_max[:, None], (1, n + 1))))
-    _holding(opti, problem, p, stall)
-    trajectory = problem.prepared.trajectory
-    nodes = np.linspace(0.0, duration_s, n + 1)
-    scale = motion / duration_s
-    q0, qd0, _ = trajectory.sample(nodes * scale)
-    opti.set_initial(x, np.vstack([q0.T, qd0.T * scale]))
+    _, _, scale, qd0 = _limits_and_start(opti, problem, x, p, stall, n, duration_s, motion)
     opti.set_initial(acceleration, np.diff(qd0.T * scale, axis=1) / (duration_s / n))
     _ipopt(opti, settings)
 
@@ -651,6 +635,26 @@ def _free_collocation(problem: _Problem, n: int, settings: SolverSettings, objec
 
     return _finish(opti, problem, n, 0, objective, "free", mass, duration, extract,
                    payload_kg, "collocation")
+
+
+def _limits_and_start(opti, problem: _Problem, x, p, stall, n: int, duration_s: float,
+                      motion: float):
+    """Joint position and speed limits at the n + 1 nodes of the state x = (q, qd), the
+    holding constraints, and x started on the scenario's motion time-scaled to duration_s;
+    returns (trajectory, nodes, scale, qd0) for the rest of the warm start."""
+    dof = problem.prepared.robot.dof
+    q_min, q_max, qd_max, _, _ = _limits_of(problem)
+    opti.subject_to(opti.bounded(np.tile(q_min[:, None], (1, n + 1)), x[:dof, :],
+                                 np.tile(q_max[:, None], (1, n + 1))))
+    opti.subject_to(opti.bounded(np.tile(-qd_max[:, None], (1, n + 1)), x[dof:, :],
+                                 np.tile(qd_max[:, None], (1, n + 1))))
+    _holding(opti, problem, p, stall)
+    trajectory = problem.prepared.trajectory
+    nodes = np.linspace(0.0, duration_s, n + 1)
+    scale = motion / duration_s
+    q0, qd0, _ = trajectory.sample(nodes * scale)
+    opti.set_initial(x, np.vstack([q0.T, qd0.T * scale]))
+    return trajectory, nodes, scale, qd0
 
 
 def _torques(dynamics, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
