@@ -127,14 +127,29 @@ def _draw(args: argparse.Namespace, folder: Path, figures) -> None:
         draw_figures(folder, figures)
 
 
-def _scenario_and_folder(args: argparse.Namespace):
-    """The validated scenario and its checked output folder (before any long run)."""
-    from dlcc.io.output import check_output_folder, result_folder_name
+def _scenario_and_folder(args: argparse.Namespace, suffix: str = ""):
+    """The validated scenario and its checked output folder (before any long run): --out,
+    or dlcc-out/<scenario name><suffix>; refused if it is or holds one of the files read."""
+    from dlcc.io.output import result_folder_name
 
     scenario = _scenario(args)
-    out = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(scenario.name)
-    check_output_folder(out)
+    out = (Path(args.out) if args.out else
+           Path("dlcc-out") / result_folder_name(scenario.name + suffix))
+    _check_out(out, _scenario_inputs(scenario))
     return scenario, out
+
+
+def _scenario_inputs(scenario) -> tuple[Path, ...]:
+    from dlcc.simulation.scenario import scenario_files
+
+    return scenario_files(scenario)
+
+
+def _check_out(out: Path, inputs) -> None:
+    """Every command's output folder check: a folder dlcc may replace, none of its inputs."""
+    from dlcc.io.output import check_output_folder
+
+    check_output_folder(out, inputs=inputs)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -321,13 +336,14 @@ def _print_study(result, folder: Path) -> None:
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from dlcc.analysis.study import run_study
-    from dlcc.analysis.study_spec import load_study
+    from dlcc.analysis.study_spec import load_study, study_files
     from dlcc.io.output import result_folder_name
     from dlcc.outcomes import StudyStatus
 
     _check_workers(args)
     spec = load_study(args.study)
     folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(spec.name)
+    _check_out(folder, study_files(spec))
     progress = _Progress(f"study {spec.name}",
                          unit="search" if spec.kind == "motor-sizing" else "point")
     try:
@@ -350,12 +366,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, compute) -> int:
     """Run compute(scenario, progress) on the command's scenario, save the result into
     --out (default dlcc-out/<scenario>-<suffix>, checked first) and print its findings."""
-    from dlcc.io.output import check_output_folder, result_folder_name
-
-    scenario = _scenario(args)
-    folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(
-        f"{scenario.name}-{suffix}")
-    check_output_folder(folder)
+    scenario, folder = _scenario_and_folder(args, f"-{suffix}")
     progress = _Progress(f"{label} {args.scenario}", unit=unit)
     try:
         result = compute(scenario, progress)
@@ -393,9 +404,13 @@ def _cmd_motor_sizing(args: argparse.Namespace) -> int:
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     from dlcc.dynamics.robot import load_robot
+    from dlcc.io.output import check_output_file
+    from dlcc.model.description import robot_files
     from dlcc.simulation.mjcf import export_mjcf, write_mjcf
 
-    export = export_mjcf(load_robot(args.robot, payload_kg=args.payload_kg))
+    robot = load_robot(args.robot, payload_kg=args.payload_kg)
+    check_output_file(Path(args.out), inputs=robot_files(args.robot))
+    export = export_mjcf(robot)
     path = write_mjcf(export, args.out)
     print(f"wrote {path}")
     for note in export.notes:
@@ -425,10 +440,10 @@ def _print_comparison(summary: dict) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from dlcc.analysis.compare import compare_run
-    from dlcc.io.output import check_output_folder, comparison_figures, write_comparison
+    from dlcc.io.output import comparison_figures, write_comparison
 
     out = Path(args.out or Path(args.run_dir) / "compare")
-    check_output_folder(out)
+    _check_out(out, (args.run_dir, args.measured))
     comparison = compare_run(args.run_dir, args.measured)
     write_comparison(comparison, out, plots=False)
     print(f"{args.measured} against the simulation in {args.run_dir}:")
@@ -510,12 +525,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_controllers(args: argparse.Namespace) -> int:
     from dlcc.analysis.controllers import controllers
-    from dlcc.io.output import (
-        check_output_folder,
-        controllers_figures,
-        result_folder_name,
-        write_controllers,
-    )
+    from dlcc.io.output import controllers_figures, write_controllers
     from dlcc.simulation.scenario import CONTROL_LAWS
 
     _check_workers(args)
@@ -524,10 +534,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         if law not in CONTROL_LAWS:
             raise InputError("command line", "--laws", law,
                              f"each must be one of {', '.join(CONTROL_LAWS)}")
-    scenario = _scenario(args)
-    folder = (Path(args.out) if args.out else
-              Path("dlcc-out") / result_folder_name(f"{scenario.name}-controllers"))
-    check_output_folder(folder)
+    scenario, folder = _scenario_and_folder(args, "-controllers")
     progress = _Progress(f"controllers {args.scenario}", unit="law")
     try:
         result = controllers(scenario, laws, workers=args.workers, scheduler=args.scheduler,

@@ -13,6 +13,7 @@ import math
 import os
 import re
 import stat
+import sys
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -26,6 +27,7 @@ MAX_TOML_BYTES = 1 << 20  # 1 MiB: a robot or scenario file is a few KiB
 MAX_JSON_BYTES = 16 << 20  # a run's summary.json
 MAX_URDF_BYTES = 16 << 20
 MAX_CSV_BYTES = 256 << 20  # a measured joint log: about 3 million rows
+MAX_TOML_DEPTH = 32  # nesting of tables and arrays: dlcc's files need 5 or so
 
 # A plain decimal: ASCII digits, optional sign, point and exponent (no "_", no "nan"/"inf",
 # no non-ASCII digits or spaces, which Python's float() would all accept).
@@ -77,14 +79,48 @@ def read_text(path: str | Path, max_bytes: int) -> str:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file, turning syntax errors into an InputError."""
-    text = read_text(path, MAX_TOML_BYTES)
+    """Parse a TOML file, turning syntax errors into an InputError (see parse_toml)."""
+    return parse_toml(read_text(path, MAX_TOML_BYTES), path)
+
+
+def parse_toml(text: str, source: str | Path) -> dict[str, Any]:
+    """A TOML document, bounded as dlcc's files need: tables and arrays at most
+    MAX_TOML_DEPTH deep, integers within 64 bits (TOML's range), or an InputError."""
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, "<file>", str(path), f"not valid TOML ({exc})") from None
+        raise InputError(source, "<file>", str(source), f"not valid TOML ({exc})") from None
     except RecursionError:
-        raise InputError(path, "<file>", str(path), "arrays or tables nested too deeply") from None
+        raise _too_deep(source, "<file>") from None
+    except ValueError as exc:  # an integer of thousands of digits (Python's int limit)
+        raise InputError(source, "<file>", str(source), f"not valid TOML ({exc}); integers "
+                         "must fit in 64 bits") from None
+    check_toml_tree(data, source)
+    return data
+
+
+def _too_deep(source: str | Path, field: str) -> InputError:
+    return InputError(source, field, "...", f"tables or arrays nested more than "
+                      f"{MAX_TOML_DEPTH} levels deep")
+
+
+def check_toml_tree(data: Any, source: str | Path) -> None:
+    """Refuse nesting deeper than MAX_TOML_DEPTH and integers beyond 64 bits (walked without
+    recursion, so a 10,000-level document is refused, not a RecursionError)."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        value, where, depth = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            raise _too_deep(source, where[:200] or "<root>")
+        if isinstance(value, dict):
+            stack += [(v, f"{where}.{k}" if where else str(k), depth + 1)
+                      for k, v in value.items()]
+        elif isinstance(value, list):
+            stack += [(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value)]
+        elif isinstance(value, int) and not isinstance(value, bool) \
+                and not -(2**63) <= value < 2**63:
+            raise InputError(source, where or "<root>", f"an integer of {len(str(abs(value)))}"
+                             " digits", "integers must fit in 64 bits (TOML's range)")
 
 
 def parse_decimal(source: str | Path, field: str, text: str) -> float:
@@ -228,6 +264,42 @@ def check_number(
     return value
 
 
+def check_interval(source: str | Path, low_field: str, low: Any, high_field: str,
+                   high: Any) -> tuple[float, float]:
+    """(low, high) as finite floats with low < high and a finite width high - low (so a
+    search or a draw over it never overflows), or an InputError naming the bad end."""
+    low = check_number(str(source), low_field, low)
+    high = check_number(str(source), high_field, high)
+    if not high > low:
+        raise InputError(source, high_field, high,
+                         f"must be > {low_field.rsplit('.', 1)[-1]} = {low}")
+    if not math.isfinite(high - low):
+        raise InputError(source, high_field, high, f"the width {high_field} - {low_field} "
+                         f"overflows (low {low:g}); at most {sys.float_info.max:g} wide")
+    return low, high
+
+
+MAX_BISECTION_STEPS = 200  # halvings of a search interval: float64 resolves about 60
+
+
+def check_tolerance(source: str | Path, field: str, tolerance: Any, low: float,
+                    high: float) -> float:
+    """A bisection tolerance (> 0, finite) that the float spacing of [low, high] resolves:
+    at least 4 units in the last place of its larger end, so every midpoint is a new number
+    and the search ends after at most log2((high - low) / tolerance) halvings."""
+    tolerance = check_number(str(source), field, tolerance, exclusive_minimum=0.0)
+    smallest = 4.0 * math.ulp(max(abs(low), abs(high)))
+    if tolerance < smallest:
+        raise InputError(source, field, tolerance, f"below the float spacing of the interval "
+                         f"[{low:g}, {high:g}]; must be >= {smallest:.3g}")
+    return tolerance
+
+
+def bisection_steps(low: float, high: float, tolerance: float) -> int:
+    """The most halvings a bisection of [low, high] to tolerance can take (its loop bound)."""
+    return min(MAX_BISECTION_STEPS, 2 + max(1, math.ceil(math.log2((high - low) / tolerance))))
+
+
 def _shape_error(source: str, field: str, value: Any, shape: tuple[int, ...]) -> InputError:
     wanted = " x ".join("N" if s == -1 else str(s) for s in shape)
     return InputError(source, field, value, f"must have {wanted} numbers")
@@ -300,6 +372,8 @@ def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
                     raise InputError(source, where, path, f"has no row {part} (it has {size})")
                 container = container[part]
             else:
+                if isinstance(container, list):
+                    raise _needs_row(source, parts[:depth], path)
                 if not isinstance(container, dict):
                     raise InputError(source, where, container, "is not a table")
                 container = container.setdefault(part, {})
@@ -307,6 +381,8 @@ def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
                 raise InputError(source, where, container,
                                  f"is not a table, so it has no key '{parts[depth + 1]}'")
         last = parts[-1]
+        if isinstance(container, list) and not isinstance(last, int):
+            raise _needs_row(source, parts[:-1], path)
         if isinstance(last, int):
             if not isinstance(container, list) or not 0 <= last < len(container):
                 raise InputError(source, _show_path(parts), path, "names no existing element")
@@ -316,6 +392,13 @@ def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
         else:
             container[last] = value
     return data
+
+
+def _needs_row(source: str | Path, parts: list[str | int], path: str) -> InputError:
+    """A path that goes into an array without naming a row (links.mass for links[0].mass)."""
+    where = _show_path(parts)
+    return InputError(source, where, path, f"is an array; name a row by its index, e.g. "
+                      f"{where}[0]{path[path.find(where) + len(where):] if where in path else ''}")
 
 
 def _show_path(parts: list[str | int]) -> str:

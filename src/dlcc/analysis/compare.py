@@ -50,18 +50,20 @@ class JointLog:
     __eq__ = fields_equal
 
 
-def load_joint_log(path: str | Path, dof: int = 6) -> JointLog:
+def load_joint_log(path: str | Path, dof: int = 6, exact: bool = False) -> JointLog:
     """Read a measured (or simulated) joint-angle CSV of a dof-joint arm; errors name the line
-    and column."""
+    and column. With `exact` (a run's own time series) a column of a joint beyond dof is
+    refused: the log is of another arm."""
     path = Path(path)
     rows = csv.reader(io.StringIO(read_text(path, MAX_CSV_BYTES), newline=""))
     try:
-        return _parse_joint_log(path, rows, joint_columns(dof))
+        return _parse_joint_log(path, rows, joint_columns(dof), exact)
     except csv.Error as exc:
         raise InputError(path, f"line {rows.line_num}", "", f"not valid CSV ({exc})") from None
 
 
-def _parse_joint_log(path: Path, rows, joints: tuple[str, ...]) -> JointLog:
+def _parse_joint_log(path: Path, rows, joints: tuple[str, ...], exact: bool = False
+                     ) -> JointLog:
     header = next(rows, None)
     if header is None:
         raise InputError(path, "line 1", "", "empty file: needs a header line naming "
@@ -72,6 +74,11 @@ def _parse_joint_log(path: Path, rows, joints: tuple[str, ...]) -> JointLog:
         raise InputError(path, "line 1 (header)", ",".join(header),
                          f"missing column {missing[0]} (needs {TIME_COLUMN}, "
                          f"{', '.join(joints)})")
+    beyond = f"q{len(joints) + 1}_rad"
+    if exact and beyond in header:
+        raise InputError(path, "line 1 (header)", beyond, f"a column of joint "
+                         f"{len(joints) + 1}, but the run's robot has {len(joints)} joints: "
+                         "the time series is of another arm than its summary names")
     wanted = [header.index(c) for c in (TIME_COLUMN, *joints)]
     values = []
     for row in rows:
@@ -193,7 +200,7 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     summary_path = run_dir / "summary.json"
     try:
         run_summary = json.loads(read_text(summary_path, MAX_JSON_BYTES))
-    except (json.JSONDecodeError, RecursionError) as exc:
+    except (ValueError, RecursionError) as exc:  # ValueError: also an int of 5000 digits
         raise InputError(summary_path, "<file>", str(summary_path),
                          f"not valid JSON ({exc})") from None
     if not isinstance(run_summary, dict):
@@ -223,7 +230,7 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
             raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None
         raise InputError(summary_path, "robot", run_summary["robot"],
                          f"cannot be loaded: {exc}") from None
-    simulated = load_joint_log(run_dir / "timeseries.csv", robot.dof)
+    simulated = load_joint_log(run_dir / "timeseries.csv", robot.dof, exact=True)
     measured = load_joint_log(measured_path, robot.dof)
     comparison = compare_logs(robot, simulated, measured, target)
     comparison.summary.update({"run_dir": str(run_dir), "measured": str(measured_path),

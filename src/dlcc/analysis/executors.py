@@ -19,7 +19,9 @@ import os
 import re
 import signal
 import socket
+import sys
 import threading
+import time
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
@@ -98,9 +100,42 @@ def _futures_as_completed(futures: list) -> Iterator[tuple[int, Any]]:
             future.cancel()
 
 
-def _ignore_interrupts() -> None:
-    """Workers leave Ctrl-C to the parent, which stops the search and keeps what finished."""
+WATCHDOG_PERIOD_S = 0.5  # how often a worker checks that its parent still runs
+
+
+def _worker_start(parent: int) -> None:
+    """A local worker's set-up: it leaves Ctrl-C to the parent (which stops the search and
+    keeps what finished) and dies with the parent, even when the parent is killed with
+    SIGKILL and cannot shut its pool down."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+def die_with_parent(parent: int) -> None:
+    """End this process when process `parent` ends: Linux's PR_SET_PDEATHSIG (SIGKILL from
+    the kernel at the parent's death), and everywhere a daemon thread that exits the process
+    once os.getppid() is no longer `parent` (the orphan was adopted by another process)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # the watchdog below still ends it
+    if os.getppid() != parent:  # the parent died before the request took effect
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(WATCHDOG_PERIOD_S)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="dlcc-parent-watchdog", daemon=True).start()
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 class ProcessExecutor:
@@ -114,7 +149,7 @@ class ProcessExecutor:
         context = multiprocessing.get_context(
             "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
         self.pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
-                                        initializer=_ignore_interrupts)
+                                        initializer=_worker_start, initargs=(os.getpid(),))
 
     def map(self, function: Callable, items: Iterable) -> list:
         return list(self.pool.map(function, items))

@@ -36,7 +36,7 @@ from dlcc.control.motors import MotorLimits
 from dlcc.errors import InputError, UnreachableError
 from dlcc.outcomes import ThresholdStatus
 from dlcc.records import json_float
-from dlcc.schema import check_number
+from dlcc.schema import bisection_steps, check_interval, check_number, check_tolerance
 from dlcc.simulation.constraints import Constraint
 from dlcc.simulation.runner import run
 from dlcc.simulation.scenario import Scenario, load_scenario
@@ -291,17 +291,18 @@ def threshold(scenario: Scenario | str, path: str | Sequence[str], low: float, h
         raise InputError("threshold", "path", [], "needs at least one dotted path")
     if spread not in SPREADS:
         raise InputError("threshold", "spread", spread, f"must be one of {', '.join(SPREADS)}")
-    low = check_number("threshold", "low", low)
-    high = check_number("threshold", "high", high, exclusive_minimum=low)
+    low, high = check_interval("threshold", "low", low, "high", high)
     payload_kg = check_number("threshold", "payload_kg", payload_kg, minimum=0.0)
-    tolerance = check_number("threshold", "tolerance", (high - low) / DEFAULT_STEPS
-                             if tolerance is None else tolerance, exclusive_minimum=0.0)
+    tolerance = check_tolerance("threshold", "tolerance", max(
+        (high - low) / DEFAULT_STEPS, 4.0 * math.ulp(max(abs(low), abs(high))))
+        if tolerance is None else tolerance, low, high)
     scan = int(check_number("threshold", "scan", scan, minimum=0, maximum=1000))
     nominal = nominal_values(scenario, paths)
     task = partial(_evaluate_number, scenario, paths, nominal, spread, payload_kg, constraints)
     pool = executor or SerialExecutor()
     points: dict[float, ThresholdPoint] = {}
-    estimate = 2 + scan + max(1, math.ceil(math.log2((high - low) / tolerance)))
+    steps = bisection_steps(low, high, tolerance)
+    estimate = scan + steps
 
     def compute(numbers: list[float]) -> None:
         todo = [n for n in dict.fromkeys(numbers) if n not in points]
@@ -316,9 +317,17 @@ def threshold(scenario: Scenario | str, path: str | Sequence[str], low: float, h
     if status is None:
         compute(first)
         status, found, below = _bracket(points, low, high, tolerance)
-    while status is None:
-        compute([0.5 * (below + found)])
+    for _ in range(steps):  # the tolerance resolves [low, high], so this many suffice
+        if status is not None:
+            break
+        middle = 0.5 * (below + found)
+        if not below < middle < found:  # the float spacing reached: the bracket is final
+            status = ThresholdStatus.FOUND
+            break
+        compute([middle])
         status, found, below = _bracket(points, low, high, tolerance)
+    if status is None:
+        status = ThresholdStatus.FOUND  # narrowed as far as the bound allows
     return ThresholdResult(
         scenario=scenario.name, paths=paths, spread=spread, nominal=nominal, low=low,
         high=high, tolerance=tolerance, payload_kg=payload_kg,
@@ -548,8 +557,8 @@ def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool =
     gain_factor = check_number("motor_sizing", "gain_factor", gain_factor,
                                exclusive_minimum=0.0)
     low = check_number("motor_sizing", "low", low, exclusive_minimum=0.0)
-    high = check_number("motor_sizing", "high", high, exclusive_minimum=low)
-    tolerance = check_number("motor_sizing", "tolerance", tolerance, exclusive_minimum=0.0)
+    low, high = check_interval("motor_sizing", "low", low, "high", high)
+    tolerance = check_tolerance("motor_sizing", "tolerance", tolerance, low, high)
     dof = len(nominal_values(scenario, [STALL])[0])
     search = partial(threshold, scenario, low=low, high=high, payload_kg=target_kg,
                      spread="factor", tolerance=tolerance)

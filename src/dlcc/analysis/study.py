@@ -30,6 +30,7 @@ from dlcc.analysis.study_spec import (
     StudySpec,
     load_study,
     monte_carlo_point,
+    study_files,
     study_points,
 )
 from dlcc.control.trajectory import PointToPoint
@@ -231,8 +232,13 @@ def _stats(values: np.ndarray) -> dict:
     if finite.size == 0:
         return {"count": 0}
     quantiles = np.quantile(finite, QUANTILES)
-    return {"count": int(finite.size), "mean": float(np.mean(finite)),
-            "std": float(np.std(finite, ddof=1)) if finite.size > 1 else 0.0,
+    # in units of the largest magnitude, so values near the float maximum (1e308) do not
+    # overflow the sums (a standard deviation beyond it is reported as inf)
+    scale = float(np.max(np.abs(finite))) or 1.0
+    with np.errstate(over="ignore"):
+        mean = float(np.mean(finite / scale) * scale)
+        std = float(np.std(finite / scale, ddof=1) * scale) if finite.size > 1 else 0.0
+    return {"count": int(finite.size), "mean": mean, "std": std,
             "min": float(np.min(finite)), "max": float(np.max(finite)),
             **{f"q{round(q * 100):02d}": float(v) for q, v in zip(QUANTILES, quantiles,
                                                                   strict=True)}}
@@ -369,6 +375,10 @@ def _motor_sizing(spec: StudySpec, workers: int, scheduler: str | None, executor
     if resume:
         raise InputError(spec.file, "type", spec.kind, "a motor-sizing study is one answer of "
                          "a few dozen simulations; run it again instead of --resume")
+    if out is not None:  # before the work: a folder dlcc may replace, none of the inputs
+        from dlcc.io.output import check_output_folder
+
+        check_output_folder(Path(out), inputs=study_files(spec))
     result = motor_sizing(spec.base_scenario(), workers=workers, scheduler=scheduler,
                           executor=executor, progress=progress, **spec.sizing)
     if out is not None:

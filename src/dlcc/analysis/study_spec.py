@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import difflib
 import itertools
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -40,13 +41,19 @@ from dlcc.schema import (
     Table,
     apply_overrides,
     bundled_descriptions,
+    check_interval,
     is_number,
     path_exists,
     read_toml,
     resolve_bundled,
     split_path,
 )
-from dlcc.simulation.scenario import ROBOT_PREFIX, load_scenario, resolve_scenario_path
+from dlcc.simulation.scenario import (
+    ROBOT_PREFIX,
+    load_scenario,
+    resolve_scenario_path,
+    scenario_files,
+)
 
 KINDS = ("grid", "monte-carlo", "sensitivity", "motor-sizing")
 COMPUTES = ("capacity", "simulation")  # a DLCC search per point, or one simulation's metrics
@@ -160,7 +167,7 @@ class StudySpec:
     def point_count(self) -> int:
         """The number of points the study computes (besides the nominal one)."""
         if self.kind == "grid":
-            return int(np.prod([len(p.values) for p in self.parameters]))
+            return math.prod(len(p.values) for p in self.parameters)  # exact, no overflow
         if self.kind == "monte-carlo":
             return self.samples
         if self.kind == "motor-sizing":
@@ -229,6 +236,13 @@ class StudyPoint:
     varied: str = ""  # sensitivity: which parameter is off nominal, and how ("low"/"high")
 
 
+def study_files(spec: StudySpec) -> tuple[Path, ...]:
+    """Every file a study depends on: the study file itself, its scenario and the robot's
+    files (TOML, or URDF and motors file), each once."""
+    own = () if spec.file == "<memory>" else (Path(spec.file),)
+    return tuple(dict.fromkeys(own + scenario_files(spec.base_scenario())))
+
+
 def bundled_studies() -> dict[str, str]:
     """Bundled study names with their one-line descriptions."""
     return bundled_descriptions("dlcc.studies")
@@ -282,8 +296,7 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
     spec = StudySpec(
         name=name, description=root.string("description", ""), kind=kind,
         compute=root.string("compute", "capacity", COMPUTES), scenario=scenario,
-        parameters=tuple(p for i, table in enumerate(root.subs("parameters"))
-                         for p in _parameters(table, i, kind, tables)),
+        parameters=_all_parameters(root, kind, tables),
         fixed=fixed,
         samples=mc.integer("samples", minimum=1, maximum=MAX_POINTS) if mc else 0,
         seed=mc.integer("seed", minimum=0) if mc else 0,
@@ -310,6 +323,23 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         raise root.error("parameters", twice, "two parameters have this name; give each a "
                          "distinct name")
     return spec
+
+
+def _all_parameters(root: Table, kind: str, tables: ParameterTables) -> tuple[Parameter, ...]:
+    """Every [[parameters]] entry, the grid's point count and the parameter count bounded as
+    they are read (a grid of 2^64 points is refused before anything is allocated for it)."""
+    parameters: list[Parameter] = []
+    points = 1
+    for i, table in enumerate(root.subs("parameters")):
+        for parameter in _parameters(table, i, kind, tables):
+            parameters.append(parameter)
+            points *= max(1, len(parameter.values))
+            if len(parameters) > MAX_PARAMETERS:
+                raise root.error("parameters", len(parameters), f"at most {MAX_PARAMETERS}")
+            if kind == "grid" and points > MAX_POINTS:
+                raise root.error("parameters", f"{points} or more points",
+                                 f"a grid of at most {MAX_POINTS} points")
+    return tuple(parameters)
 
 
 def _motor_sizing_study(root: Table, name: str, scenario: str, fixed: dict[str, Any],
@@ -454,7 +484,9 @@ def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[st
                               f"{spread} of (spread = \"{spread}\"); set one in [set] or use "
                               "spread = \"value\"; valid paths are like: "
                               f"{tables.nearest(paths[0])}")
-        _check_path_accepted(table, tables, paths)
+    for path in paths:  # every linked path, not only the first: a typo refuses the file
+        if tables.value(path) is None:
+            _check_path_accepted(table, tables, path)
     direction = None
     if table.has("direction"):
         if spread != "offset" or nominal is None or nominal.ndim != 1:
@@ -474,9 +506,8 @@ def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[st
     elif kind == "monte-carlo":
         distribution = table.string("distribution", choices=DISTRIBUTIONS)
         if distribution == "uniform":
-            low, high = table.number("low"), table.number("high")
-            if not low < high:
-                raise table.error("high", high, f"must be > low = {low}")
+            low, high = check_interval(table.source, table.name("low"), table.raw("low"),
+                                       table.name("high"), table.raw("high"))
         else:
             mean = table.number("mean", NEUTRAL.get(spread, ...))
             std = table.number("std", exclusive_minimum=0.0)
@@ -541,27 +572,30 @@ def _grid_values(table: Table) -> tuple[float, ...]:
             raise table.error("values", [], "needs one or more values")
         return tuple(float(v) for v in values)
     start, stop = table.number("start"), table.number("stop")
+    if not math.isfinite(stop - start):
+        raise table.error("stop", stop, f"the width stop - start overflows (start {start:g})")
     count = table.integer("count", minimum=2, maximum=MAX_POINTS)
     return tuple(float(v) for v in np.linspace(start, stop, count))
 
 
 # what the loaders say about a path that names nothing (as opposed to a bad value there)
-_PATH_REFUSALS = ("unknown key", "has no row", "is not a table", "names no existing element")
+_PATH_REFUSALS = ("unknown key", "has no row", "is not a table", "names no existing element",
+                  "is an array; name a row")
 
 
-def _check_path_accepted(table: Table, tables: ParameterTables, paths: tuple[str, ...]) -> None:
+def _check_path_accepted(table: Table, tables: ParameterTables, path: str) -> None:
     """A path the files do not hold must at least be one the scenario loader accepts (tried
     with the parameter's first number; a bad number there is the point's own outcome)."""
     first = next((table.data[k] for k in ("values", "start", "low", "mean") if k in table.data),
                  None)
     first = first[0] if isinstance(first, list) and first else first
     try:
-        load_scenario(tables.scenario_name, {p: first for p in paths})
+        load_scenario(tables.scenario_name, {path: first})
     except InputError as exc:
         if any(text in exc.rule for text in _PATH_REFUSALS):
-            raise table.error("path", paths[0], f"names no parameter of scenario "
+            raise table.error("path", path, f"names no parameter of scenario "
                               f"{tables.scenario_name} or its robot; valid paths are like: "
-                              f"{tables.nearest(paths[0])}") from None
+                              f"{tables.nearest(path)}") from None
 
 
 def study_points(spec: StudySpec) -> list[StudyPoint]:

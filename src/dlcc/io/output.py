@@ -24,9 +24,10 @@ import re
 import secrets
 import shutil
 import signal
+import stat
 import threading
 import warnings
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -92,8 +93,7 @@ def _make_parent(folder: Path) -> None:
 def atomic_write(path: Path, write: Callable[[Path], None]) -> Path:
     """Call write(temp_path) then move the temporary file onto path."""
     path = Path(path)
-    if path.is_dir():
-        raise InputError(path, "<output>", str(path), "is a folder; name a file to write")
+    check_output_file(path, path, "<output>")
     _make_parent(path.parent)
     remove_stale(path.parent, path.name)
     temp = _temp_path(path, path.suffix)
@@ -116,10 +116,26 @@ def result_folder_name(name: str) -> str:
     return safe or "run"
 
 
-def check_output_folder(out: Path, source: str = "command line", field: str = "--out") -> None:
-    """Refuse an --out that is a file, or an existing folder dlcc did not write."""
+def _overlapping(out: Path, inputs: Iterable[str | Path]) -> Path | None:
+    """The first input that is out itself or lies inside it (replacing out would lose it)."""
+    target = Path(os.path.abspath(out)).resolve()
+    for path in inputs:
+        where = Path(os.path.abspath(path)).resolve()
+        if where == target or where.is_relative_to(target):
+            return Path(path)
+    return None
+
+
+def check_output_folder(out: Path, source: str = "command line", field: str = "--out",
+                        inputs: Iterable[str | Path] = ()) -> None:
+    """Refuse an --out that is a file (or a FIFO, a device, a link), an existing folder dlcc
+    did not write, or that is or holds one of the command's input files or folders."""
     out = Path(out)
     try:
+        overlap = _overlapping(out, inputs)
+        if overlap is not None:
+            raise InputError(source, field, str(out), f"is or holds the input {overlap}; dlcc "
+                             "replaces its output folder as a whole, so give another folder")
         if out.exists() and Path.cwd().resolve().is_relative_to(out.resolve()):
             raise InputError(source, field, str(out), "holds the working folder; dlcc replaces "
                              "its output folder as a whole, so give a folder below it")
@@ -127,14 +143,40 @@ def check_output_folder(out: Path, source: str = "command line", field: str = "-
             raise InputError(source, field, str(out), "is a symbolic link; give a folder")
         if out.exists() and not out.is_dir():
             raise InputError(source, field, str(out),
-                             "is an existing file; give a folder (dlcc writes several files)")
+                             "is an existing file; give a folder (dlcc writes several files)"
+                             if out.is_file() else "is not a regular file or folder (a FIFO, "
+                             "a device or a socket); give a folder")
         if out.is_dir() and any(out.iterdir()) and not (out / MANIFEST).is_file() \
                 and not _written_by_dlcc_0_1(out):
             raise InputError(source, field, str(out),
                              f"is an existing folder not written by dlcc (no {MANIFEST}); "
                              "refusing to overwrite it: give a new or empty folder")
-    except OSError as exc:
-        raise _cannot_write(out, exc) from None
+    except (OSError, RuntimeError) as exc:  # RuntimeError: a symbolic-link loop
+        raise _cannot_write(out, exc if isinstance(exc, OSError) else OSError(str(exc))) \
+            from None
+
+
+def check_output_file(path: Path, source: str = "command line", field: str = "--out",
+                      inputs: Iterable[str | Path] = ()) -> None:
+    """Refuse an output file path that is an input, or an existing entry that is not a
+    regular file (a folder, a FIFO, a device, a socket, a symbolic link)."""
+    path = Path(path)
+    overlap = _overlapping(path, inputs)
+    if overlap is not None:
+        raise InputError(source, field, str(path), f"is the input {overlap}; give another "
+                         "file to write")
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        return
+    except (OSError, ValueError) as exc:
+        raise _cannot_write(path, exc if isinstance(exc, OSError) else OSError(str(exc))) \
+            from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(source, field, str(path), "is a folder; name a file to write")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(source, field, str(path), "is not a regular file (a FIFO, a device, "
+                         "a socket or a symbolic link); dlcc replaces only regular files")
 
 
 # What dlcc 0.1 wrote, before result folders had a manifest.

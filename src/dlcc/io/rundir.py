@@ -39,7 +39,7 @@ def read_result_json(path: Path) -> dict:
     """A result's JSON record; InputError naming the file if it is missing or malformed."""
     try:
         data = json.loads(read_text(path, MAX_JSON_BYTES))
-    except (json.JSONDecodeError, RecursionError) as exc:
+    except (ValueError, RecursionError) as exc:  # ValueError: also an int of 5000 digits
         raise InputError(path, "<file>", str(path), f"not valid JSON ({exc})") from None
     if not isinstance(data, dict):
         raise InputError(path, "<root>", type(data).__name__, "must be a JSON object")

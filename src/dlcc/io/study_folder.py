@@ -31,7 +31,7 @@ from dlcc.analysis.study import (
     StudyResult,
     measure_columns,
 )
-from dlcc.analysis.study_spec import StudySpec
+from dlcc.analysis.study_spec import StudySpec, study_files
 from dlcc.errors import InputError
 from dlcc.io.output import (
     MANIFEST,
@@ -42,12 +42,14 @@ from dlcc.io.output import (
     write_json,
 )
 from dlcc.io.rundir import read_result_json
-from dlcc.model.description import resolve_robot_path
 from dlcc.outcomes import PointStatus, StudyStatus
-from dlcc.simulation.scenario import resolve_scenario_path
+from dlcc.schema import MAX_CSV_BYTES, MAX_URDF_BYTES, read_bytes, read_text
 
 STUDY_JSON, POINTS_CSV, FIGURE = "study.json", "points.csv", "study.png"
 RUNNING = "running"  # study.json's status while the study runs (or was killed)
+MAX_HASHED_BYTES = MAX_URDF_BYTES  # the largest input file a study reads
+MAX_POINTS_BYTES = MAX_CSV_BYTES  # points.csv: 100,000 points of a few hundred bytes
+MAX_FIELD_CHARS = 100_000  # a points.csv cell (a reason is a few hundred characters)
 _FIXED = ("index", "status", "attempts", "varied")
 _TEXT = {"limited_by"}
 _INTEGER = {"binding_joint", "max_torque_ratio_joint"}
@@ -109,19 +111,41 @@ def _csv_line(cells: list[str]) -> str:
 
 
 def _read_points(path: Path, spec: StudySpec, constraint_names) -> dict[int, PointResult]:
-    """The complete rows of a points.csv (a partial last line is dropped)."""
-    text = path.read_text(encoding="utf-8")
+    """The complete rows of a points.csv (a partial last line is dropped); a file that is not
+    this study's table (not UTF-8, a field beyond MAX_FIELD_CHARS, an index outside the
+    study, a value of the wrong kind) is an InputError naming its line."""
+    text = read_text(path, MAX_POINTS_BYTES)
     if not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]
-    rows = list(csv.DictReader(io.StringIO(text)))
     expected = header(spec, constraint_names)
-    if rows and list(rows[0].keys()) != expected:
-        raise InputError(path, "line 1 (header)", list(rows[0].keys())[:6],
-                         "not the columns of this study: was the study file changed?")
+    reader = csv.reader(io.StringIO(text))
+    points: dict[int, PointResult] = {}
+    previous = csv.field_size_limit(MAX_FIELD_CHARS)
     try:
-        return {int(r["index"]): point_from_row(r, spec, constraint_names) for r in rows}
-    except (KeyError, ValueError, TypeError) as exc:
-        raise InputError(path, "<rows>", str(exc), "not a dlcc points table") from None
+        for number, cells in enumerate(reader, 1):
+            if number == 1:
+                if cells != expected:
+                    raise InputError(path, "line 1 (header)", cells[:6], "not the columns of "
+                                     "this study: was the study file changed?")
+                continue
+            if len(cells) != len(expected):
+                raise InputError(path, f"line {number}", cells[:6], f"has {len(cells)} "
+                                 f"fields; this study's rows have {len(expected)}")
+            point = point_from_row(dict(zip(expected, cells, strict=True)), spec,
+                                   constraint_names)
+            if not NOMINAL_INDEX <= point.index < spec.point_count:
+                raise InputError(path, f"line {number} (index)", point.index, f"must be "
+                                 f"{NOMINAL_INDEX} to {spec.point_count - 1} in this study")
+            points[point.index] = point
+    except csv.Error as exc:
+        raise InputError(path, f"line {reader.line_num}", str(exc)[:100], "not a dlcc points "
+                         f"table (fields of at most {MAX_FIELD_CHARS} characters)") from None
+    except (KeyError, ValueError, TypeError, OverflowError) as exc:
+        raise InputError(path, f"line {reader.line_num}", str(exc)[:100],
+                         "not a dlcc points table") from None
+    finally:
+        csv.field_size_limit(previous)
+    return points
 
 
 def _comparable(spec_dict: dict) -> dict:
@@ -134,20 +158,25 @@ class StudyLog:
     def __init__(self, out: Path, spec: StudySpec, constraint_names, resume: bool):
         self.out, self.spec, self.names = Path(out), spec, tuple(constraint_names)
         self.finished: dict[int, PointResult] = {}
-        check_output_folder(self.out)
+        check_output_folder(self.out, inputs=study_files(spec))
         points, summary = self.out / POINTS_CSV, self.out / STUDY_JSON
         if resume:
             if not points.is_file() or not summary.is_file():
                 raise InputError("command line", "--resume", str(self.out),
                                  "holds no study to resume (no points.csv and study.json)")
             recorded = read_result_json(summary)
-            if _comparable(recorded.get("spec", {})) != _comparable(spec.as_dict()):
-                raise InputError(summary, "spec", recorded.get("spec", {}).get("name"),
+            spec_record = recorded.get("spec")
+            if not isinstance(spec_record, dict) or \
+                    _comparable(spec_record) != _comparable(spec.as_dict()):
+                raise InputError(summary, "spec", spec_record.get("name") if isinstance(
+                                     spec_record, dict) else spec_record,
                                  "the study file differs from the one this folder was "
                                  "started with; resume with that file, or start anew "
                                  "in another folder")
+            hashes = recorded.get("inputs")
+            hashes = hashes if isinstance(hashes, dict) else {}
             changed = [name for name, digest in _inputs(spec).items()
-                       if recorded.get("inputs", {}).get(name) != digest]
+                       if hashes.get(name) != digest]
             if changed:
                 raise InputError(summary, "inputs", changed[0], "this file changed since the "
                                  "study started, so its finished points no longer describe "
@@ -216,10 +245,10 @@ def _record(spec: StudySpec, constraint_names, status: str,
 
 
 def _inputs(spec: StudySpec) -> dict[str, str]:
-    """SHA-256 of the files a study reads besides itself: its scenario and robot files."""
-    robot = resolve_robot_path(spec.base_scenario().robot)
-    return {str(path): hashlib.sha256(path.read_bytes()).hexdigest()
-            for path in (resolve_scenario_path(spec.scenario), robot)}
+    """SHA-256 of every file a study depends on (study_files: the study file, its scenario,
+    the robot's TOML file or its URDF and motors file)."""
+    return {str(path): hashlib.sha256(read_bytes(path, MAX_HASHED_BYTES)).hexdigest()
+            for path in study_files(spec)}
 
 
 def _point_dict(point: PointResult) -> dict:
@@ -258,8 +287,8 @@ def read_study(folder: Path) -> StudyResult:
         names = tuple(record["constraints"])
         status = StudyStatus(record["status"]) if record["status"] != RUNNING \
             else StudyStatus.INTERRUPTED
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(folder / STUDY_JSON, "<record>", str(exc),
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(folder / STUDY_JSON, "<record>", str(exc)[:100],
                          "not a dlcc study record") from None
     points = _read_points(folder / POINTS_CSV, spec, names)
     nominal = points.pop(NOMINAL_INDEX, None)

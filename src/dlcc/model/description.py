@@ -142,6 +142,15 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
         return Path(path)
 
 
+def robot_files(name_or_path: str | Path) -> tuple[Path, ...]:
+    """The files a robot is read from: its TOML file, or a URDF and its `<stem>.motors.toml`
+    (dlcc reads no meshes: a URDF's geometry is not loaded)."""
+    path = resolve_robot_path(name_or_path)
+    if path.suffix == ".urdf":
+        return path, path.with_name(path.stem + ".motors.toml")
+    return (path,)
+
+
 def load_description(name_or_path: str | Path,
                      overrides: Mapping[str, Any] | None = None) -> RobotDescription:
     """Load and validate a robot by bundled name or path (.toml DH file or .urdf); overrides
@@ -205,7 +214,7 @@ def _parse_link(row: Table) -> Link:
         a=row.number("a"), alpha=row.number("alpha"), d=row.number("d"),
         theta_offset=row.number("theta_offset", 0.0), mass=mass,
         com=row.array("com", (3,)), inertia=inertia,
-        armature=row.number("armature", 0.0, minimum=0.0),
+        armature=row.number("armature", 0.0, minimum=0.0, maximum=MAX_INERTIA),
     )
 
 
@@ -217,9 +226,22 @@ def check_inertia(source: str, field_name: str, inertia: np.ndarray) -> None:
                          f"inertia entries must be at most {MAX_INERTIA:g} kg m^2 in size")
     if not np.allclose(inertia, inertia.T, rtol=0.0, atol=1e-12 * scale):
         raise InputError(source, field_name, inertia.tolist(), "inertia tensor must be symmetric")
-    if np.min(np.linalg.eigvalsh(inertia)) < -1e-12 * scale:
+    if np.min(np.linalg.eigvalsh(inertia)) < -1e-12 * scale or not _pinocchio_accepts(inertia):
         raise InputError(source, field_name, inertia.tolist(),
                          "inertia tensor must be positive semi-definite")
+
+
+def _pinocchio_accepts(inertia: np.ndarray) -> bool:
+    """Whether Pinocchio takes the tensor as a body's rotational inertia: its own test of
+    positiveness is exact, so a tensor within round-off of PSD (an eigenvalue of -1e-15)
+    that dlcc would accept must still pass it, or the model build fails later."""
+    import pinocchio as pin
+
+    try:
+        pin.Inertia(1.0, np.zeros(3), np.asarray(inertia, dtype=float))
+    except RuntimeError:
+        return False
+    return True
 
 
 def breaks_triangle_inequality(inertia: np.ndarray) -> bool:
@@ -273,12 +295,18 @@ def _parse_drive_inertia(table: Table, dof: int) -> np.ndarray:
                           "rotor_inertia (kg m^2, motor side) and gear_ratio go together: "
                           "armature = rotor_inertia * gear_ratio^2")
     if "armature" in given:
-        return _joint_values(table, "armature", dof, positive=False)
-    if given:
+        armature = _joint_values(table, "armature", dof, positive=False)
+    elif given:
         rotor = _joint_values(table, "rotor_inertia", dof, positive=False)
         gear = _joint_values(table, "gear_ratio", dof)
-        return check_array(table.source, table.name("rotor_inertia"), rotor * gear**2, (dof,))
-    return np.zeros(dof)
+        armature = check_array(table.source, table.name("rotor_inertia"), rotor * gear**2,
+                               (dof,))
+    else:
+        return np.zeros(dof)
+    if np.any(armature > MAX_INERTIA):
+        raise table.error(given[0], table.data[given[0]], f"the reflected rotor inertia "
+                          f"(armature) must be at most {MAX_INERTIA:g} kg m^2 per joint")
+    return armature
 
 
 def _parse_tool(table: Table | None) -> np.ndarray:

@@ -30,12 +30,15 @@ from dlcc.model.description import (
     check_inertia,
     load_description,
     resolve_robot_path,
+    robot_files,
 )
 from dlcc.records import value_type
 from dlcc.schema import (
+    MAX_TOML_DEPTH,
     Table,
     apply_overrides,
     bundled_descriptions,
+    check_toml_tree,
     path_exists,
     read_toml,
     resolve_bundled,
@@ -58,11 +61,16 @@ TRAJECTORIES = ("point-to-point", "circle", "hold")
 MAX_STEPS = 1_000_000
 MAX_MOTION_S = 1e6  # s: longest motion (PTP duration, circle period, ramp)
 MAX_NAME_LENGTH = 200
+MAX_OVERRIDE_LENGTH = 10_000  # characters of a --set value taken as a plain string
 # m: the largest payload centre-of-mass offset per axis; inertia_per_kg entries are bounded by
 # its square (a radius of gyration of that size). A load far larger than any arm is a typo.
 MAX_PAYLOAD_EXTENT_M = 5.0
 MAX_TRADEOFF_POINTS = 1000
 MIN_RESOLUTION_KG = 1e-6
+# sensors: a resolution or noise (std) beyond half a turn, or a velocity noise beyond this,
+# is no sensor of an arm
+MAX_SENSOR_ANGLE_RAD = math.pi
+MAX_SENSOR_SPEED_RAD_S = 1e3
 MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
 ROBOT_PREFIX = "robot."  # overrides and replace paths beginning so address the robot file
 
@@ -302,6 +310,13 @@ def parse_override(text: str) -> tuple[str, Any]:
         parsed = tomllib.loads(f"value = {value.strip()}")["value"]
     except tomllib.TOMLDecodeError:
         parsed = value.strip()
+    except (RecursionError, ValueError):  # nested thousands deep, or thousands of digits
+        parsed = None
+    if parsed is None or isinstance(parsed, str) and len(parsed) > MAX_OVERRIDE_LENGTH:
+        raise InputError("command line", "--set", text[:200], f"the value must be a TOML value "
+                         f"of at most {MAX_OVERRIDE_LENGTH} characters, integers within 64 "
+                         f"bits, nested at most {MAX_TOML_DEPTH} deep")
+    check_toml_tree({key: parsed}, "command line --set")
     return key, parsed
 
 
@@ -314,6 +329,12 @@ def _names_override(field_name: str, key: str) -> bool:
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     """Path of a bundled scenario by name, or of a scenario file given by path."""
     return resolve_bundled("dlcc.scenarios", "scenario", name_or_path)
+
+
+def scenario_files(scenario: Scenario) -> tuple[Path, ...]:
+    """Every file a scenario was read from: the scenario file and its robot's files."""
+    own = () if scenario.file == "<memory>" else (Path(scenario.file),)
+    return own + robot_files(scenario.robot)
 
 
 def load_scenario(name_or_path: str | Path,
@@ -646,11 +667,14 @@ def _sensors(table: Table | None) -> Sensors:
         return Sensors()
     spec = Sensors(
         encoder_resolution=table.number(
-            "encoder_resolution", _default(Sensors, "encoder_resolution"), minimum=0.0),
+            "encoder_resolution", _default(Sensors, "encoder_resolution"), minimum=0.0,
+            maximum=MAX_SENSOR_ANGLE_RAD),
         position_noise=table.number(
-            "position_noise", _default(Sensors, "position_noise"), minimum=0.0),
+            "position_noise", _default(Sensors, "position_noise"), minimum=0.0,
+            maximum=MAX_SENSOR_ANGLE_RAD),
         velocity_noise=table.number(
-            "velocity_noise", _default(Sensors, "velocity_noise"), minimum=0.0),
+            "velocity_noise", _default(Sensors, "velocity_noise"), minimum=0.0,
+            maximum=MAX_SENSOR_SPEED_RAD_S),
         seed=table.integer("seed", _default(Sensors, "seed"), minimum=0),
     )
     table.finish()
@@ -675,6 +699,10 @@ def _capacity(table: Table | None) -> CapacitySpec:
         raise table.error("step_kg", spec.step_kg,
                           f"ceiling_kg / step_kg = {coarse:.4g} coarse steps; at most "
                           f"{MAX_COARSE_STEPS}")
+    if spec.resolution_kg > min(spec.step_kg, spec.ceiling_kg):
+        raise table.error("resolution_kg", spec.resolution_kg, f"must be <= step_kg = "
+                          f"{spec.step_kg:g} and <= ceiling_kg = {spec.ceiling_kg:g} (the "
+                          "search narrows a step to the resolution)")
     table.finish()
     return spec
 

@@ -1,0 +1,359 @@
+"""Issue 21, hardened input II: each class of failure an independent fuzz run found on the
+surfaces added in 0.3 (studies, threshold, motor sizing, --set, --resume, output paths),
+reproduced as the README's promise: exit 0 with valid outputs, or exit 2 with one line
+naming the file, the field, the value and the rule; nothing lost, no hang, no traceback."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dlcc.cli import main
+from dlcc.errors import InputError
+from dlcc.io.output import MANIFEST, check_output_folder
+from dlcc.simulation.scenario import load_scenario
+
+DATA = Path(__file__).parent / "data"
+SHORT = ["--set", "duration=0.3"]
+
+
+def refused(capsys, argv, *named) -> str:
+    """Run the CLI: exit 2 and one line on stderr naming each of `named`."""
+    status = main(argv)
+    err = capsys.readouterr().err
+    assert status == 2, (status, err)
+    assert err.startswith("dlcc: error: ") and err.count("\n") == 1, err
+    for text in named:
+        assert text in err, (text, err)
+    return err
+
+
+@pytest.fixture(scope="module")
+def run_folder(tmp_path_factory):
+    """A finished `dlcc simulate` folder of twolink-ptp (0.3 s)."""
+    out = tmp_path_factory.mktemp("runs") / "run"
+    assert main(["simulate", "twolink-ptp", "--out", str(out), "--no-plots", *SHORT]) == 0
+    return out
+
+
+def tree(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def study_file(folder: Path, body: str, name: str = "study.toml") -> Path:
+    path = folder / name
+    path.write_text(textwrap.dedent(body))
+    return path
+
+
+GRID = """
+name = "small"
+scenario = "{scenario}"
+type = "grid"
+compute = "simulation"
+[set]
+duration = 0.3
+[[parameters]]
+path = "payload_kg"
+values = [0.0, 0.1]
+"""
+
+
+# -- 1. an output folder that is also an input --------------------------------------------------
+def test_compare_onto_its_own_run_folder_is_refused(run_folder, tmp_path, capsys):
+    measured = tmp_path / "measured.csv"
+    shutil.copy(run_folder / "timeseries.csv", measured)
+    before = tree(run_folder)
+    refused(capsys, ["compare", str(run_folder), str(measured), "--out", str(run_folder)],
+            "--out", str(run_folder), "input")
+    assert tree(run_folder) == before
+
+
+def test_output_folder_holding_the_scenario_file_is_refused(run_folder, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(run_folder, run)
+    scenario = run / "mine.toml"
+    shutil.copy(load_scenario("twolink-ptp").file, scenario)
+    before = tree(run)
+    refused(capsys, ["simulate", str(scenario), "--out", str(run), "--no-plots"],
+            "--out", "mine.toml")
+    assert tree(run) == before
+    refused(capsys, ["study", str(study_file(run, GRID.format(scenario=scenario), "s.toml")),
+                     "--out", str(run)], "--out")
+
+
+def test_export_mjcf_onto_its_robot_file_is_refused(tmp_path, capsys):
+    robot = tmp_path / "arm.toml"
+    shutil.copy(Path(load_scenario("twolink-ptp").robot)
+                if Path(load_scenario("twolink-ptp").robot).is_file() else
+                Path(__file__).parents[1] / "src/dlcc/robots/twolink.toml", robot)
+    before = robot.read_bytes()
+    refused(capsys, ["export-mjcf", str(robot), str(robot)], "--out", "arm.toml")
+    assert robot.read_bytes() == before
+
+
+def test_overlap_helper_refuses_a_folder_holding_an_input(tmp_path):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / MANIFEST).write_text('{"complete": true}\n')
+    with pytest.raises(InputError, match="holds the input"):
+        check_output_folder(tmp_path / "out", inputs=[tmp_path / "out" / "a" / "b.toml"])
+    check_output_folder(tmp_path / "out", inputs=[tmp_path / "elsewhere.toml"])  # no overlap
+
+
+# -- 2. --resume after a URDF robot's motors file changed ---------------------------------------
+def urdf_scenario(folder: Path) -> Path:
+    shutil.copy(DATA / "twolink.urdf", folder / "arm.urdf")
+    shutil.copy(DATA / "twolink.motors.toml", folder / "arm.motors.toml")
+    text = Path(load_scenario("twolink-ptp").file).read_text()
+    path = folder / "arm-ptp.toml"
+    path.write_text(text.replace('robot = "twolink"', 'robot = "arm.urdf"'))
+    return path
+
+
+def test_resume_after_the_motors_file_changed_is_refused(tmp_path, capsys):
+    scenario = urdf_scenario(tmp_path)
+    study = study_file(tmp_path, GRID.format(scenario=scenario))
+    out = tmp_path / "out"
+    assert main(["study", str(study), "--out", str(out), "--no-plots"]) == 0, \
+        capsys.readouterr().err
+    recorded = json.loads((out / "study.json").read_text())["inputs"]
+    assert {Path(p).name for p in recorded} == {"study.toml", "arm-ptp.toml", "arm.urdf",
+                                                 "arm.motors.toml"}
+    capsys.readouterr()
+    motors = tmp_path / "arm.motors.toml"
+    motors.write_text(motors.read_text().replace("50.0", "55.0"))
+    points = (out / "points.csv").read_bytes()
+    refused(capsys, ["study", str(study), "--out", str(out), "--resume"], "arm.motors.toml",
+            "changed")
+    assert (out / "points.csv").read_bytes() == points
+
+
+# -- 3. output onto a FIFO or a device ----------------------------------------------------------
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_output_onto_a_fifo_is_refused(tmp_path, capsys):
+    fifo = tmp_path / "pipe.xml"
+    os.mkfifo(fifo)
+    refused(capsys, ["export-mjcf", "twolink", str(fifo)], "pipe.xml", "not a regular file")
+    refused(capsys, ["simulate", "twolink-ptp", "--out", str(fifo), "--no-plots"], "FIFO")
+    assert fifo.is_fifo()
+
+
+# -- 4. searches that never end -----------------------------------------------------------------
+def test_bisection_tolerance_below_the_float_spacing_is_refused(capsys):
+    refused(capsys, ["threshold", "twolink-ptp", "--path", "trajectory.duration", "--low",
+                     "1e10", "--high", "2e10", "--payload-kg", "0", "--tolerance", "1e-300"],
+            "tolerance", "float spacing")
+
+
+def test_grid_of_2_to_the_65_points_is_refused_at_parse_time(tmp_path, capsys):
+    body = GRID.format(scenario="twolink-ptp").split("[[parameters]]")[0] + "".join(
+        f'[[parameters]]\nname = "p{i}"\npath = "payload_kg"\nvalues = [0.0, 0.1]\n'
+        for i in range(65))
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "parameters", "at most 100000")
+
+
+# -- 5. workers die with their parent -----------------------------------------------------------
+def children(pid: int) -> set[int]:
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.add(int(entry.name))
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_study_workers_die_when_the_parent_is_killed(tmp_path):
+    study = study_file(tmp_path, GRID.format(scenario="twolink-ptp").replace(
+        "0.2", "2.5").replace("values = [0.0, 0.1]", "values = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]"))
+    parent = subprocess.Popen([sys.executable, "-m", "dlcc.cli", "study", str(study), "--out",
+                               str(tmp_path / "out"), "--workers", "2", "--no-plots"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        workers: set[int] = set()
+        while len(workers) < 2 and time.monotonic() < deadline and parent.poll() is None:
+            time.sleep(0.1)
+            workers = children(parent.pid)
+        assert len(workers) >= 2, "the study started no workers"
+        parent.send_signal(signal.SIGKILL)
+        parent.wait()
+        deadline = time.monotonic() + 10
+        while any(alive(w) for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(alive(w) for w in workers)
+    finally:
+        if parent.poll() is None:
+            parent.kill()
+
+
+# -- 6. tracebacks ------------------------------------------------------------------------------
+def test_a_path_missing_its_row_index_is_refused(tmp_path, capsys):
+    refused(capsys, ["simulate", "twolink-ptp", "--set", "robot.links.mass=1", "--no-plots",
+                     "--out", str(tmp_path / "o")], "links", "row")
+    with pytest.raises(InputError, match="row"):
+        load_scenario("twolink-ptp").replace("robot.links.mass", 1.0)
+    body = GRID.format(scenario="twolink-ptp").replace('path = "payload_kg"',
+                                                       'path = "robot.links.mass"')
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "robot.links.mass")
+
+
+def test_payload_inertia_pinocchio_refuses_is_refused_by_the_loader():
+    tensor = [[1e-3, 0, 0], [0, 1e-3, 0], [0, 0, -1e-13]]
+    with pytest.raises(InputError, match="positive semi-definite"):
+        load_scenario("twolink-ptp", {"payload.inertia_per_kg": tensor})
+
+
+@pytest.mark.parametrize("argv", [
+    ["threshold", "twolink-ptp", "--path", "controller.natural_frequency", "--low=-1e308",
+     "--high", "1e308", "--payload-kg", "0"],
+])
+def test_search_ranges_that_overflow_are_refused(argv, capsys):
+    refused(capsys, argv, "high", "overflows")
+
+
+@pytest.mark.parametrize("parameter", [
+    'distribution = "uniform"\nlow = -1e308\nhigh = 1e308',
+])
+def test_monte_carlo_range_that_overflows_is_refused(parameter, tmp_path, capsys):
+    body = GRID.format(scenario="twolink-ptp").replace('type = "grid"', 'type = "monte-carlo"'
+                                                       '\n[monte_carlo]\nsamples = 2\nseed = 0')
+    body = body.replace("values = [0.0, 0.1]", parameter)
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "high", "overflows")
+
+
+def test_grid_range_that_overflows_is_refused(tmp_path, capsys):
+    body = GRID.format(scenario="twolink-ptp").replace(
+        "values = [0.0, 0.1]", "start = -1e308\nstop = 1e308\ncount = 3")
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "stop", "overflows")
+
+
+def test_motor_sizing_range_that_overflows_is_refused(tmp_path, capsys):
+    body = """
+    name = "sizing"
+    scenario = "twolink-ptp"
+    type = "motor-sizing"
+    [motor_sizing]
+    target_kg = 0.5
+    low = 1e-300
+    high = 1e308
+    tolerance = 1e-300
+    """
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "tolerance")
+
+
+def test_integers_of_thousands_of_digits_are_refused(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    text = Path(load_scenario("twolink-ptp").file).read_text()
+    scenario.write_text(text.replace("payload_kg = 0.0", "payload_kg = " + "9" * 5000))
+    refused(capsys, ["simulate", str(scenario), "--no-plots"], "s.toml", "64 bits")
+    scenario.write_text(text.replace("payload_kg = 0.0", "payload_kg = " + "9" * 30))
+    refused(capsys, ["simulate", str(scenario), "--no-plots"], "payload_kg", "64 bits")
+    refused(capsys, ["simulate", "twolink-ptp", "--set", "payload_kg=" + "9" * 5000],
+            "--set")
+
+
+def test_tables_thousands_of_levels_deep_are_refused(tmp_path, capsys):
+    scenario = tmp_path / "s.toml"
+    text = Path(load_scenario("twolink-ptp").file).read_text()
+    scenario.write_text(text + "\n[" + ".".join(["a"] * 5000) + "]\nx = 1\n")
+    refused(capsys, ["simulate", str(scenario), "--no-plots"], "s.toml", "nested")
+    study = GRID.format(scenario="twolink-ptp") + "\n[set." + ".".join(["a"] * 5000) + "]\n"
+    refused(capsys, ["study", str(study_file(tmp_path, study))], "nested")
+    refused(capsys, ["simulate", "twolink-ptp", "--set", "x=" + "[" * 3000 + "]" * 3000],
+            "--set")
+
+
+@pytest.fixture(scope="module")
+def finished_study(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("study")
+    study = study_file(folder, GRID.format(scenario="twolink-ptp"))
+    assert main(["study", str(study), "--out", str(folder / "out"), "--no-plots"]) == 0
+    return study, folder / "out"
+
+
+@pytest.mark.parametrize("tamper", ["utf8", "huge", "index", "columns", "spec", "inputs"])
+def test_a_tampered_study_folder_is_refused_on_resume(finished_study, tamper, tmp_path,
+                                                      capsys):
+    study, original = finished_study
+    out = tmp_path / "out"
+    shutil.copytree(original, out)
+    points, record = out / "points.csv", out / "study.json"
+    lines = points.read_text().splitlines(keepends=True)
+    if tamper == "utf8":
+        points.write_bytes(points.read_bytes()[:-5] + b"\xff\xfe\n")
+    elif tamper == "huge":
+        points.write_text("".join(lines) + "1,ok," + "9" * 200_000 + "\n")
+    elif tamper == "index":
+        points.write_text("".join(lines) + lines[-1].replace("1,", "7,", 1))
+    elif tamper == "columns":
+        points.write_text("".join(lines) + "1,ok\n")
+    else:
+        data = json.loads(record.read_text())
+        data[tamper] = ["not", "a", "table"]
+        record.write_text(json.dumps(data))
+    capsys.readouterr()
+    refused(capsys, ["study", str(study), "--out", str(out), "--resume", "--no-plots"],
+            "points.csv" if tamper not in ("spec", "inputs") else "study.json")
+
+
+# -- 8. accepted nonsense -----------------------------------------------------------------------
+@pytest.mark.parametrize(("override", "field"), [
+    ("capacity.resolution_kg=10.0", "capacity.resolution_kg"),
+    (f"robot.links[0].armature={2**63 - 1}", "links[0].armature"),
+    ("sensors.position_noise=1e200", "sensors.position_noise"),
+    ("sensors.velocity_noise=1e200", "sensors.velocity_noise"),
+])
+def test_nonsense_values_are_refused(override, field, tmp_path, capsys):
+    refused(capsys, ["capacity", "twolink-ptp", "--set", override, "--out",
+                     str(tmp_path / "o"), "--no-plots"], field)
+
+
+def test_compare_of_a_run_whose_summary_names_another_arm_is_refused(run_folder, tmp_path,
+                                                                     capsys):
+    run = tmp_path / "run"
+    assert main(["simulate", "paper-ptp", "--out", str(run), "--no-plots", *SHORT]) == 0
+    summary = json.loads((run / "summary.json").read_text())
+    summary["robot"] = "twolink"
+    (run / "summary.json").write_text(json.dumps(summary))
+    capsys.readouterr()
+    refused(capsys, ["compare", str(run), str(run / "timeseries.csv"), "--out",
+                     str(tmp_path / "cmp")], "timeseries.csv", "joint 3")
+
+
+def test_misspelled_second_linked_path_refuses_the_study(tmp_path, capsys):
+    body = GRID.format(scenario="twolink-ptp").replace(
+        'path = "payload_kg"', 'path = ["controller.natural_frequency", "controler.damping"]'
+    ).replace("values = [0.0, 0.1]", "values = [10.0, 12.0]")
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "controler.damping")
+
+
+def test_summary_statistics_of_values_near_the_float_maximum_stay_finite():
+    from dlcc.analysis.study import _stats
+
+    stats = _stats(np.array([1.7e308, 1.7e308, 1.6e308]))
+    assert stats["mean"] == pytest.approx(1.6666666666666667e308)
+    assert np.isfinite(stats["std"]) and stats["max"] == 1.7e308
