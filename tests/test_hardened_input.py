@@ -320,6 +320,23 @@ def test_a_tampered_study_folder_is_refused_on_resume(finished_study, tamper, tm
             "points.csv" if tamper not in ("spec", "inputs") else "study.json")
 
 
+# -- 7. figures of values near the float maximum ------------------------------------------------
+def test_a_figure_beyond_the_plottable_range_is_a_warning_and_the_study_complete(tmp_path,
+                                                                               capsys):
+    body = GRID.format(scenario="twolink-ptp").replace(
+        'path = "payload_kg"', 'path = "error_bound_m"').replace(
+        "values = [0.0, 0.1]", "values = [1e307, 1.7e308]")
+    out = tmp_path / "out"
+    assert main(["study", str(study_file(tmp_path, body)), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith("dlcc: warning: figure") and "plottable range" in err, err
+    manifest = json.loads((out / MANIFEST).read_text())
+    assert manifest["complete"] and manifest["files"] == ["points.csv", "study.json"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "points.csv", "study.json"]
+    record = json.loads((out / "study.json").read_text())
+    assert record["status"] == "complete" and record["summary"]["points"] == 2
+
+
 # -- 8. accepted nonsense -----------------------------------------------------------------------
 @pytest.mark.parametrize(("override", "field"), [
     ("capacity.resolution_kg=10.0", "capacity.resolution_kg"),

@@ -654,6 +654,32 @@ def close(figure: Figure) -> None:
     plt.close(figure)
 
 
+PLOTTABLE = 1e300  # larger magnitudes overflow matplotlib's tick and transform arithmetic
+
+
+def check_plottable(figure: Figure) -> Figure:
+    """A figure whose every 2-D axis has finite limits within +-PLOTTABLE: limits made
+    non-finite by the data (a NaN or inf bound) are rescaled to the finite data; a figure
+    whose data lie beyond the plottable range is a ValueError naming the axis (dlcc.io.output
+    turns it into a FigureWarning: the results stay complete)."""
+    for ax in figure.axes:
+        if ax.name != "rectilinear":
+            continue
+        for axis, get, autoscale in (("x", ax.get_xlim, ax.autoscale),
+                                     ("y", ax.get_ylim, ax.autoscale)):
+            limits = np.asarray(get(), dtype=float)
+            if not np.all(np.isfinite(limits)):
+                ax.relim()
+                autoscale(enable=True, axis=axis)
+                limits = np.asarray(get(), dtype=float)
+            if not np.all(np.isfinite(limits)) or np.max(np.abs(limits)) > PLOTTABLE or \
+                    not np.isfinite(limits[1] - limits[0]):
+                raise ValueError(f"the {axis} axis of '{ax.get_title() or ax.get_xlabel()}' "
+                                 f"spans {limits[0]:.3g} to {limits[1]:.3g}: beyond the "
+                                 f"plottable range (+-{PLOTTABLE:g})")
+    return figure
+
+
 
 _OUTCOME_COLOURS = {None: "tab:green", "refused": "0.55", **_BINDING_COLOURS}
 

@@ -321,13 +321,16 @@ def draw_figures(folder: Path, figures: Figures) -> list[Path]:
 
 def _draw(path: Path, make) -> bool:
     """Draw one figure into path; False when there is nothing to draw."""
-    figure = make()
+    with np.errstate(all="ignore"):  # non-finite data: checked below, not warned about
+        figure = make()
     if figure is None:
         return False
     from dlcc import plots  # matplotlib: already loaded by make
 
     try:
-        save_figure(path, figure)
+        plots.check_plottable(figure)
+        with np.errstate(all="ignore"):
+            save_figure(path, figure)
     finally:
         plots.close(figure)
     return True
