@@ -44,10 +44,15 @@ test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -m serial
 
 # The fuzz suite of tests/test_fuzz.py at FUZZ_EXAMPLES examples per loader (6 loaders and
-# export-mjcf; 300 for CLI simulate; CI runs a few hundred): prints the counts, fuzz-report.txt.
+# export-mjcf; 300 for CLI simulate; the study, threshold, motor-sizing, --set, --resume and
+# output-path surfaces capped at 300-1500 each; CI runs a few hundred): prints the counts
+# (generated / refused / other / accepted / hangs), fuzz-report.txt.
 FUZZ_EXAMPLES ?= 14000
+# kill -9 a study at a random moment, --resume it, compare its points with an uninterrupted run
+FUZZ_KILL_TRIALS ?= 16
 fuzz: $(VENV)/.installed-test
-	DLCC_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) DLCC_FUZZ_REPORT=fuzz-report.txt \
+	DLCC_FUZZ_EXAMPLES=$(FUZZ_EXAMPLES) DLCC_FUZZ_KILL_TRIALS=$(FUZZ_KILL_TRIALS) \
+		DLCC_FUZZ_REPORT=fuzz-report.txt \
 		$(BIN)/python -W error::RuntimeWarning -m pytest -s tests/test_fuzz.py
 
 bench: $(VENV)/.installed

@@ -14,11 +14,18 @@ slowest case per loader.
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import csv
+import hashlib
 import json
 import math
 import os
 import re
+import shutil
+import signal
+import subprocess
+import sys
 import tempfile
 import time
 import tomllib
@@ -34,6 +41,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dlcc.analysis.compare import compare_run, load_joint_log
+from dlcc.analysis.study_spec import MAX_POINTS, load_study
 from dlcc.cli import main
 from dlcc.dynamics.robot import load_robot
 from dlcc.errors import InputError
@@ -75,6 +83,7 @@ HEADER = ["t_s"] + [f"q{j}_rad" for j in range(1, 7)]
 COUNTS: Counter = Counter()
 SLOWEST: dict[str, tuple[float, str]] = {}
 OTHERS: list[str] = []
+KILLS: list[str] = []  # the kill -9 / --resume trials' outcome
 
 
 def outcome(loader: str, call, describe: str, *sources: str):
@@ -133,17 +142,21 @@ def report():
     if not LONG_RUN:
         return
     lines = ["", "fuzz counts (loader: generated / refused cleanly / other exceptions / "
-             "accepted; slowest case)"]
+             "accepted / hangs; slowest case)"]
     for loader in sorted({key[0] for key in COUNTS}):
         c = {kind: COUNTS[loader, kind] for kind in ("generated", "refused", "other",
-                                                      "accepted")}
+                                                      "accepted", "hang", "large, not run")}
         seconds, case = SLOWEST.get(loader, (0.0, ""))
+        large = f" (+{c['large, not run']} valid but large, loaded, not run)" \
+            if c["large, not run"] else ""
         lines.append(f"  {loader}: {c['generated']} / {c['refused']} / {c['other']} / "
-                     f"{c['accepted']}; slowest {1e3 * seconds:.1f} ms: {case}")
+                     f"{c['accepted']} / {c['hang']}{large}; slowest {1e3 * seconds:.1f} ms: "
+                     f"{case}")
     total = {kind: sum(v for k, v in COUNTS.items() if k[1] == kind)
-             for kind in ("generated", "refused", "other", "accepted")}
+             for kind in ("generated", "refused", "other", "accepted", "hang")}
     lines.append(f"  total: {total['generated']} / {total['refused']} / {total['other']} / "
-                 f"{total['accepted']}")
+                 f"{total['accepted']} / {total['hang']}")
+    lines += [f"  {text}" for text in KILLS]
     lines += [f"  other: {text}" for text in OTHERS[:20]]
     print("\n".join(lines))
     path = os.environ.get("DLCC_FUZZ_REPORT")
@@ -550,3 +563,412 @@ def test_fuzz_runs_every_loader_and_nothing_else_escaped():
             "run folder"} <= loaders
     assert not OTHERS
     assert load_description("seed6r").dof == 6
+
+
+# -- issue 21: studies, threshold, motor sizing, --set, --resume, output paths -----------------
+# The oracle, from the README: a command exits 0 with a complete result folder (manifest
+# complete, a study's points.csv one row per point and the nominal), 3 when a simulation
+# diverged, or 2 with one line "dlcc: error: ..." naming the file or the option; never a
+# traceback, never a hang (every in-process call runs under CASE_TIME_LIMIT_S), and no input
+# file is changed by any command.
+CASE_TIME_LIMIT_S = float(os.environ.get("DLCC_FUZZ_CASE_LIMIT_S", "120"))
+FAST = {"duration": 0.05}  # s of twolink-ptp: a simulation of 50 steps
+STUDY_BASES = {
+    "grid": {"name": "fuzz-grid", "scenario": "twolink-ptp", "type": "grid",
+             "compute": "simulation", "set": dict(FAST),
+             "parameters": [{"path": "payload_kg", "values": [0.0, 0.2]},
+                            {"name": "wn", "path": ["controller.natural_frequency"],
+                             "spread": "factor", "values": [0.9, 1.1]}]},
+    "monte-carlo": {"name": "fuzz-mc", "scenario": "twolink-ptp", "type": "monte-carlo",
+                    "compute": "simulation", "set": dict(FAST),
+                    "monte_carlo": {"samples": 3, "seed": 1, "invalid": "redraw",
+                                    "max_redraws": 5},
+                    "parameters": [{"path": "robot.links[*].mass", "spread": "factor",
+                                    "distribution": "normal", "std": 0.1},
+                                   {"path": "payload_kg", "distribution": "uniform",
+                                    "low": 0.0, "high": 0.5}]},
+    "sensitivity": {"name": "fuzz-sens", "scenario": "twolink-ptp", "type": "sensitivity",
+                    "compute": "simulation", "set": dict(FAST), "sensitivity": {"change": 0.2},
+                    "parameters": [{"path": "robot.links[0].mass", "spread": "factor"},
+                                   {"path": "controller.natural_frequency", "low": 10.0,
+                                    "high": 20.0}]},
+    "motor-sizing": {"name": "fuzz-sizing", "scenario": "twolink-ptp", "type": "motor-sizing",
+                     "set": dict(FAST), "motor_sizing": {"target_kg": 0.5, "scale_speed": False,
+                                                         "gain_factor": 1.25, "low": 0.5,
+                                                         "high": 4.0, "tolerance": 0.05}},
+}
+MAX_RUN_POINTS = 40  # larger valid studies are loaded and judged, not run (they are slow, not hung)
+
+
+class Hang(BaseException):
+    """A case that ran past CASE_TIME_LIMIT_S (a BaseException: no except clause of dlcc's
+    may swallow it)."""
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float):
+    """Raise Hang in this (main) thread after `seconds`."""
+    def expire(signum, frame):
+        raise Hang
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def limited_cli(surface: str, argv: list[str], describe: str, capsys) -> tuple[int | None, str]:
+    """The CLI on argv under the time limit, counted; (status, stderr). Exit 2 counts as
+    refused, 0 and 3 as accepted, a time-out as a hang, anything else as other."""
+    start = time.perf_counter()
+    status: int | None = None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            with time_limit(CASE_TIME_LIMIT_S):
+                status = main(argv)
+    except SystemExit as exit_:  # argparse refusing an option's value: usage and exit 2
+        status = exit_.code
+    except Hang:
+        COUNTS[surface, "hang"] += 1
+        OTHERS.append(f"{surface}: hang (> {CASE_TIME_LIMIT_S:g} s) <- {describe[:300]}")
+        status = None
+    except Exception as error:
+        OTHERS.append(f"{surface}: {type(error).__name__}: {error} <- {describe[:300]}")
+        if not LONG_RUN:
+            raise
+    elapsed = time.perf_counter() - start
+    if elapsed > SLOWEST.get(surface, (0.0, ""))[0]:
+        SLOWEST[surface] = (elapsed, describe[:200])
+    COUNTS[surface, "generated"] += 1
+    COUNTS[surface, {2: "refused", 0: "accepted", 3: "accepted"}.get(status, "other")] += 1
+    err = capsys.readouterr().err
+    judge_exit(surface, status, err, describe)
+    return status, err
+
+
+def judge_exit(surface: str, status, err: str, describe: str) -> None:
+    """Exit 2 is one error line (a usage line before it from argparse), never a traceback."""
+    problems = []
+    if "Traceback" in err:
+        problems.append("a traceback")
+    if status == 2:
+        lines = [line for line in err.splitlines() if line.startswith("dlcc")]
+        if not lines or not (lines[-1].startswith("dlcc: error: ") or "error:" in lines[-1]):
+            problems.append(f"exit 2 without an error line: {err[-300:]!r}")
+        elif err.startswith("dlcc: error: ") and err.count("\n") != 1:
+            problems.append(f"exit 2 with more than one line: {err[:300]!r}")
+    if problems:
+        OTHERS.append(f"{surface}: {'; '.join(problems)} <- {describe[:300]}")
+        if not LONG_RUN:
+            raise AssertionError(problems)
+
+
+def digests(paths) -> dict[str, str]:
+    """SHA-256 (or what the entry is) of each path: inputs must be the same after a command."""
+    found = {}
+    for path in map(Path, paths):
+        if path.is_symlink() or not path.exists():
+            found[str(path)] = "link" if path.is_symlink() else "missing"
+        elif path.is_fifo():
+            found[str(path)] = "fifo"
+        elif path.is_dir():
+            found.update(digests(sorted(path.rglob("*"))))
+        else:
+            found[str(path)] = hashlib.sha256(path.read_bytes()).hexdigest()
+    return found
+
+
+def judge_study_folder(out: Path, spec) -> None:
+    """A complete study folder: manifest complete, study.json complete, every point once."""
+    manifest = json.loads((out / MANIFEST).read_text())
+    assert manifest["complete"] is True, manifest
+    if spec.kind == "motor-sizing":
+        assert (out / "motor_sizing.json").is_file()
+        return
+    record = json.loads((out / "study.json").read_text())
+    assert record["status"] == "complete", record["status"]
+    with open(out / "points.csv", encoding="utf-8") as handle:
+        rows = list(csv.DictReader(handle))
+    assert sorted(int(r["index"]) for r in rows) == list(range(-1, spec.point_count)), \
+        [r["index"] for r in rows]
+
+
+PATH_TEXT = st.sampled_from([
+    "payload_kg", "controller.natural_frequency", "robot.links[0].mass", "robot.links.mass",
+    "robot.links[9].mass", "robot.links[*].mass", "robot.motors.stall_torque",
+    "robot.motors.stall_torque[1]", "controler.damping_ratio", "trajectory.duration",
+    "duration", "links[0]", "a..b", "", ".", "robot.", "capacity.resolution_kg",
+    "sensors.position_noise", "robot.links[0].inertia", "x" * 300, "payload.inertia_per_kg"])
+
+
+@examples(100)
+@given(kind=st.sampled_from(sorted(STUDY_BASES)), data=st.data())
+def test_study_toml(kind, data):
+    case, notes, must_refuse = data.draw(mutated(STUDY_BASES[kind]))
+    rows = case.get("parameters")
+    if data.draw(st.integers(0, 4)) == 0 and isinstance(rows, list) and rows \
+            and isinstance(rows[0], dict):
+        case["parameters"][0]["path"] = data.draw(PATH_TEXT)  # paths beyond the valid ones
+        notes.append(f"path {case['parameters'][0]['path']!r}")
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        path = Path(temp) / "study.toml"
+        path.write_text(toml_document(case))
+        spec = outcome("study TOML", lambda: load_study(path), str(notes), str(path))
+        if spec is not None:
+            assert not must_refuse, f"accepted although invalid: {notes}"
+            assert 0 <= spec.point_count <= MAX_POINTS
+            for parameter in spec.parameters:
+                for number in (*parameter.values, parameter.low, parameter.high,
+                               parameter.mean, parameter.std):
+                    assert number is None or math.isfinite(number)
+                if parameter.low is not None and parameter.high is not None:
+                    assert math.isfinite(parameter.high - parameter.low)
+
+
+@examples(12, long_cap=1000)
+@given(kind=st.sampled_from(sorted(STUDY_BASES)), data=st.data())
+def test_cli_study(kind, data, capsys):
+    case, notes, _ = data.draw(mutated(STUDY_BASES[kind]))
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        path, out = Path(temp) / "study.toml", Path(temp) / "out"
+        path.write_text(toml_document(case))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                spec = load_study(path)
+        except InputError:
+            spec = None
+        if spec is not None and spec.point_count > MAX_RUN_POINTS:
+            COUNTS["CLI study", "large, not run"] += 1
+            return
+        before = digests([path])
+        status, err = limited_cli("CLI study", ["study", str(path), "--out", str(out),
+                                                "--no-plots"], str(notes), capsys)
+        assert digests([path]) == before
+        if status == 0 and spec is not None:
+            judge_study_folder(out, spec)
+        if status == 2 and err.startswith("dlcc: error: "):
+            assert str(path) in err or "command line" in err or "study" in err, err
+
+
+THRESHOLD_NUMBERS = st.one_of(  # half plausible numbers, half nasty ones
+    st.sampled_from(["0", "0.1", "0.5", "1", "2", "5", "20"]),
+    st.sampled_from(["-1", "1e-300", "1e300", "1e308", "-1e308", "1.7976931348623157e308",
+                     "nan", "inf", "-inf", "5e-324", "1e-12", "x", "", "9" * 400]))
+
+
+@examples(15, long_cap=1000)
+@given(path=st.lists(PATH_TEXT, min_size=1, max_size=3), low=THRESHOLD_NUMBERS,
+       high=THRESHOLD_NUMBERS, tolerance=st.one_of(st.none(), THRESHOLD_NUMBERS),
+       payload=THRESHOLD_NUMBERS, spread=st.sampled_from(["value", "factor"]))
+def test_cli_threshold(path, low, high, tolerance, payload, spread, capsys):
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        argv = ["threshold", "twolink-ptp", *(f"--path={p}" for p in path), f"--low={low}",
+                f"--high={high}", f"--payload-kg={payload}", "--spread", spread,
+                *([f"--tolerance={tolerance}"] if tolerance is not None else []),
+                "--set", "duration=0.05", "--out", str(Path(temp) / "out"), "--no-plots"]
+        status, _ = limited_cli("CLI threshold", argv, " ".join(argv[1:]), capsys)
+        if status == 0:
+            record = json.loads((Path(temp) / "out" / "threshold.json").read_text())
+            assert float(record["low"]) < float(record["high"])
+            assert len(record["evaluations"]) <= 2 + 200  # the bisection's bound
+
+
+@examples(6, long_cap=300)
+@given(target=THRESHOLD_NUMBERS, gain=st.one_of(st.none(), THRESHOLD_NUMBERS),
+       speed=st.booleans(), override=st.one_of(st.none(), st.sampled_from([
+           "robot.motors.stall_torque=[1e308, 1e308]", "robot.motors.stall_torque=[0.001, 20]",
+           "capacity.ceiling_kg=1e308", "capacity.resolution_kg=10", "payload_kg=1e308",
+           "robot.links[0].armature=9223372036854775807", "sensors.position_noise=1e200"])))
+def test_cli_motor_sizing(target, gain, speed, override, capsys):
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        argv = ["motor-sizing", "twolink-ptp", f"--target-kg={target}",
+                *([f"--gain-factor={gain}"] if gain is not None else []),
+                *(["--scale-speed"] if speed else []), "--set", "duration=0.05",
+                *(["--set", override] if override else []),
+                "--out", str(Path(temp) / "out"), "--no-plots"]
+        status, _ = limited_cli("CLI motor-sizing", argv, " ".join(argv[1:]), capsys)
+        if status == 0:
+            assert json.loads((Path(temp) / "out" / MANIFEST).read_text())["complete"]
+
+
+SET_VALUES = st.one_of(
+    st.sampled_from(["1", "0.5", "-1", "nan", "inf", "1e308", "1e-320", "true", '"x"', "[]",
+                     "[1, 2]", "[[1]]", "{ a = 1 }", "9" * 30, "9" * 5000, "[" * 3000 + "]" * 3000,
+                     "{a=" * 500 + "1" + "}" * 500, "", "=", "fl", "mujoco", "a" * 20_000]),
+    st.floats().map(repr), st.text(max_size=10))
+
+
+@examples(25, long_cap=1500)
+@given(sets=st.lists(st.tuples(PATH_TEXT, SET_VALUES), min_size=1, max_size=3),
+       raw=st.sampled_from(["", "=1", "payload_kg", "a.=1", ".a=1", " = "]))
+def test_cli_set(sets, raw, capsys):
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        pairs = [f"{key}={value}" for key, value in sets] + ([raw] if raw else [])
+        argv = ["simulate", "twolink-ptp", *(a for p in pairs for a in ("--set", p)),
+                "--set", "duration=0.05", "--out", str(Path(temp) / "out"), "--no-plots"]
+        status, _ = limited_cli("CLI --set", argv, " ".join(pairs)[:300], capsys)
+        if status in (0, 3):
+            assert json.loads((Path(temp) / "out" / MANIFEST).read_text())["complete"]
+
+
+@pytest.fixture(scope="module")
+def finished_study(tmp_path_factory):
+    """A finished grid study folder (4 points and the nominal) and its study file."""
+    folder = tmp_path_factory.mktemp("fuzz-study")
+    path = folder / "study.toml"
+    path.write_text(toml_document(STUDY_BASES["grid"]))
+    assert main(["study", str(path), "--out", str(folder / "out"), "--no-plots"]) == 0
+    return path, folder / "out"
+
+
+JSON_NASTY = st.one_of(NUMBERS, NOT_NUMBERS, st.just(None), st.lists(NUMBERS, max_size=3))
+
+
+@examples(20, long_cap=1500)
+@given(target=st.sampled_from(["points.csv", "points.csv", "study.json", MANIFEST]),
+       data=st.data())
+def test_cli_resume_tampered(finished_study, target, data, capsys):
+    study, original = finished_study
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        out = Path(temp) / "out"
+        shutil.copytree(original, out)
+        path = out / target
+        how = data.draw(st.sampled_from(["bytes", "truncate", "json", "line"]))
+        raw = path.read_bytes()
+        if how == "bytes":
+            edited = bytearray(raw)
+            for _ in range(data.draw(st.integers(1, 4))):
+                at = data.draw(st.integers(0, len(edited) - 1))
+                edited[at] = data.draw(st.sampled_from([0x00, 0xFF, 0x2C, 0x0A, 0x22, 0x2D,
+                                                        0x39, 0x7B]))
+            path.write_bytes(bytes(edited))
+        elif how == "truncate":
+            path.write_bytes(raw[:data.draw(st.integers(0, len(raw)))])
+        elif how == "json" and target != "points.csv":
+            record = json.loads(raw)
+            key = data.draw(st.sampled_from(sorted(record)))
+            record[key] = data.draw(JSON_NASTY)
+            path.write_text(json.dumps(record))
+        else:
+            lines = raw.decode().splitlines(keepends=True)
+            line = data.draw(st.sampled_from([
+                "7,ok,1,,0.0,1.0,0.1,0.1,0.1,1,false,true,true,\n", "1,ok\n",
+                "-5,ok,1,,0.0,1.0,0.1,0.1,0.1,1,false,true,true,\n",
+                "1,bogus,1,,0.0,1.0,0.1,0.1,0.1,1,false,true,true,\n",
+                "1,ok," + "9" * 200_000 + "\n", "\x00\n", '"unclosed\n']))
+            path.write_text("".join(lines) + line)
+        describe = f"{target} {how}"
+        status, _ = limited_cli("CLI --resume tampered",
+                                ["study", str(study), "--out", str(out), "--resume",
+                                 "--no-plots"], describe, capsys)
+        if status == 0:
+            judge_study_folder(out, load_study(study))
+
+
+OUT_KINDS = ("new", "scenario file", "scenario folder", "fifo", "symlink", "file", "cwd",
+             "foreign folder", "dlcc folder", "below a file", "run folder", "measured file",
+             "dev null")
+
+
+@examples(20, long_cap=1000)
+@given(command=st.sampled_from(["simulate", "study", "compare", "export-mjcf", "threshold"]),
+       kind=st.sampled_from(OUT_KINDS))
+def test_cli_output_paths(finished_study, command, kind, capsys, monkeypatch):
+    _, study_out = finished_study
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        folder = Path(temp)
+        inputs = folder / "inputs"
+        inputs.mkdir()
+        scenario = inputs / "s.toml"
+        scenario.write_text(Path(load_scenario("twolink-ptp").file).read_text())
+        study = inputs / "study.toml"
+        study.write_text(toml_document({**STUDY_BASES["grid"], "scenario": str(scenario)}))
+        run = folder / "run"
+        shutil.copytree(study_out, run)  # a dlcc folder (a study's: compare refuses it)
+        measured = inputs / "measured.csv"
+        measured.write_text("t_s,q1_rad,q2_rad\n0,0,0\n0.1,0,0\n")
+        (folder / "file").write_text("x")
+        (folder / "foreign").mkdir()
+        (folder / "foreign" / "notes.txt").write_text("mine")
+        out = {"new": folder / "new", "scenario file": scenario, "scenario folder": inputs,
+               "fifo": folder / "fifo", "symlink": folder / "link", "file": folder / "file",
+               "cwd": folder, "foreign folder": folder / "foreign", "dlcc folder": run,
+               "below a file": folder / "file" / "out", "run folder": run,
+               "measured file": measured, "dev null": Path(os.devnull)}[kind]
+        if kind == "fifo":
+            os.mkfifo(out)
+        if kind == "symlink":
+            out.symlink_to(folder / "foreign")
+        monkeypatch.chdir(folder)
+        argv = {"simulate": ["simulate", str(scenario), "--set", "duration=0.05"],
+                "study": ["study", str(study)],
+                "compare": ["compare", str(run), str(measured)],
+                "export-mjcf": ["export-mjcf", "twolink"],
+                "threshold": ["threshold", str(scenario), "--path", "payload_kg", "--low=0",
+                              "--high=0.5", "--payload-kg=0", "--set", "duration=0.05",
+                              "--tolerance=0.1"]}[command]
+        argv = [*argv, str(out)] if command == "export-mjcf" else [*argv, "--out", str(out)]
+        if command != "export-mjcf":
+            argv.append("--no-plots")
+        watched = [inputs, folder / "file", folder / "foreign", folder / "fifo",
+                   folder / "link"]
+        if command == "export-mjcf":  # writes the one file it is told to: not an input
+            watched.append(out)
+        before = digests(watched)
+        status, _ = limited_cli("CLI output paths", argv, f"{command} --out {kind}", capsys)
+        after = digests(watched)
+        if command == "export-mjcf" and status == 0:
+            before.pop(str(out), None)
+            after.pop(str(out), None)
+        assert after == before, f"{command} --out {kind} changed an input or a foreign file"
+        if kind == "dev null":
+            assert Path(os.devnull).is_char_device()
+        if status == 0 and command != "export-mjcf":
+            assert json.loads((out / MANIFEST).read_text())["complete"]
+
+
+# -- kill -9 and --resume -----------------------------------------------------------------------
+KILL_TRIALS = int(os.environ.get("DLCC_FUZZ_KILL_TRIALS", "0"))
+
+
+@pytest.mark.skipif(not KILL_TRIALS, reason="long run only (DLCC_FUZZ_KILL_TRIALS)")
+def test_kill_9_and_resume_give_the_uninterrupted_points(tmp_path):
+    """kill -9 a study at a random moment, --resume it: points.csv identical to the
+    uninterrupted study's, every trial."""
+    base = {**STUDY_BASES["monte-carlo"], "set": {"duration": 1.0},
+            "monte_carlo": {"samples": 60, "seed": 3, "invalid": "redraw", "max_redraws": 5}}
+    path = tmp_path / "study.toml"
+    path.write_text(toml_document(base))
+    command = [sys.executable, "-m", "dlcc.cli", "study", str(path), "--no-plots", "--out"]
+    start = time.perf_counter()
+    subprocess.run([*command, str(tmp_path / "reference")], check=True, timeout=600,
+                   capture_output=True)
+    seconds = time.perf_counter() - start
+    reference = (tmp_path / "reference" / "points.csv").read_bytes()
+    rng = np.random.default_rng(21)
+    identical = interrupted = 0
+    for trial in range(KILL_TRIALS):
+        out = tmp_path / f"trial{trial}"
+        process = subprocess.Popen([*command, str(out)], stdout=subprocess.DEVNULL,
+                                   stderr=subprocess.DEVNULL)
+        time.sleep(float(rng.uniform(0.4, 0.95)) * seconds)  # somewhere inside the run
+        process.kill()
+        process.wait()
+        record = out / "study.json"
+        unfinished = record.is_file() and json.loads(record.read_text())["status"] == "running"
+        interrupted += unfinished
+        resumed = [*command, str(out)] + (["--resume"] if record.is_file() else [])
+        subprocess.run(resumed, check=True, timeout=600, capture_output=True)
+        same = (out / "points.csv").read_bytes() == reference
+        identical += same
+        COUNTS["kill -9 / --resume", "generated"] += 1
+        COUNTS["kill -9 / --resume", "accepted" if same else "other"] += 1
+    KILLS.append(f"kill -9 / --resume: {KILL_TRIALS} trials, {interrupted} killed mid-study, "
+          f"{identical} identical to the uninterrupted study (which takes {seconds:.1f} s)")
+    print("\n" + KILLS[-1])
+    assert identical == KILL_TRIALS, f"{identical} of {KILL_TRIALS} identical"

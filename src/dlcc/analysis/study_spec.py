@@ -78,11 +78,12 @@ def apply_spread(spread: str, nominal: np.ndarray | None, number: float | np.nda
         if nominal is not None and nominal.ndim > 0:
             return np.broadcast_to(np.asarray(number, float), nominal.shape).tolist()
         return number.tolist() if isinstance(number, np.ndarray) else number
-    if spread == "factor":
-        value = nominal * number
-    else:
-        start = nominal if base is None else np.asarray(base, float)
-        value = start + (number if direction is None else number * direction)
+    with np.errstate(over="ignore"):  # an overflow is inf, which the loader then refuses
+        if spread == "factor":
+            value = nominal * number
+        else:
+            start = nominal if base is None else np.asarray(base, float)
+            value = start + (number if direction is None else number * direction)
     return value.tolist() if value.ndim > 0 else float(value)
 
 

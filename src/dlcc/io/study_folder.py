@@ -5,8 +5,9 @@ points.csv has one row per point, the nominal scenario first (index -1).
 While a study runs its folder is live: study.json records the spec (status "running"),
 points.csv gains one complete line per finished point, written with a single append (a run
 killed mid-write leaves at most a partial last line, which resuming drops), and the manifest
-says the folder is incomplete; study.json also records the SHA-256 of the scenario and robot
-files, so resuming after either changed is refused. At the end (finished or Ctrl-C)
+says the folder is incomplete; study.json also records the SHA-256 of every file the study
+depends on (study_files: the study file, the scenario, the robot's TOML file or its URDF and
+motors file), so resuming after any of them changed is refused. At the end (finished or Ctrl-C)
 points.csv is rewritten in index order and study.json gets the summary, each atomically; a
 finished study's manifest is then completed, and last the figure is drawn into the folder and
 added to the manifest (a figure that fails is a warning, never a failed study:
