@@ -100,8 +100,8 @@ def parse_toml(text: str, source: str | Path) -> dict[str, Any]:
 
 
 def _too_deep(source: str | Path, field: str) -> InputError:
-    return InputError(source, field, "...", f"tables or arrays nested more than "
-                      f"{MAX_TOML_DEPTH} levels deep")
+    return InputError(source, field, "...", f"arrays or tables nested too deeply (at most "
+                      f"{MAX_TOML_DEPTH} levels)")
 
 
 def check_toml_tree(data: Any, source: str | Path) -> None:
@@ -269,10 +269,7 @@ def check_interval(source: str | Path, low_field: str, low: Any, high_field: str
     """(low, high) as finite floats with low < high and a finite width high - low (so a
     search or a draw over it never overflows), or an InputError naming the bad end."""
     low = check_number(str(source), low_field, low)
-    high = check_number(str(source), high_field, high)
-    if not high > low:
-        raise InputError(source, high_field, high,
-                         f"must be > {low_field.rsplit('.', 1)[-1]} = {low}")
+    high = check_number(str(source), high_field, high, exclusive_minimum=low)
     if not math.isfinite(high - low):
         raise InputError(source, high_field, high, f"the width {high_field} - {low_field} "
                          f"overflows (low {low:g}); at most {sys.float_info.max:g} wide")

@@ -507,6 +507,9 @@ def _parameter(table: Table, kind: str, tables: ParameterTables, paths: tuple[st
     elif kind == "monte-carlo":
         distribution = table.string("distribution", choices=DISTRIBUTIONS)
         if distribution == "uniform":
+            low, high = table.number("low"), table.number("high")
+            if not low < high:
+                raise table.error("high", high, f"must be > low = {low}")
             low, high = check_interval(table.source, table.name("low"), table.raw("low"),
                                        table.name("high"), table.raw("high"))
         else:

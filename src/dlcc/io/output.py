@@ -161,15 +161,17 @@ def check_output_file(path: Path, source: str = "command line", field: str = "--
     """Refuse an output file path that is an input, or an existing entry that is not a
     regular file (a folder, a FIFO, a device, a socket, a symbolic link)."""
     path = Path(path)
-    overlap = _overlapping(path, inputs)
-    if overlap is not None:
-        raise InputError(source, field, str(path), f"is the input {overlap}; give another "
-                         "file to write")
     try:
+        overlap = _overlapping(path, inputs)
+        if overlap is not None:
+            raise InputError(source, field, str(path), f"is the input {overlap}; give another "
+                             "file to write")
         info = os.lstat(path)
     except FileNotFoundError:
         return
-    except (OSError, ValueError) as exc:
+    except InputError:
+        raise
+    except (OSError, ValueError, RuntimeError) as exc:  # RuntimeError: a symbolic-link loop
         raise _cannot_write(path, exc if isinstance(exc, OSError) else OSError(str(exc))) \
             from None
     if stat.S_ISDIR(info.st_mode):
