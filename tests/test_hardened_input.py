@@ -21,6 +21,7 @@ import pytest
 from dlcc.cli import main
 from dlcc.errors import InputError
 from dlcc.io.output import MANIFEST, check_output_folder
+from dlcc.model.description import resolve_robot_path
 from dlcc.simulation.scenario import load_scenario
 
 DATA = Path(__file__).parent / "data"
@@ -95,11 +96,9 @@ def test_output_folder_holding_the_scenario_file_is_refused(run_folder, tmp_path
 
 def test_export_mjcf_onto_its_robot_file_is_refused(tmp_path, capsys):
     robot = tmp_path / "arm.toml"
-    shutil.copy(Path(load_scenario("twolink-ptp").robot)
-                if Path(load_scenario("twolink-ptp").robot).is_file() else
-                Path(__file__).parents[1] / "src/dlcc/robots/twolink.toml", robot)
+    shutil.copy(resolve_robot_path("twolink"), robot)
     before = robot.read_bytes()
-    refused(capsys, ["export-mjcf", str(robot), str(robot)], "--out", "arm.toml")
+    refused(capsys, ["export-mjcf", str(robot), str(robot)], "field 'out'", "arm.toml")
     assert robot.read_bytes() == before
 
 

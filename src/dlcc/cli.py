@@ -409,7 +409,7 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     from dlcc.simulation.mjcf import export_mjcf, write_mjcf
 
     robot = load_robot(args.robot, payload_kg=args.payload_kg)
-    check_output_file(Path(args.out), inputs=robot_files(args.robot))
+    check_output_file(Path(args.out), field="out", inputs=robot_files(args.robot))
     export = export_mjcf(robot)
     path = write_mjcf(export, args.out)
     print(f"wrote {path}")
