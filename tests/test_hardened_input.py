@@ -162,6 +162,10 @@ def test_grid_of_2_to_the_65_points_is_refused_at_parse_time(tmp_path, capsys):
     refused(capsys, ["study", str(study_file(tmp_path, body))], "parameters", "at most 100000")
 
 
+def test_a_worker_count_that_would_fork_thousands_is_refused(capsys):
+    refused(capsys, ["study", "seed6r-uncertainty", "--workers", "100000"], "--workers", "512")
+
+
 # -- 5. workers die with their parent -----------------------------------------------------------
 def children(pid: int) -> set[int]:
     found = set()

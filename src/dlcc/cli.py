@@ -188,6 +188,7 @@ def _check_workers(args: argparse.Namespace) -> None:
     from dlcc.analysis.executors import (
         CONNECT_TIMEOUT_ENV,
         MAX_CONNECT_TIMEOUT_S,
+        MAX_LOCAL_WORKERS,
         check_scheduler_address,
         connect_timeout_s,
     )
@@ -195,6 +196,9 @@ def _check_workers(args: argparse.Namespace) -> None:
 
     if args.workers < 1:
         raise InputError("command line", "--workers", args.workers, "must be >= 1")
+    if args.workers > MAX_LOCAL_WORKERS:
+        raise InputError("command line", "--workers", args.workers,
+                         f"must be <= {MAX_LOCAL_WORKERS} (local processes or threads)")
     if args.scheduler is not None:
         check_scheduler_address(args.scheduler)
     if args.connect_timeout is not None:

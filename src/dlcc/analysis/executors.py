@@ -31,6 +31,7 @@ from dlcc.schema import check_number, parse_decimal
 CONNECT_TIMEOUT_ENV = "DLCC_CONNECT_TIMEOUT_S"
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
 MAX_CONNECT_TIMEOUT_S = 3600.0
+MAX_LOCAL_WORKERS = 512  # a process pool forks them all at once: a bound, not a fork bomb
 _ADDRESS = re.compile(r"(?:tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9](?:[A-Za-z0-9.-]*[A-Za-z0-9])?)"
                       r"(?::([0-9]{1,5}))?")
 
