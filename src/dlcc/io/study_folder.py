@@ -179,9 +179,11 @@ class StudyLog:
             changed = [name for name, digest in _inputs(spec).items()
                        if hashes.get(name) != digest]
             if changed:
-                raise InputError(summary, "inputs", changed[0], "this file changed since the "
-                                 "study started, so its finished points no longer describe "
-                                 "it; start anew in another folder")
+                raise InputError(summary, "inputs", changed[0], (
+                    "this file changed since the study started" if changed[0] in hashes else
+                    "this file's hash was not recorded when the study started (an older "
+                    "dlcc, or another robot)") + ", so the finished points may not describe "
+                    "it; start anew in another folder")
             self.finished = _read_points(points, spec, self.names)
             self._rewrite_points()  # drops a partial last line before appending again
         else:
