@@ -352,6 +352,14 @@ def test_nonsense_values_are_refused(override, field, tmp_path, capsys):
                      str(tmp_path / "o"), "--no-plots"], field)
 
 
+def test_motors_too_small_for_the_torque_use_are_refused(tmp_path, capsys):
+    refused(capsys, ["motor-sizing", "twolink-ptp", "--target-kg=0.5", "--gain-factor=5e-324",
+                     "--out", str(tmp_path / "o"), "--no-plots"], "gain_factor", "0.001")
+    refused(capsys, ["simulate", "twolink-ptp", "--set",
+                     "robot.motors.stall_torque=[1e-300, 20]", "--no-plots", "--out",
+                     str(tmp_path / "s")], "motors.stall_torque", "1e-09")
+
+
 def test_compare_of_a_run_whose_summary_names_another_arm_is_refused(run_folder, tmp_path,
                                                                      capsys):
     run = tmp_path / "run"

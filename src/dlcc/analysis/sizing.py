@@ -44,6 +44,7 @@ from dlcc.simulation.scenario import Scenario, load_scenario
 SPREADS = ("value", "factor")  # the number is the value itself, or times the nominal value
 REFUSED = "refused"  # the binding "constraint" of a value whose scenario is refused
 DEFAULT_STEPS = 1000  # default tolerance: the search interval / this
+MAX_MOTOR_FACTOR = 1e3  # a motor scaled by more (or less than its inverse) is another motor
 UNSATURATED_FACTOR = 1000.0  # Us x this: motors that never saturate (physical cross-check)
 STALL, SPEED = "robot.motors.stall_torque", "robot.motors.no_load_speed"
 
@@ -555,7 +556,7 @@ def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool =
     # checked here, not in the workers (whose errors would reach us as other exceptions)
     target_kg = check_number("motor_sizing", "target_kg", target_kg, exclusive_minimum=0.0)
     gain_factor = check_number("motor_sizing", "gain_factor", gain_factor,
-                               exclusive_minimum=0.0)
+                               minimum=1.0 / MAX_MOTOR_FACTOR, maximum=MAX_MOTOR_FACTOR)
     low = check_number("motor_sizing", "low", low, exclusive_minimum=0.0)
     low, high = check_interval("motor_sizing", "low", low, "high", high)
     tolerance = check_tolerance("motor_sizing", "tolerance", tolerance, low, high)

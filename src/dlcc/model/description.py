@@ -43,6 +43,7 @@ from dlcc.schema import (
 
 ROBOT_SUFFIX = ".toml"
 MAX_JOINTS = 16  # dlcc's algorithms are dense in the joint count; 6R arms are the target
+MIN_MOTOR_VALUE = 1e-9  # N m, rad/s: smaller stall torques or speeds overflow the torque use
 MAX_INERTIA = 1e12  # kg m^2: far above any arm, far below float overflow in the dynamics
 URDF_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 
@@ -279,6 +280,10 @@ def _joint_values(table: Table, key: str, dof: int, positive: bool = True) -> np
 def _parse_motors(table: Table, dof: int) -> Motors:
     stall = _joint_values(table, "stall_torque", dof)
     speed = _joint_values(table, "no_load_speed", dof)
+    for key, values in (("stall_torque", stall), ("no_load_speed", speed)):
+        if np.any(values < MIN_MOTOR_VALUE):  # torque use tau / Us would overflow
+            raise table.error(key, values.tolist(), f"every value must be >= "
+                              f"{MIN_MOTOR_VALUE:g} (N m or rad/s)")
     table.finish()
     return Motors(stall_torque=stall, no_load_speed=speed)
 
