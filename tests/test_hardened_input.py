@@ -265,7 +265,8 @@ def test_motor_sizing_range_that_overflows_is_refused(tmp_path, capsys):
     high = 1e308
     tolerance = 1e-300
     """
-    refused(capsys, ["study", str(study_file(tmp_path, body))], "tolerance")
+    refused(capsys, ["study", str(study_file(tmp_path, body))], "study.toml",
+            "motor_sizing.tolerance")
 
 
 def test_integers_of_thousands_of_digits_are_refused(tmp_path, capsys):

@@ -379,8 +379,13 @@ def _motor_sizing(spec: StudySpec, workers: int, scheduler: str | None, executor
         from dlcc.io.output import check_output_folder
 
         check_output_folder(Path(out), inputs=study_files(spec))
-    result = motor_sizing(spec.base_scenario(), workers=workers, scheduler=scheduler,
-                          executor=executor, progress=progress, **spec.sizing)
+    try:
+        result = motor_sizing(spec.base_scenario(), workers=workers, scheduler=scheduler,
+                              executor=executor, progress=progress, **spec.sizing)
+    except InputError as exc:
+        if exc.source != "motor_sizing":
+            raise
+        raise InputError(spec.file, f"motor_sizing.{exc.field}", exc.value, exc.rule) from None
     if out is not None:
         result.save(out, plots=plots)
     return result
