@@ -155,6 +155,15 @@ def test_bisection_tolerance_below_the_float_spacing_is_refused(capsys):
             "tolerance", "float spacing")
 
 
+def test_a_tolerance_wider_than_a_subnormal_interval_ends_the_search(tmp_path, capsys):
+    status = main(["threshold", "twolink-ptp", "--path", "payload_kg", "--low=0",
+                   "--high=5e-324", "--payload-kg=0", "--tolerance=5", "--set", "duration=0.05",
+                   "--out", str(tmp_path / "o"), "--no-plots"])
+    assert status == 0, capsys.readouterr().err
+    record = json.loads((tmp_path / "o" / "threshold.json").read_text())
+    assert record["status"] == "passes-at-low" and len(record["evaluations"]) == 2
+
+
 def test_grid_of_2_to_the_65_points_is_refused_at_parse_time(tmp_path, capsys):
     body = GRID.format(scenario="twolink-ptp").split("[[parameters]]")[0] + "".join(
         f'[[parameters]]\nname = "p{i}"\npath = "payload_kg"\nvalues = [0.0, 0.1]\n'

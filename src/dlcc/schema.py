@@ -294,7 +294,8 @@ def check_tolerance(source: str | Path, field: str, tolerance: Any, low: float,
 
 def bisection_steps(low: float, high: float, tolerance: float) -> int:
     """The most halvings a bisection of [low, high] to tolerance can take (its loop bound)."""
-    return min(MAX_BISECTION_STEPS, 2 + max(1, math.ceil(math.log2((high - low) / tolerance))))
+    ratio = max(1.0, (high - low) / tolerance)  # a tolerance wider than the interval: 1 step
+    return min(MAX_BISECTION_STEPS, 2 + max(1, math.ceil(math.log2(ratio))))
 
 
 def _shape_error(source: str, field: str, value: Any, shape: tuple[int, ...]) -> InputError:
