@@ -15,6 +15,7 @@ import math
 import os
 import re
 import stat
+import sys
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -30,6 +31,7 @@ MAX_TOML_BYTES = 1 << 20  # 1 MiB: a robot or scenario file is a few KiB
 MAX_JSON_BYTES = 16 << 20  # a run's summary.json
 MAX_URDF_BYTES = 16 << 20
 MAX_CSV_BYTES = 256 << 20  # a measured joint log: about 3 million rows
+MAX_TOML_DEPTH = 32  # nesting of tables and arrays: dlcc's files need 5 or so
 
 # A plain decimal: ASCII digits, optional sign, point and exponent (no "_", no "nan"/"inf",
 # no non-ASCII digits or spaces, which Python's float() would all accept).
@@ -81,14 +83,48 @@ def read_text(path: str | Path, max_bytes: int) -> str:
 
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file, turning syntax errors into an InputError."""
-    text = read_text(path, MAX_TOML_BYTES)
+    """Parse a TOML file, turning syntax errors into an InputError (see parse_toml)."""
+    return parse_toml(read_text(path, MAX_TOML_BYTES), path)
+
+
+def parse_toml(text: str, source: str | Path) -> dict[str, Any]:
+    """A TOML document, bounded as dlcc's files need: tables and arrays at most
+    MAX_TOML_DEPTH deep, integers within 64 bits (TOML's range), or an InputError."""
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, "<file>", str(path), f"not valid TOML ({exc})") from None
+        raise InputError(source, "<file>", str(source), f"not valid TOML ({exc})") from None
     except RecursionError:
-        raise InputError(path, "<file>", str(path), "arrays or tables nested too deeply") from None
+        raise _too_deep(source, "<file>") from None
+    except ValueError as exc:  # an integer of thousands of digits (Python's int limit)
+        raise InputError(source, "<file>", str(source), f"not valid TOML ({exc}); integers "
+                         "must fit in 64 bits") from None
+    check_toml_tree(data, source)
+    return data
+
+
+def _too_deep(source: str | Path, field: str) -> InputError:
+    return InputError(source, field, "...", f"arrays or tables nested too deeply (at most "
+                      f"{MAX_TOML_DEPTH} levels)")
+
+
+def check_toml_tree(data: Any, source: str | Path) -> None:
+    """Refuse nesting deeper than MAX_TOML_DEPTH and integers beyond 64 bits (walked without
+    recursion, so a 10,000-level document is refused, not a RecursionError)."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        value, where, depth = stack.pop()
+        if depth > MAX_TOML_DEPTH:
+            raise _too_deep(source, where[:200] or "<root>")
+        if isinstance(value, dict):
+            stack += [(v, f"{where}.{k}" if where else str(k), depth + 1)
+                      for k, v in value.items()]
+        elif isinstance(value, list):
+            stack += [(v, f"{where}[{i}]", depth + 1) for i, v in enumerate(value)]
+        elif isinstance(value, int) and not isinstance(value, bool) \
+                and not -(2**63) <= value < 2**63:
+            raise InputError(source, where or "<root>", f"an integer of {len(str(abs(value)))}"
+                             " digits", "integers must fit in 64 bits (TOML's range)")
 
 
 def parse_decimal(source: str | Path, field: str, text: str) -> float:
@@ -232,6 +268,40 @@ def check_number(
     return value
 
 
+def check_interval(source: str | Path, low_field: str, low: Any, high_field: str,
+                   high: Any) -> tuple[float, float]:
+    """(low, high) as finite floats with low < high and a finite width high - low (so a
+    search or a draw over it never overflows), or an InputError naming the bad end."""
+    low = check_number(str(source), low_field, low)
+    high = check_number(str(source), high_field, high, exclusive_minimum=low)
+    if not math.isfinite(high - low):
+        raise InputError(source, high_field, high, f"the width {high_field} - {low_field} "
+                         f"overflows (low {low:g}); at most {sys.float_info.max:g} wide")
+    return low, high
+
+
+MAX_BISECTION_STEPS = 200  # halvings of a search interval: float64 resolves about 60
+
+
+def check_tolerance(source: str | Path, field: str, tolerance: Any, low: float,
+                    high: float) -> float:
+    """A bisection tolerance (> 0, finite) that the float spacing of [low, high] resolves:
+    at least 4 units in the last place of its larger end, so every midpoint is a new number
+    and the search ends after at most log2((high - low) / tolerance) halvings."""
+    tolerance = check_number(str(source), field, tolerance, exclusive_minimum=0.0)
+    smallest = 4.0 * math.ulp(max(abs(low), abs(high)))
+    if tolerance < smallest:
+        raise InputError(source, field, tolerance, f"below the float spacing of the interval "
+                         f"[{low:g}, {high:g}]; must be >= {smallest:.3g}")
+    return tolerance
+
+
+def bisection_steps(low: float, high: float, tolerance: float) -> int:
+    """The most halvings a bisection of [low, high] to tolerance can take (its loop bound)."""
+    ratio = max(1.0, (high - low) / tolerance)  # a tolerance wider than the interval: 1 step
+    return min(MAX_BISECTION_STEPS, 2 + max(1, math.ceil(math.log2(ratio))))
+
+
 def _shape_error(source: str, field: str, value: Any, shape: tuple[int, ...]) -> InputError:
     wanted = " x ".join("N" if s == -1 else str(s) for s in shape)
     return InputError(source, field, value, f"must have {wanted} numbers")
@@ -304,6 +374,8 @@ def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
                     raise InputError(source, where, path, f"has no row {part} (it has {size})")
                 container = container[part]
             else:
+                if isinstance(container, list):
+                    raise _needs_row(source, parts[:depth], path)
                 if not isinstance(container, dict):
                     raise InputError(source, where, container, "is not a table")
                 container = container.setdefault(part, {})
@@ -311,6 +383,8 @@ def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
                 raise InputError(source, where, container,
                                  f"is not a table, so it has no key '{parts[depth + 1]}'")
         last = parts[-1]
+        if isinstance(container, list) and not isinstance(last, int):
+            raise _needs_row(source, parts[:-1], path)
         if isinstance(last, int):
             if not isinstance(container, list) or not 0 <= last < len(container):
                 raise InputError(source, _show_path(parts), path, "names no existing element")
@@ -320,6 +394,13 @@ def apply_overrides(data: dict, overrides, source: str | Path) -> dict:
         else:
             container[last] = value
     return data
+
+
+def _needs_row(source: str | Path, parts: list[str | int], path: str) -> InputError:
+    """A path that goes into an array without naming a row (links.mass for links[0].mass)."""
+    where = _show_path(parts)
+    return InputError(source, where, path, f"is an array; name a row by its index, e.g. "
+                      f"{where}[0]{path[path.find(where) + len(where):] if where in path else ''}")
 
 
 def _show_path(parts: list[str | int]) -> str:
@@ -384,21 +465,23 @@ class JointLog:
     __eq__ = fields_equal
 
 
-def load_joint_log(path: str | Path, dof: int = 6, rates: bool = False) -> JointLog:
+def load_joint_log(path: str | Path, dof: int = 6, rates: bool = False,
+                   exact: bool = False) -> JointLog:
     """Read a measured (or simulated) joint-angle CSV of a dof-joint arm; errors name the line
     and column. With rates, also the speed and acceleration columns (`rate_columns`) if the
-    header names every one of them."""
+    header names every one of them. With `exact` (a run's own time series) a column of a joint
+    beyond dof is refused: the log is of another arm."""
     path = Path(path)
     rows = csv.reader(io.StringIO(read_text(path, MAX_CSV_BYTES), newline=""))
     try:
         return _parse_joint_log(path, rows, joint_columns(dof),
-                                rate_columns(dof) if rates else ())
+                                rate_columns(dof) if rates else (), exact)
     except csv.Error as exc:
         raise InputError(path, f"line {rows.line_num}", "", f"not valid CSV ({exc})") from None
 
 
 def _parse_joint_log(path: Path, rows, joints: tuple[str, ...],
-                     optional: tuple[str, ...] = ()) -> JointLog:
+                     optional: tuple[str, ...] = (), exact: bool = False) -> JointLog:
     header = next(rows, None)
     if header is None:
         raise InputError(path, "line 1", "", "empty file: needs a header line naming "
@@ -409,6 +492,11 @@ def _parse_joint_log(path: Path, rows, joints: tuple[str, ...],
         raise InputError(path, "line 1 (header)", ",".join(header),
                          f"missing column {missing[0]} (needs {TIME_COLUMN}, "
                          f"{', '.join(joints)})")
+    beyond = f"q{len(joints) + 1}_rad"
+    if exact and beyond in header:
+        raise InputError(path, "line 1 (header)", beyond, f"a column of joint "
+                         f"{len(joints) + 1}, but the run's robot has {len(joints)} joints: "
+                         "the time series is of another arm than its summary names")
     extra = optional if optional and all(c in header for c in optional) else ()
     wanted = [header.index(c) for c in (TIME_COLUMN, *joints, *extra)]
     values = []

@@ -131,7 +131,7 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     summary_path = run_dir / "summary.json"
     try:
         run_summary = json.loads(read_text(summary_path, MAX_JSON_BYTES))
-    except (json.JSONDecodeError, RecursionError) as exc:
+    except (ValueError, RecursionError) as exc:  # ValueError: also an int of 5000 digits
         raise InputError(summary_path, "<file>", str(summary_path),
                          f"not valid JSON ({exc})") from None
     if not isinstance(run_summary, dict):
@@ -161,7 +161,7 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
             raise InputError(summary_path, "payload_kg", payload_kg, exc.rule) from None
         raise InputError(summary_path, "robot", run_summary["robot"],
                          f"cannot be loaded: {exc}") from None
-    simulated = load_joint_log(run_dir / "timeseries.csv", robot.dof)
+    simulated = load_joint_log(run_dir / "timeseries.csv", robot.dof, exact=True)
     measured = load_joint_log(measured_path, robot.dof)
     comparison = compare_logs(robot, simulated, measured, target)
     comparison.summary.update({"run_dir": str(run_dir), "measured": str(measured_path),
