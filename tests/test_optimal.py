@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -346,6 +347,28 @@ def test_the_optimal_motion_is_a_scenario_trajectory(result, tmp_path):
     simulated = run(prepare(scenario))
     assert simulated.status == RunStatus.OK
     assert simulated.metrics.max_error_m == pytest.approx(result.replay.max_error_m, rel=1e-9)
+
+
+def test_a_table_scenario_names_its_table_as_an_input(result, tmp_path, capsys):
+    """The joint table is one of the scenario's files: a command writing over its folder is
+    refused (exit 2) and the table is kept."""
+    from dlcc.cli import main
+    from dlcc.simulation.scenario import scenario_files
+
+    result.save(tmp_path / "out", plots=False)
+    (tmp_path / "along.toml").write_text(
+        'name = "along-optimum"\nrobot = "twolink"\nduration = 2.5\n'
+        '[controller]\nnatural_frequency = 15.0\n'
+        '[trajectory]\ntype = "table"\nfile = "out/optimal.csv"\n')
+    scenario = load_scenario(tmp_path / "along.toml")
+    table = (tmp_path / "out" / "optimal.csv").resolve()
+    assert table in [Path(f).resolve() for f in scenario_files(scenario)]
+    before = table.read_bytes()
+    capsys.readouterr()
+    assert main(["simulate", str(tmp_path / "along.toml"), "--no-plots",
+                 "--out", str(tmp_path / "out")]) == 2
+    assert "optimal.csv" in capsys.readouterr().err
+    assert table.read_bytes() == before
 
 
 def test_the_masses_a_motion_fits_end_where_pinocchio_reaches_a_bound(result, tmp_path):

@@ -580,17 +580,9 @@ def _capacity_text(capacity, timed: bool = True) -> str:
 
 def _cmd_optimal(args: argparse.Namespace) -> int:
     from dlcc.analysis.optimal import SolverSettings, optimal_capacity
-    from dlcc.io.output import (
-        check_output_folder,
-        optimal_figures,
-        result_folder_name,
-        write_optimal,
-    )
+    from dlcc.io.output import optimal_figures, write_optimal
 
-    scenario = _scenario(args)
-    folder = (Path(args.out) if args.out else
-              Path("dlcc-out") / result_folder_name(f"{scenario.name}-optimal"))
-    check_output_folder(folder)
+    scenario, folder = _scenario_and_folder(args, "-optimal")
     settings = SolverSettings(transcription=args.transcription, rk4_steps=args.rk4_steps,
                               max_iterations=args.max_iterations, hessian=args.hessian)
     progress = _Progress(f"optimal-capacity {args.scenario}", unit="solve")

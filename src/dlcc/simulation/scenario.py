@@ -354,9 +354,12 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
 
 
 def scenario_files(scenario: Scenario) -> tuple[Path, ...]:
-    """Every file a scenario was read from: the scenario file and its robot's files."""
+    """Every file a scenario was read from: the scenario file, its robot's files and a joint
+    table its trajectory follows."""
     own = () if scenario.file == "<memory>" else (Path(scenario.file),)
-    return own + robot_files(scenario.robot)
+    table = ((Path(scenario.trajectory.file),)
+             if isinstance(scenario.trajectory, JointTableSpec) else ())
+    return own + robot_files(scenario.robot) + table
 
 
 def load_scenario(name_or_path: str | Path,
