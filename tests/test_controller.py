@@ -17,7 +17,8 @@ from dlcc.control.controller import Gains
 from dlcc.control.laws import FeedbackLinearization
 from dlcc.control.motors import MotorLimits
 from dlcc.control.trajectory import PointToPoint
-from dlcc.simulation.closedloop import Reference, RigidBodyPlant, run_adaptive, run_fixed_step
+from dlcc.simulation.closedloop import Reference, run_adaptive
+from dlcc.simulation.kernel import run_compiled
 from dlcc.simulation.spec import make_spec
 
 # The paper's IK answers at P_i and P_f (Eqs. 20-21): realistic configurations of seed6r.
@@ -59,13 +60,15 @@ def error_solution(t: np.ndarray, e0: np.ndarray, v0: np.ndarray, kp: np.ndarray
 
 
 def closed_loop_errors(seed6r, trajectory, duration: float, step: float) -> np.ndarray:
-    """Simulated joint errors e = q - q_d (rad) minus the analytic solution, fixed-step RK4."""
+    """Simulated joint errors e = q - q_d (rad) minus the analytic solution, fixed-step RK4
+    (the compiled loop, bit-identical to run_fixed_step: tests/test_kernel.py; 20 times
+    faster at the 40,000 steps of dt = 1e-5 s)."""
     gains = Gains.from_frequency(WN, ZETA)
     t = np.linspace(0.0, duration, int(round(duration / step)) + 1)
     reference = Reference.from_trajectory(trajectory, t)
     law = FeedbackLinearization(model=seed6r, kp=gains.kp, kd=gains.kd)
     spec = make_spec(seed6r, UNLIMITED, law, reference, reference.q[0] + E0)
-    trace = run_fixed_step(spec, RigidBodyPlant(seed6r, UNLIMITED))
+    trace = run_compiled(spec)
     assert trace.status == "ok"
     analytic = error_solution(t, E0, -reference.qd[0], gains.kp, gains.kd)
     return (trace.q - reference.q) - analytic

@@ -112,9 +112,12 @@ def prepared_on_dlcc_plant(name: str, seconds: float | None = None):
 def test_every_law_on_every_bundled_scenario_runs_alike(name, law):
     """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay),
     under every law, at a payload the controller does not know (0.3 kg unless the scenario's
-    own is larger): FL over the whole motion, the other laws over its first 1.5 s (the Python
-    twin costs about 0.1 s per 1,000 steps and law)."""
-    prepared = prepared_on_dlcc_plant(name, None if law == "fl" else 1.5)
+    own is larger): FL over the whole of every motion up to 5 s (the point-to-point ones, to
+    their end), the other laws and the 2 pi s circles over their first 1.5 s (the Python twin
+    costs about 0.1 s per 1,000 steps and law; the loop does the same work at every step, and
+    the generated engine is checked against the library over every whole motion)."""
+    whole = law == "fl" and prepared_on_dlcc_plant(name).reference.t[-1] <= 5.0
+    prepared = prepared_on_dlcc_plant(name, None if whole else 1.5)
     scenario = with_law(prepared.scenario, law)
     payload = max(scenario.payload_kg, 0.3)
     compiled, python = (
