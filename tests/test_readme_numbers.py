@@ -67,3 +67,59 @@ def test_results_table_row_is_what_the_search_finds(row):
             assert found.ceiling_kg == pytest.approx(float(number.group(2)))
         else:
             assert part.capacity_kg == pytest.approx(float(number.group(2)), abs=KG)
+
+
+# -- seed6r-uncertainty: the quantiles the README quotes ------------------------------------
+# A 200-search Monte Carlo takes minutes, so its points are kept in tests/data (written by
+# `dlcc study seed6r-uncertainty`); the README's statistics are computed from them here, and
+# random points of them are recomputed by dlcc at every run (so the file cannot drift from
+# the code either).
+UNCERTAINTY = Path(__file__).resolve().parent / "data" / "seed6r-uncertainty-dlcc.csv"
+
+
+def _uncertainty_points() -> list[dict[str, str]]:
+    import csv
+
+    lines = [line for line in UNCERTAINTY.read_text().splitlines() if not line.startswith("#")]
+    return list(csv.DictReader(lines))
+
+
+def _quoted(pattern: str) -> tuple[float, ...]:
+    found = re.search(pattern, " ".join(README.split()))
+    assert found, pattern
+    return tuple(float(number) for number in found.groups())
+
+
+def test_readme_uncertainty_statistics_are_those_of_the_study_points():
+    import numpy as np
+
+    points = _uncertainty_points()
+    assert len(points) == 200 and {p["status"] for p in points} == {"found"}
+    dlcc_kg = np.array([float(p["dlcc_kg"]) for p in points])
+    q05, q95, median, mean, std, low, high = _quoted(
+        r"0\.654 kg nominal, ([0-9.]+)-([0-9.]+) kg between the 5 % and 95 % quantiles\*\* "
+        r"\(median ([0-9.]+), mean ([0-9.]+), std ([0-9.]+), range ([0-9.]+)-([0-9.]+) kg\)")
+    assert np.quantile(dlcc_kg, [0.05, 0.95]) == pytest.approx([q05, q95], abs=KG)
+    assert np.median(dlcc_kg) == pytest.approx(median, abs=KG)
+    assert dlcc_kg.mean() == pytest.approx(mean, abs=KG)
+    assert dlcc_kg.std(ddof=1) == pytest.approx(std, abs=KG)
+    assert (dlcc_kg.min(), dlcc_kg.max()) == pytest.approx((low, high), abs=KG)
+    share, = _quoted(r"limited by the error bound in ([0-9.]+) % of the samples")
+    assert 100 * np.mean([p["limited_by"] == "error" for p in points]) == share
+    assert all(float(p["capacity_torque_kg"]) >= 5.0 for p in points)  # "above the ceiling"
+
+
+def test_random_points_of_the_stored_uncertainty_study_are_what_dlcc_computes():
+    """Three points drawn anew at every run, each recomputed from the study file alone."""
+    import numpy as np
+
+    from dlcc.analysis.study import compute_point
+    from dlcc.analysis.study_spec import load_study
+
+    points = _uncertainty_points()
+    spec = load_study("seed6r-uncertainty")
+    for index in np.random.default_rng().choice(len(points), size=3, replace=False):
+        point = compute_point(spec, None, int(index))
+        assert point.measures["dlcc_kg"] == pytest.approx(float(points[index]["dlcc_kg"]),
+                                                          abs=1e-9), (
+            f"point {index}")
