@@ -10,7 +10,7 @@ dlcc plot "$work/torque" "$work/accuracy" --out "$work/circle"
 dlcc plot "$work/torque-ramp" "$work/accuracy-ramp" --out "$work/circle-ramp"
 dlcc animate "$work/accuracy-ramp" --frames 12 --out "$work/arm.gif"
 dlcc optimal-capacity twolink-ptp --out "$work/optimal" > /dev/null
-# docs/tradeoff.png is dlcc-out/paper-circle-torque/tradeoff.png of
+# docs/tradeoff.png is dlcc-out/paper-circle-torque-tradeoff/tradeoff.png of
 # `dlcc tradeoff paper-circle-torque --workers 2` (about 2.5 min), shrunk the same way.
 # docs/paper-ptp-threshold.png and docs/puma560-motor-sizing.png are threshold.png and
 # motor_sizing.png of the `dlcc threshold paper-ptp ...` and `dlcc motor-sizing puma560-ptp

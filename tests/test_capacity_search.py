@@ -615,7 +615,7 @@ def test_secant_search_gives_the_bisection_answers_on_the_bundled_scenarios(name
 
 def test_zero_capacity_under_a_tiny_error_bound():
     scenario = load_scenario("paper-ptp")
-    scenario = replace(scenario, duration=0.5, error_bound_m=1e-9,
+    scenario = replace(scenario, error_bound_m=1e-9,
                        initial_joint_offset=np.full(6, 0.01),
                        capacity=replace(scenario.capacity, ceiling_kg=1.0, resolution_kg=0.01))
     result = capacity(scenario)
@@ -629,8 +629,8 @@ def test_zero_capacity_under_a_tiny_error_bound():
 def test_zero_capacity_when_the_motors_saturate_unloaded():
     """paper-circle-accuracy: the reference speed jumps at t = 0 and the stiff gains ask joint 2
     for more than its motor gives, whatever the payload."""
-    scenario = load_scenario("paper-circle-accuracy")
-    scenario = replace(scenario, duration=0.25,
+    scenario = load_scenario("paper-circle-accuracy", {"trajectory.turns": 0.25 / (2 * np.pi)})
+    scenario = replace(scenario,
                        capacity=replace(scenario.capacity, resolution_kg=0.01))
     result = capacity(scenario)
     assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "torque"

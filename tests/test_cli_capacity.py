@@ -44,10 +44,12 @@ def ptp_coarse(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def circle_grid(tmp_path_factory):
-    """paper-circle-torque for 0.5 s with a 2 x 1 gain grid (no DLCC searches)."""
+    """paper-circle-torque's first 0.5 s of arc (turns = 0.5 s / period) with a 2 x 1 gain grid
+    (no DLCC searches)."""
     path = tmp_path_factory.mktemp("scenario") / "circle-grid.toml"
     path.write_text(edited(bundled_text("paper-circle-torque"),
-                           ("duration = 6.283185307179586   # 2 pi s", "duration = 0.5"))
+                           ("period = 6.283185307179586\n",
+                            "period = 6.283185307179586\nturns = 0.07957747154594767\n"))
                     + "\n[tradeoff]\nnatural_frequency = [8.0, 16.0]\ndamping_ratio = [1.0]\n"
                     "capacity = false\n")
     return path
@@ -232,3 +234,32 @@ def test_demo_prints_the_ik_table_and_the_dlcc(tmp_path, capsys):
     data = json.loads((tmp_path / "demo" / "capacity.json").read_text())
     assert data["scenario"] == "paper-ptp" and data["status"] == "found"
     assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the {data['limited_by']} bound" in printed
+
+
+# twolink held at its goal for 0.05 s: a whole (short) motion for the searches
+HOLD_SET = ["--set", "hold_after_s=0", "--set",
+            'trajectory={ type = "hold", duration = 0.05, at = { q = [0.6, 0.9] } }']
+
+
+def test_motor_sizing_prints_a_table_with_a_row_per_joint(tmp_path, capsys):
+    from dlcc.analysis.sizing import MotorSizing
+
+    assert main(["motor-sizing", "twolink-ptp", "--target-kg", "3", *HOLD_SET,
+                 "--set", "controller.model_payload=true", "--no-plots",
+                 "--out", str(tmp_path / "sizing")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    sizing = MotorSizing.load(tmp_path / "sizing")
+    header = next(i for i, line in enumerate(lines) if line.split()[:1] == ["joint"])
+    rows = [lines[header + 1].split(), lines[header + 2].split()]
+    assert [row[0] for row in rows] == ["1", "2"]  # joints from 1
+    for row, physical in zip(rows, sizing.physical.required, strict=True):
+        assert f"{physical:.3f}" in row
+    assert max(map(len, lines[:-1])) <= 120  # a table, not a 900-character line
+
+
+def test_a_partial_run_is_refused_by_the_capacity_command(tmp_path, capsys):
+    assert main(["capacity", "twolink-ptp", "--set", "until_s=1", "--no-plots",
+                 "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "until_s" in err and "capacity search" in err and "2 s" in err
+    assert not (tmp_path / "out").exists()

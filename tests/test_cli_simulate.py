@@ -82,7 +82,7 @@ def test_figures_are_png(simulated):
 
 def test_bad_scenario_exits_2_naming_file_and_field(tmp_path, capsys):
     path = tmp_path / "bad.toml"
-    path.write_text('name = "bad"\nduration = 1.0\npayload_kg = -2.0\n'
+    path.write_text('name = "bad"\npayload_kg = -2.0\n'
                     '[controller]\nnatural_frequency = 10.0\n'
                     '[trajectory]\ntype = "point-to-point"\nduration = 1.0\n'
                     'start = { q = [0, 0, 0, 0, 0, 0] }\ngoal = { q = [0, 0, 0, 0, 0, 0] }\n')
@@ -147,11 +147,12 @@ def test_atomic_write_success_replaces(tmp_path):
 
 @pytest.fixture(scope="module")
 def short_runs(tmp_path_factory):
-    """Two 0.6 s paper-ptp runs at different payloads and gains, made with --set."""
+    """Two paper-ptp runs of the motion's first 0.6 s (--until: partial runs) at different
+    payloads and gains, made with --set."""
     folders = []
     for payload, wn in ((0.0, 15), (2.0, 5)):
         out = tmp_path_factory.mktemp(f"ptp-{payload:g}")
-        status = main(["simulate", "paper-ptp", "--set", "duration=0.6",
+        status = main(["simulate", "paper-ptp", "--until", "0.6",
                        "--set", f"payload_kg={payload}",
                        "--set", f"controller.natural_frequency={wn}", "--out", str(out)])
         assert status == 0
@@ -162,7 +163,7 @@ def short_runs(tmp_path_factory):
 def test_set_overrides_are_applied_and_recorded(short_runs):
     summary = json.loads((short_runs[1] / "summary.json").read_text())
     assert summary["payload_kg"] == 2.0 and summary["duration_s"] == pytest.approx(0.6)
-    assert summary["overrides"] == {"duration": 0.6, "payload_kg": 2.0,
+    assert summary["overrides"] == {"until_s": 0.6, "payload_kg": 2.0,
                                     "controller.natural_frequency": 5}
     assert summary["scenario_file"].endswith("paper-ptp.toml")
     unloaded = json.loads((short_runs[0] / "summary.json").read_text())
@@ -200,7 +201,7 @@ def test_run_folder_reads_back_into_the_same_result(short_runs):
     from dlcc.simulation.scenario import load_scenario
 
     run = load_run(short_runs[1])
-    fresh = simulate(load_scenario("paper-ptp", {"duration": 0.6, "payload_kg": 2.0,
+    fresh = simulate(load_scenario("paper-ptp", {"until_s": 0.6, "payload_kg": 2.0,
                                                  "controller.natural_frequency": 5}))
     np.testing.assert_allclose(run.t, fresh.t, atol=1e-12)
     np.testing.assert_allclose(run.q, fresh.q, rtol=1e-9, atol=1e-12)  # 10 digits in the file
@@ -288,7 +289,6 @@ def test_run_folder_from_before_the_limit_report_still_reads(short_runs, tmp_pat
         load_run(old)
 # -- hardened input handling (issue 12) -------------------------------------------------------
 SHORT = """name = "{name}"
-duration = 0.2
 [controller]
 natural_frequency = 15.0
 [trajectory]
@@ -397,7 +397,7 @@ def test_sigint_exits_130_with_one_line(tmp_path, delay_s):
     script = Path(sys.executable).parent / "dlcc"  # the console script of this environment
     # 30 s of motion: with the compiled loop the run still takes several seconds (mostly
     # writing 30,001 rows and the figures), so every delay lands inside the command.
-    process = subprocess.Popen([script, "simulate", "paper-ptp", "--set", "duration=30",
+    process = subprocess.Popen([script, "simulate", "paper-ptp",
                                 "--set", "trajectory.duration=30", "--out",
                                 str(tmp_path / "run")],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -445,3 +445,95 @@ def test_interrupt_at_the_nth_python_call_exits_130_with_one_line(tmp_path, caps
             assert manifest["files"] == sorted(
                 p.name for p in out.iterdir() if p.name != "dlcc-manifest.json")
         assert sorted(p.name for p in tmp_path.iterdir() if p.name != "run") == ["short.toml"]
+
+
+# -- issue 20: verdicts, output folders, bare words, joints from 1, the animated arm ----------
+TWOLINK_BRIEF = ["--until", "0.05", "--no-plots"]
+
+
+def test_simulate_prints_a_verdict_per_constraint(short_runs, capsys):
+    """Each constraint's pass/fail line agrees with the run's own record of it."""
+    out = short_runs[1].parent / "verdict"
+    assert main(["simulate", "paper-ptp", "--until", "0.6", "--set", "payload_kg=2.0",
+                 "--set", "controller.natural_frequency=5", "--no-plots", "--out",
+                 str(out)]) == 0
+    text = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    error_line = next(line for line in text.splitlines() if "error bound 10 mm:" in line)
+    torque_line = next(line for line in text.splitlines() if "torque bound" in line)
+    assert ("pass" in error_line) == summary["within_error_bound"]
+    assert ("FAIL" in error_line) != summary["within_error_bound"]
+    assert ("FAIL" in torque_line) != summary["within_torque_bound"]
+    assert "divergence: none (pass)" in text
+    assert "PARTIAL: until_s = 0.6 s of the 4.5 s motion" in text
+
+
+def test_a_run_that_breaks_the_error_bound_says_fail(tmp_path, capsys):
+    """The issue's case: a finished run ("status ok") that breaks the error bound."""
+    assert main(["simulate", "twolink-ptp", "--set", "error_bound_m=1e-9", "--no-plots",
+                 "--out", str(tmp_path / "run")]) == 0
+    text = capsys.readouterr().out
+    assert "verdict FAIL (error)" in text.splitlines()[0]
+    assert "error bound 1e-06 mm: FAIL" in text
+    assert "the whole 2 s motion and 0.5 s held after it" in text
+
+
+def test_default_folders_differ_by_command_and_another_commands_folder_is_kept(
+        tmp_path, monkeypatch, capsys):
+    from dlcc.cli import FOLDER_SUFFIX
+
+    assert len(set(FOLDER_SUFFIX.values())) == len(FOLDER_SUFFIX)
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "twolink-ptp", *TWOLINK_BRIEF]) == 0
+    run = tmp_path / "dlcc-out" / "twolink-ptp"
+    before = (run / "summary.json").read_bytes()
+    assert json.loads((run / "dlcc-manifest.json").read_text())["command"] == "simulate"
+    capsys.readouterr()
+    status = main(["capacity", "twolink-ptp", "--out", str(run), "--no-plots"])
+    err = capsys.readouterr().err
+    assert status == 2 and "holds the results of dlcc simulate" in err
+    assert (run / "summary.json").read_bytes() == before
+    assert main(["simulate", "twolink-ptp", *TWOLINK_BRIEF]) == 0  # its own command: replaced
+
+
+def test_bare_words_are_strings_where_the_field_wants_one(tmp_path, capsys):
+    from dlcc.simulation.scenario import load_scenario
+
+    assert main(["simulate", "twolink-ptp", "--set", "controller.model_payload=true",
+                 *TWOLINK_BRIEF, "--out", str(tmp_path / "run")]) == 0
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["overrides"]["controller.model_payload"] == "true"
+    assert load_scenario("twolink-ptp", {"controller.model_payload": True}
+                         ).controller.model_payload == "true"
+    # numbers and booleans stay numbers and booleans where the field wants them
+    assert load_scenario("twolink-ptp", {"payload_kg": 1}).payload_kg == 1.0
+    assert main(["simulate", "twolink-ptp", "--set", "controller.natural_frequency=true",
+                 *TWOLINK_BRIEF, "--out", str(tmp_path / "bad")]) == 2
+    assert "must be" in capsys.readouterr().err
+
+
+def test_a_path_into_a_joint_row_names_the_joint_from_1(tmp_path, capsys):
+    status = main(["simulate", "twolink-ptp", "--set", "robot.links[1].mass=-1",
+                   *TWOLINK_BRIEF, "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert status == 2 and "links[1].mass' (joint 2)" in err
+
+
+def test_animate_rebuilds_the_runs_exact_arm(tmp_path):
+    """With robot.links[1].a overridden, the animated joints are those of the run's arm."""
+    from dlcc.cli import animation_frames
+    from dlcc.io.rundir import load_run
+    from dlcc.simulation.runner import prepare
+    from dlcc.simulation.scenario import load_scenario
+
+    overrides = {"robot.links[1].a": 0.3, "until_s": 0.05}
+    out = tmp_path / "run"
+    assert main(["simulate", "twolink-ptp", "--set", "robot.links[1].a=0.3", *TWOLINK_BRIEF,
+                 "--out", str(out)]) == 0
+    run = load_run(out)
+    index, frames = animation_frames(run, 5)
+    arm = prepare(load_scenario("twolink-ptp", overrides)).robot
+    expected = np.array([arm.joint_origins(q) for q in run.q[index]])
+    np.testing.assert_allclose(frames, expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(frames[:, -1] - frames[:, -2], axis=1), 0.3)
+    assert main(["animate", str(out), "--frames", "3"]) == 0

@@ -112,7 +112,7 @@ def test_cli_compare_writes_json_and_figures_and_rejects_bad_file(tmp_path, caps
 def test_summary_and_cli_say_what_was_compared(tmp_path, capsys):
     """A shorter log is compared on the overlap only, and "final" is at the overlap's end."""
     run_dir = tmp_path / "run"
-    assert main(["simulate", "paper-ptp", "--set", "duration=0.5", "--out", str(run_dir)]) == 0
+    assert main(["simulate", "paper-ptp", "--set", "until_s=0.5", "--out", str(run_dir)]) == 0
     rows = (run_dir / "timeseries.csv").read_text().splitlines()
     header = rows[0].split(",")
     keep = [header.index(c) for c in ("t_s", *(f"q{j}_rad" for j in range(1, 7)))]

@@ -36,8 +36,8 @@ def weak_ptp(tmp_path_factory, weakened_seed6r):
 @pytest.fixture(scope="module")
 def circle():
     """paper-circle-torque shortened to 0.5 s, a 2 x 1 gain grid with a coarse DLCC search."""
-    scenario = load_scenario("paper-circle-torque")
-    return replace(scenario, duration=0.5,
+    scenario = load_scenario("paper-circle-torque", {"trajectory.turns": 0.5 / (2 * math.pi)})
+    return replace(scenario,
                    capacity=CapacitySpec(start_kg=0.1, step_kg=0.2, ceiling_kg=3.0,
                                          resolution_kg=0.02),
                    tradeoff=TradeoffSpec(natural_frequency=(11.0, 17.0), damping_ratio=(1.0,),

@@ -64,7 +64,7 @@ ROBOT = tomllib.loads((resources.files("dlcc.robots") / "seed6r.toml").read_text
 URDF = (DATA / "twolink.urdf").read_text()
 MOTORS = tomllib.loads((DATA / "twolink.motors.toml").read_text())
 SCENARIO = {
-    "name": "fuzz", "robot": "seed6r", "payload_kg": 0.5, "duration": 0.05, "step": 0.001,
+    "name": "fuzz", "robot": "seed6r", "payload_kg": 0.5, "step": 0.001,
     "control_period": 0.001, "integrator": "rk4", "error_bound_m": 0.01,
     "control_delay_samples": 0, "initial_joint_offset": [0.0] * 6, "speed_limit_factor": 3.0,
     "controller": {"natural_frequency": 10.0, "damping_ratio": 1.0, "model_payload": "none",
@@ -572,7 +572,12 @@ def test_fuzz_runs_every_loader_and_nothing_else_escaped():
 # traceback, never a hang (every in-process call runs under CASE_TIME_LIMIT_S), and no input
 # file is changed by any command.
 CASE_TIME_LIMIT_S = float(os.environ.get("DLCC_FUZZ_CASE_LIMIT_S", "120"))
-FAST = {"duration": 0.05}  # s of twolink-ptp: a simulation of 50 steps
+FAST = {"until_s": 0.05}  # s of twolink-ptp: a (partial) simulation of 50 steps
+# searches judge whole motions: twolink held at its goal for 0.05 s, 50 steps
+SHORT_MOTION = {"hold_after_s": 0.0,
+                "trajectory": {"type": "hold", "duration": 0.05, "at": {"q": [0.6, 0.9]}}}
+SHORT_SET = ["--set", "hold_after_s=0", "--set",
+             'trajectory={ type = "hold", duration = 0.05, at = { q = [0.6, 0.9] } }']
 STUDY_BASES = {
     "grid": {"name": "fuzz-grid", "scenario": "twolink-ptp", "type": "grid",
              "compute": "simulation", "set": dict(FAST),
@@ -593,7 +598,8 @@ STUDY_BASES = {
                                    {"path": "controller.natural_frequency", "low": 10.0,
                                     "high": 20.0}]},
     "motor-sizing": {"name": "fuzz-sizing", "scenario": "twolink-ptp", "type": "motor-sizing",
-                     "set": dict(FAST), "motor_sizing": {"target_kg": 0.5, "scale_speed": False,
+                     "set": dict(SHORT_MOTION),
+                     "motor_sizing": {"target_kg": 0.5, "scale_speed": False,
                                                          "gain_factor": 1.25, "low": 0.5,
                                                          "high": 4.0, "tolerance": 0.05}},
 }
@@ -701,7 +707,8 @@ PATH_TEXT = st.sampled_from([
     "payload_kg", "controller.natural_frequency", "robot.links[0].mass", "robot.links.mass",
     "robot.links[9].mass", "robot.links[*].mass", "robot.motors.stall_torque",
     "robot.motors.stall_torque[1]", "controler.damping_ratio", "trajectory.duration",
-    "duration", "links[0]", "a..b", "", ".", "robot.", "capacity.resolution_kg",
+    "duration", "until_s", "hold_after_s", "trajectory.turns", "links[0]", "a..b", "", ".",
+    "robot.", "capacity.resolution_kg",
     "sensors.position_noise", "robot.links[0].inertia", "x" * 300, "payload.inertia_per_kg"])
 
 
@@ -770,7 +777,7 @@ def test_cli_threshold(path, low, high, tolerance, payload, spread, capsys):
         argv = ["threshold", "twolink-ptp", *(f"--path={p}" for p in path), f"--low={low}",
                 f"--high={high}", f"--payload-kg={payload}", "--spread", spread,
                 *([f"--tolerance={tolerance}"] if tolerance is not None else []),
-                "--set", "duration=0.05", "--out", str(Path(temp) / "out"), "--no-plots"]
+                *SHORT_SET, "--out", str(Path(temp) / "out"), "--no-plots"]
         status, _ = limited_cli("CLI threshold", argv, " ".join(argv[1:]), capsys)
         if status == 0:
             record = json.loads((Path(temp) / "out" / "threshold.json").read_text())
@@ -788,7 +795,7 @@ def test_cli_motor_sizing(target, gain, speed, override, capsys):
     with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
         argv = ["motor-sizing", "twolink-ptp", f"--target-kg={target}",
                 *([f"--gain-factor={gain}"] if gain is not None else []),
-                *(["--scale-speed"] if speed else []), "--set", "duration=0.05",
+                *(["--scale-speed"] if speed else []), *SHORT_SET,
                 *(["--set", override] if override else []),
                 "--out", str(Path(temp) / "out"), "--no-plots"]
         status, _ = limited_cli("CLI motor-sizing", argv, " ".join(argv[1:]), capsys)
@@ -810,7 +817,7 @@ def test_cli_set(sets, raw, capsys):
     with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
         pairs = [f"{key}={value}" for key, value in sets] + ([raw] if raw else [])
         argv = ["simulate", "twolink-ptp", *(a for p in pairs for a in ("--set", p)),
-                "--set", "duration=0.05", "--out", str(Path(temp) / "out"), "--no-plots"]
+                "--set", "until_s=0.05", "--out", str(Path(temp) / "out"), "--no-plots"]
         status, _ = limited_cli("CLI --set", argv, " ".join(pairs)[:300], capsys)
         if status in (0, 3):
             assert json.loads((Path(temp) / "out" / MANIFEST).read_text())["complete"]
@@ -905,12 +912,12 @@ def test_cli_output_paths(finished_study, command, kind, capsys, monkeypatch):
         if kind == "symlink":
             out.symlink_to(folder / "foreign")
         monkeypatch.chdir(folder)
-        argv = {"simulate": ["simulate", str(scenario), "--set", "duration=0.05"],
+        argv = {"simulate": ["simulate", str(scenario), "--set", "until_s=0.05"],
                 "study": ["study", str(study)],
                 "compare": ["compare", str(run), str(measured)],
                 "export-mjcf": ["export-mjcf", "twolink"],
                 "threshold": ["threshold", str(scenario), "--path", "payload_kg", "--low=0",
-                              "--high=0.5", "--payload-kg=0", "--set", "duration=0.05",
+                              "--high=0.5", "--payload-kg=0", *SHORT_SET,
                               "--tolerance=0.1"]}[command]
         argv = [*argv, str(out)] if command == "export-mjcf" else [*argv, "--out", str(out)]
         if command != "export-mjcf":
@@ -940,7 +947,7 @@ KILL_TRIALS = int(os.environ.get("DLCC_FUZZ_KILL_TRIALS", "0"))
 def test_kill_9_and_resume_give_the_uninterrupted_points(tmp_path):
     """kill -9 a study at a random moment, --resume it: points.csv identical to the
     uninterrupted study's, every trial."""
-    base = {**STUDY_BASES["monte-carlo"], "set": {"duration": 1.0},
+    base = {**STUDY_BASES["monte-carlo"], "set": {"until_s": 1.0},
             "monte_carlo": {"samples": 60, "seed": 3, "invalid": "redraw", "max_redraws": 5}}
     path = tmp_path / "study.toml"
     path.write_text(toml_document(base))

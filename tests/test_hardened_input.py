@@ -25,7 +25,7 @@ from dlcc.model.description import resolve_robot_path
 from dlcc.simulation.scenario import load_scenario
 
 DATA = Path(__file__).parent / "data"
-SHORT = ["--set", "duration=0.3"]
+SHORT = ["--set", "until_s=0.3"]
 
 
 def refused(capsys, argv, *named) -> str:
@@ -64,7 +64,7 @@ scenario = "{scenario}"
 type = "grid"
 compute = "simulation"
 [set]
-duration = 0.3
+until_s = 0.3
 [[parameters]]
 path = "payload_kg"
 values = [0.0, 0.1]
@@ -157,7 +157,7 @@ def test_bisection_tolerance_below_the_float_spacing_is_refused(capsys):
 
 def test_a_tolerance_wider_than_a_subnormal_interval_ends_the_search(tmp_path, capsys):
     status = main(["threshold", "twolink-ptp", "--path", "payload_kg", "--low=0",
-                   "--high=5e-324", "--payload-kg=0", "--tolerance=5", "--set", "duration=0.05",
+                   "--high=5e-324", "--payload-kg=0", "--tolerance=5", "--set", "hold_after_s=0",
                    "--out", str(tmp_path / "o"), "--no-plots"])
     assert status == 0, capsys.readouterr().err
     record = json.loads((tmp_path / "o" / "threshold.json").read_text())

@@ -338,7 +338,7 @@ def test_the_optimal_motion_is_a_scenario_trajectory(result, tmp_path):
     result.save(tmp_path / "out", plots=False)
     (tmp_path / "along.toml").write_text(
         'name = "along-optimum"\nrobot = "twolink"\n'
-        f"payload_kg = {result.payload_kg!r}\nduration = 2.5\n"
+        f"payload_kg = {result.payload_kg!r}\nhold_after_s = 0.5\n"
         '[controller]\nmodel_payload = "true"\nnatural_frequency = 15.0\n'
         '[trajectory]\ntype = "table"\nfile = "out/optimal.csv"\n')
     scenario = load_scenario(tmp_path / "along.toml")
@@ -357,7 +357,7 @@ def test_a_table_scenario_names_its_table_as_an_input(result, tmp_path, capsys):
 
     result.save(tmp_path / "out", plots=False)
     (tmp_path / "along.toml").write_text(
-        'name = "along-optimum"\nrobot = "twolink"\nduration = 2.5\n'
+        'name = "along-optimum"\nrobot = "twolink"\nhold_after_s = 0.5\n'
         '[controller]\nnatural_frequency = 15.0\n'
         '[trajectory]\ntype = "table"\nfile = "out/optimal.csv"\n')
     scenario = load_scenario(tmp_path / "along.toml")
@@ -377,7 +377,7 @@ def test_the_masses_a_motion_fits_end_where_pinocchio_reaches_a_bound(result, tm
     few per cent of the optimum (the table is checked at every 1 ms, the optimum at nodes)."""
     result.save(tmp_path / "out", plots=False)
     (tmp_path / "along.toml").write_text(
-        'name = "along-optimum"\nrobot = "twolink"\nduration = 2.5\n'
+        'name = "along-optimum"\nrobot = "twolink"\nhold_after_s = 0.5\n'
         '[controller]\nnatural_frequency = 15.0\n'
         '[trajectory]\ntype = "table"\nfile = "out/optimal.csv"\n')
     along = prepare(load_scenario(tmp_path / "along.toml"))

@@ -14,7 +14,7 @@ from dlcc.simulation.scenario import load_scenario
 @pytest.fixture(scope="module")
 def circle_runs():
     """0.4 s of both circle cases at 0.3 kg: the accuracy case clips joint 2 at the start."""
-    return [simulate(load_scenario(name, {"duration": 0.4}))
+    return [simulate(load_scenario(name, {"until_s": 0.4}))
             for name in ("paper-circle-torque", "paper-circle-accuracy")]
 
 

@@ -74,7 +74,7 @@ def test_capacity_round_trips_with_any_constraints(short_ptp, tmp_path):
 
 def test_tradeoff_round_trips(tmp_path):
     grid = dataclasses.replace(
-        load_scenario("paper-circle-torque"), duration=0.5,
+        load_scenario("paper-circle-torque", {"trajectory.turns": 0.5 / (2 * np.pi)}),
         capacity=CapacitySpec(start_kg=0.2, step_kg=0.4, ceiling_kg=2.0, resolution_kg=0.1),
         tradeoff=TradeoffSpec(natural_frequency=(5.0, 25.0), damping_ratio=(1.0,)))
     sweep = tradeoff(grid)
@@ -107,7 +107,7 @@ def test_experiment_runs_on_objects_and_round_trips(tmp_path):
 def test_robot_overrides_travel_with_the_result(short_ptp, tmp_path):
     """A run on a changed robot file remembers the change: its robot model, and the run
     folder read back, have the overridden armature."""
-    changed = load_scenario("paper-ptp", {"duration": 1.0, "robot.links[4].armature": 0.05})
+    changed = load_scenario("paper-ptp", {"until_s": 1.0, "robot.links[4].armature": 0.05})
     result = simulate(changed)
     assert result.robot_overrides == {"links[4].armature": 0.05}
     assert result.robot_model().model.armature[4] == 0.05

@@ -30,7 +30,7 @@ def test_goal_outside_position_limits_is_refused_naming_joint_time_and_value():
 
 def test_reference_faster_than_the_joint_speed_limit_is_refused():
     # paper-ptp squeezed into 0.2 s: joint 1 needs more than its 1.32 rad/s.
-    scenario = load_scenario("paper-ptp", {"duration": 0.2, "trajectory.duration": 0.2})
+    scenario = load_scenario("paper-ptp", {"trajectory.duration": 0.2})
     with pytest.raises(InputError) as caught:
         prepare(scenario)
     message = str(caught.value)
@@ -50,7 +50,7 @@ def test_cli_refuses_out_of_limit_goal_with_exit_2(tmp_path, capsys):
 
 
 def test_bundled_scenarios_stay_inside_the_limits_and_report_no_excursion():
-    result = simulate(load_scenario("paper-ptp", {"duration": 0.5, "trajectory.duration": 4.5}))
+    result = simulate(load_scenario("paper-ptp", {"until_s": 0.5}))
     m = result.metrics
     assert m.position_limit_excess_rad == [0.0] * 6 and not m.left_position_limits
     assert result.summary()["left_position_limits"] is False
@@ -59,7 +59,7 @@ def test_bundled_scenarios_stay_inside_the_limits_and_report_no_excursion():
 def test_result_plot_returns_a_figure_of_the_run():
     from dlcc import plots
 
-    result = simulate(load_scenario("paper-ptp", {"duration": 0.3, "trajectory.duration": 4.5}))
+    result = simulate(load_scenario("paper-ptp", {"until_s": 0.3}))
     figure = result.plot("tracking_error")
     try:
         line = figure.axes[0].get_lines()[0]
@@ -85,7 +85,7 @@ def test_the_controller_model_holds_the_load_it_knows(model):
     point (mass), or of nominal_payload_kg (nominal)."""
     scenario = load_scenario("seed6r-hold", {
         "payload_kg": 2.0, "controller.model_payload": model,
-        "controller.nominal_payload_kg": 0.7, "duration": 0.01, "trajectory.duration": 0.01,
+        "controller.nominal_payload_kg": 0.7, "trajectory.duration": 0.01,
         **SHAPED})
     result = simulate(scenario)
     prepared = prepare(scenario)
@@ -116,7 +116,7 @@ def test_knowing_more_of_the_load_tracks_better():
 
 
 def test_without_a_payload_table_mass_and_true_are_the_same_point_load():
-    runs = [simulate(load_scenario("paper-ptp", {"payload_kg": 1.0, "duration": 1.0,
+    runs = [simulate(load_scenario("paper-ptp", {"payload_kg": 1.0, "until_s": 1.0,
                                                  "controller.model_payload": model}))
             for model in ("true", "mass")]
     assert runs[0] == runs[1]

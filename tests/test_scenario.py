@@ -25,7 +25,6 @@ BASE = {
     "name": "test",
     "robot": "seed6r",
     "payload_kg": 0.5,
-    "duration": 1.0,
     "step": 0.001,
     "controller": {"natural_frequency": 10.0, "damping_ratio": 1.0},
     "trajectory": {
@@ -88,7 +87,9 @@ def test_unknown_keys_are_refused(path, value, field):
 
 @pytest.mark.parametrize(("path", "value", "field", "rule"), [
     (("payload_kg",), -0.1, "payload_kg", ">= 0"),
-    (("duration",), 0.0, "duration", "> 0"),
+    (("hold_after_s",), -0.1, "hold_after_s", ">= 0"),
+    (("until_s",), 0.0, "until_s", "> 0"),
+    (("until_s",), 1.5, "until_s", "<= 1.0"),
     (("control_period",), 0.0015, "control_period", "whole multiple of step"),
     (("control_period",), 0.0005, "control_period", "whole multiple of step"),
     (("controller",), {"kp": -1.0, "kd": 10.0}, "controller.kp", "left half plane"),
@@ -120,7 +121,7 @@ def test_invalid_values_name_the_field(path, value, field, rule):
     assert "case.toml" in str(error)
 
 
-@pytest.mark.parametrize("key", ["duration", "name", "controller", "trajectory"])
+@pytest.mark.parametrize("key", ["name", "controller", "trajectory"])
 def test_required_keys(key):
     error = rejected(edited((key,), delete=True))
     assert error.field == key and "required" in str(error)
@@ -143,7 +144,7 @@ def test_unreachable_endpoint_names_it(end):
 
 def test_circle_leaving_workspace_is_input_error():
     data = edited(("trajectory",), {**CIRCLE, "radius": 5.0})
-    data["duration"] = 0.01
+    data["until_s"] = 0.01
     with pytest.raises(InputError) as caught:
         prepare(parse_scenario(data, "case.toml"))
     assert caught.value.field == "trajectory" and "t = " in str(caught.value)
@@ -171,10 +172,87 @@ def test_control_period_multiple_gives_control_every():
 
 def test_step_divides_duration():
     """The step actually used is the largest <= the requested one dividing the duration."""
-    data = edited(("duration",), 1.0005)
+    data = edited(("trajectory", "duration"), 1.0005)
     scenario = parse_scenario(data, "case.toml")
     steps = scenario.duration / scenario.step
     assert abs(steps - round(steps)) < 1e-9 and scenario.step <= 0.001
+    assert scenario.duration == 1.0005
+
+
+# ---------------------------------------------------------------- one motion time
+
+
+def test_the_top_level_duration_is_refused_naming_the_keys_that_replace_it():
+    error = rejected({**copy.deepcopy(BASE), "duration": 2.0})
+    assert error.field == "duration" and error.value == 2.0
+    for key in ("trajectory.duration", "hold_after_s", "until_s"):
+        assert key in error.rule
+    with pytest.raises(InputError) as caught:
+        load_scenario("paper-ptp", {"duration": 2.0})
+    assert "with override duration = 2.0" in str(caught.value)
+
+
+@pytest.mark.parametrize("motion", [1.0, 1.7, 3.0])
+def test_the_simulation_covers_the_motion_and_the_hold_after_it(motion):
+    scenario = parse_scenario(edited(("trajectory", "duration"), motion), "case.toml")
+    assert scenario.duration == scenario.motion_s == motion and not scenario.partial
+    held = parse_scenario({**edited(("trajectory", "duration"), motion), "hold_after_s": 0.25},
+                          "case.toml")
+    assert held.duration == pytest.approx(motion + 0.25) and held.hold_after_s == 0.25
+    assert not held.partial
+    reference = prepare(held).reference
+    assert reference.t[-1] == pytest.approx(motion + 0.25)
+    after = reference.t > motion + 1e-9  # held at the goal: no speed, no acceleration
+    assert after.sum() == round(0.25 / held.step)
+    np.testing.assert_array_equal(reference.qd[after], 0.0)
+    np.testing.assert_array_equal(reference.q[after], np.broadcast_to(reference.q[-1],
+                                                                   reference.q[after].shape))
+
+
+def test_changing_the_motion_time_is_one_key():
+    """paper-ptp at a 3 s motion simulates 3 s of it, and so does the scenario file so edited:
+    the issue's --set duration=3 simulated 3 s of a 4.5 s motion."""
+    faster = load_scenario("paper-ptp", {"trajectory.duration": 3.0})
+    assert faster.duration == faster.motion_s == 3.0 and not faster.partial
+    reference = prepare(faster).reference
+    np.testing.assert_allclose(reference.q[-1], prepare("paper-ptp").reference.q[-1])
+
+
+def test_until_s_is_an_explicit_partial_run_the_capacity_search_refuses():
+    from dlcc.analysis.capacity_search import capacity
+    from dlcc.analysis.sizing import threshold
+    from dlcc.analysis.tradeoff import tradeoff
+
+    early = load_scenario("paper-ptp", {"until_s": 0.5})
+    assert early.partial and early.duration == 0.5 and early.until_s == 0.5
+    assert early.motion_s == 4.5
+    assert prepare(early).reference.t[-1] == pytest.approx(0.5)
+    for search in (capacity, tradeoff,
+                   lambda s: threshold(s, "trajectory.duration", 3.0, 5.0, 0.1)):
+        with pytest.raises(InputError) as caught:
+            search(early)
+        assert caught.value.field == "until_s" and "4.5 s" in caught.value.rule
+    # until_s at the motion's end is the whole motion: no partial run
+    assert not load_scenario("paper-ptp", {"until_s": 4.5}).partial
+
+
+def test_a_circle_arc_is_its_turns_and_ends_at_rest():
+    """turns < 1 gives an arc: the motion takes turns * period (+ ramp_time); after it the
+    tool stays where the arc ended."""
+    period = 2 * math.pi
+    arc = parse_scenario({**edited(("trajectory",), {**CIRCLE, "turns": 0.25}),
+                          "hold_after_s": 0.1}, "case.toml")
+    assert arc.motion_s == pytest.approx(period / 4) and not arc.partial
+    prepared = prepare(arc)
+    spec = arc.trajectory
+    after = prepared.reference.t > arc.motion_s + 1e-9
+    np.testing.assert_array_equal(prepared.reference.qd[after], 0.0)
+    centre_to_end = prepared.tool_desired[-1] - spec.centre
+    start = prepared.tool_desired[0] - spec.centre
+    assert abs(centre_to_end @ start) < 1e-6  # a quarter turn: perpendicular radii
+    ramped = parse_scenario(edited(("trajectory",), {**CIRCLE, "ramp_time": 1.0}),
+                            "case.toml")
+    assert ramped.motion_s == pytest.approx(period + 1.0)
 
 
 def test_bundled_scenarios_all_load():
@@ -195,6 +273,7 @@ def test_paper_ptp_values():
     np.testing.assert_allclose(scenario.controller.kp, 225.0)
     np.testing.assert_allclose(scenario.controller.kd, 30.0)
     assert scenario.duration == 4.5 and scenario.trajectory.duration == 4.5
+    assert scenario.motion_s == 4.5 and scenario.hold_after_s == 0.0 and not scenario.partial
     np.testing.assert_allclose(scenario.trajectory.goal.position, [0.5253, -0.3212, 0.3092])
 
 
@@ -265,7 +344,7 @@ def test_error_elsewhere_in_the_file_does_not_blame_an_override(tmp_path):
 def test_circle_scenario_starts_on_the_plus_y_side():
     """The comments say so: the circle's first point is centre + radius along +y."""
     for name in ("paper-circle-torque", "paper-circle-accuracy-ramp"):
-        scenario = load_scenario(name, {"duration": 0.1})
+        scenario = load_scenario(name, {"until_s": 0.1})
         prepared = prepare(scenario)
         spec = scenario.trajectory
         np.testing.assert_allclose(prepared.tool_desired[0],
@@ -281,13 +360,14 @@ def test_ramp_variant_starts_at_rest_and_makes_one_turn():
     np.testing.assert_allclose(prepared.tool_desired[-1], prepared.tool_desired[0], atol=1e-9)
     assert np.abs(reference.qd).max() > 0.1
 @pytest.mark.parametrize(("path", "value", "field", "rule"), [
-    (("duration",), 1e9, "step", "at most 1000000 steps"),
-    (("duration",), 2**63 - 1, "step", "at most 1000000 steps"),
-    (("duration",), 1e4, "step", "at most 1000000 steps"),
+    (("hold_after_s",), 1e9, "hold_after_s", "<= 1000000"),
+    (("hold_after_s",), 2**63 - 1, "hold_after_s", "<= 1000000"),
+    (("hold_after_s",), 1e4, "step", "at most 1000000 steps"),
+    (("trajectory", "duration"), 1e4, "step", "at most 1000000 steps"),
     (("step",), 5e-7, "step", "at most 1000000 steps"),  # paper-ptp at 1e-6: 4.5e6 steps
     (("step",), 1e-320, "step", "at most 1000000 steps"),
-    (("step",), 1e200, "step", "<= 1.0"),
-    (("duration",), 1e-320, "step", "<= 1e-320"),
+    (("step",), 1e200, "trajectory.duration", ">= 1e+200"),  # the motion: at least a step
+    (("until_s",), 1e-320, "step", "<= the simulated time"),
     (("control_period",), 2.0, "control_period", "<= 1.0"),
     (("control_delay_samples",), 2**62, "control_delay_samples", "<= 1000"),
     (("trajectory", "duration"), 1e200, "trajectory.duration", "<= 1000000"),
@@ -452,8 +532,9 @@ def test_replace_by_path_changes_one_parameter_and_keeps_the_rest():
     scenario = load_scenario("paper-ptp")
     slower = scenario.replace("trajectory.duration", 3.0)
     assert slower.trajectory.duration == 3.0 and scenario.trajectory.duration == 4.5
-    assert dataclasses.replace(slower, trajectory=scenario.trajectory,
+    assert dataclasses.replace(slower, trajectory=scenario.trajectory, duration=4.5,
                                overrides=scenario.overrides) == scenario
+    assert slower.duration == 3.0  # the simulation covers the motion
     again = slower.replace("controller.natural_frequency", 20.0)
     np.testing.assert_allclose(again.controller.kp, 400.0)
     assert again.trajectory.duration == 3.0  # earlier replacements are kept

@@ -100,3 +100,32 @@ def test_text_numbers_are_plain_ascii_decimals(text):
                                              ("5.", 5.0), ("+1E-3", 1e-3), ("7e2", 700.0)])
 def test_plain_decimals_are_read(text, value):
     assert parse_decimal("m.csv", "c", text) == value
+
+
+# -- bundled names from an index (issue 22 item 4) ---------------------------------------------
+def test_a_bundled_name_resolves_without_reading_any_file(monkeypatch):
+    from importlib import resources
+
+    import dlcc.schema.bundled as bundled
+
+    def no_reading(path):
+        raise AssertionError(f"read {path}")
+
+    monkeypatch.setattr(bundled, "read_toml", no_reading)
+    path = bundled.resolve_bundled("dlcc.scenarios", "scenario", "paper-ptp")
+    assert path.name == "paper-ptp.toml" and path.is_file()
+    on_disk = sorted(entry.name[:-5] for entry in resources.files("dlcc.scenarios").iterdir()
+                     if entry.name.endswith(".toml"))
+    assert sorted(bundled.bundled_index("dlcc.scenarios")) == on_disk
+    with pytest.raises(InputError, match="not a bundled scenario"):
+        bundled.resolve_bundled("dlcc.scenarios", "scenario", "paper-ptpp")
+
+
+def test_the_split_modules_are_the_names_schema_exports():
+    import dlcc.schema as schema
+    from dlcc.schema import bundled, files, joint_log, paths, values
+
+    for name in schema.__all__:
+        owner = getattr(schema, name)
+        assert any(getattr(module, name, None) is owner
+                   for module in (bundled, files, joint_log, paths, values)), name

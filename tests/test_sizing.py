@@ -32,7 +32,8 @@ from dlcc.simulation.runner import prepare, run
 from dlcc.simulation.scenario import load_scenario
 
 STALL = "robot.motors.stall_torque"
-DURATION = ["duration", "trajectory.duration"]
+DURATION = "trajectory.duration"  # the motion time, the simulation ending with it
+NO_HOLD = {"hold_after_s": 0.0}
 TWOLINK_US = np.array([60.0, 20.0])  # N m, robots/twolink.toml
 
 
@@ -64,14 +65,13 @@ def test_threshold_passes_and_one_tolerance_below_fails():
 def test_a_refused_duration_counts_as_failing_with_its_reason():
     # twolink's joint 1 moves 1.8 rad; a quintic's peak speed 1.875 * 1.8 / T passes its
     # 3 rad/s limit below T = 1.125 s, so those durations are refused, never simulated.
-    base = load_scenario("twolink-ptp")
+    base = load_scenario("twolink-ptp", NO_HOLD)
     found = threshold(base, DURATION, 0.5, 3.0, 0.02, tolerance=0.01)
     low = found.point(0.5)
     assert low.binding == REFUSED and low.evaluation is None and "speed" in low.reason
     assert found.status == ThresholdStatus.FOUND and found.threshold >= 1.125
     shortest = found.threshold
-    assert passes_everything(base.replace("duration", shortest).replace(
-        "trajectory.duration", shortest), 0.02)
+    assert passes_everything(base.replace("trajectory.duration", shortest), 0.02)
     assert not all(p.passes for p in found.evaluations if p.value < shortest)
     nothing = threshold(base, DURATION, 0.3, 0.6, 0.02, tolerance=0.01)
     assert nothing.status == ThresholdStatus.INVALID and nothing.threshold is None
@@ -154,9 +154,10 @@ def test_torque_limited_dlcc_does_not_fall_as_the_motion_slows(tmp_path):
         "controller.model_payload" = "true"
         "capacity.resolution_kg" = 0.01
         "capacity.step_kg" = 0.2
+        hold_after_s = 0.0
         [[parameters]]
         name = "duration"
-        path = ["duration", "trajectory.duration"]
+        path = "trajectory.duration"
         values = [1.5, 2.0, 3.0, 4.0, 6.0]
         """))
     result = run_study(study)
@@ -182,7 +183,7 @@ class NotBetween:
 
 
 def test_a_non_monotonic_response_seen_by_the_scan_is_flagged():
-    base = load_scenario("twolink-ptp")
+    base = load_scenario("twolink-ptp", NO_HOLD)
     found = threshold(base, DURATION, 1.5, 3.0, 0.0, tolerance=0.05, scan=5,
                       constraints=[NotBetween(2.2, 2.6)])
     assert found.non_monotonic and "window" in found.non_monotonic_notes[0]
@@ -192,7 +193,8 @@ def test_a_non_monotonic_response_seen_by_the_scan_is_flagged():
 
 
 def test_threshold_result_round_trips(tmp_path):
-    found = threshold(load_scenario("twolink-ptp"), DURATION, 0.5, 3.0, 0.02, tolerance=0.05)
+    found = threshold(load_scenario("twolink-ptp", NO_HOLD), DURATION, 0.5, 3.0, 0.02,
+                      tolerance=0.05)
     found.save(tmp_path / "t")
     back = ThresholdResult.load(tmp_path / "t")
     assert back == found and back.as_dict() == found.as_dict()
@@ -205,9 +207,9 @@ def test_bad_paths_and_values_are_refused_naming_them():
         threshold(base, "robot.motors.stall_torqe", 0.5, 2.0, 0.1, spread="factor")
     assert "robot.motors.stall_torque" in bad.value.rule
     with pytest.raises(InputError, match="must be > 2"):
-        threshold(base, "duration", 2.0, 1.0, 0.1)
+        threshold(base, "trajectory.duration", 2.0, 1.0, 0.1)
     with pytest.raises(InputError, match="spread"):
-        threshold(base, "duration", 1.0, 2.0, 0.1, spread="percent")
+        threshold(base, "trajectory.duration", 1.0, 2.0, 0.1, spread="percent")
     with pytest.raises(InputError, match="target_kg"):
         motor_sizing(base, -1.0)
 
@@ -215,9 +217,9 @@ def test_bad_paths_and_values_are_refused_naming_them():
 @pytest.mark.parametrize("argv, field", [
     (["threshold", "twolink-ptp", "--path", "trajectory.duratoin", "--low", "1", "--high", "2",
       "--payload-kg", "0.1"], "trajectory.duration"),
-    (["threshold", "twolink-ptp", "--path", "duration", "--low", "2", "--high", "1",
+    (["threshold", "twolink-ptp", "--path", "trajectory.duration", "--low", "2", "--high", "1",
       "--payload-kg", "0.1"], "'high'"),
-    (["threshold", "twolink-ptp", "--path", "duration", "--low", "1", "--high", "2",
+    (["threshold", "twolink-ptp", "--path", "trajectory.duration", "--low", "1", "--high", "2",
       "--payload-kg", "-1"], "'payload_kg'"),
     (["motor-sizing", "twolink-ptp", "--target-kg", "0"], "'target_kg'"),
     (["motor-sizing", "twolink-ptp", "--target-kg", "1", "--gain-factor", "-2"],
@@ -235,8 +237,8 @@ def test_cli_bad_input_exits_2_without_traceback(argv, field, tmp_path, capsys):
 
 def test_cli_threshold_writes_its_folder(tmp_path, capsys):
     out = tmp_path / "limit"
-    assert main(["threshold", "twolink-ptp", "--path", "duration", "--path",
-                 "trajectory.duration", "--low", "0.5", "--high", "3", "--payload-kg", "0.02",
+    assert main(["threshold", "twolink-ptp", "--path", "trajectory.duration", "--low", "0.5",
+                 "--high", "3", "--payload-kg", "0.02",
                  "--tolerance", "0.05", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     saved = ThresholdResult.load(out)

@@ -208,7 +208,7 @@ def test_unreachable_points_are_outcomes_not_crashes(tmp_path):
         type = "grid"
         compute = "simulation"
         [[parameters]]
-        path = ["trajectory.duration", "duration"]
+        path = "trajectory.duration"
         values = [0.2, 2.0]
         """)
     result = run_study(spec)

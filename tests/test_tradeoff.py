@@ -66,8 +66,8 @@ def ptp_sweep():
 @pytest.fixture(scope="module")
 def circle():
     """paper-circle-torque geometry for 1 s (its torque peak is at the start)."""
-    scenario = load_scenario("paper-circle-torque")
-    return replace(scenario, duration=1.0,
+    scenario = load_scenario("paper-circle-torque", {"trajectory.turns": 1.0 / (2 * np.pi)})
+    return replace(scenario,
                    capacity=CapacitySpec(start_kg=0.1, step_kg=0.2, ceiling_kg=3.0,
                                          resolution_kg=0.02),
                    tradeoff=TradeoffSpec(natural_frequency=CIRCLE_WN, damping_ratio=(1.0,),

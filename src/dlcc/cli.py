@@ -17,7 +17,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from dlcc.errors import InputError, KernelUnavailable, UnreachableError
+from dlcc.errors import InputError, KernelUnavailable, UnreachableError, joint_note
 from dlcc.outcomes import RunStatus, SearchStatus
 
 EXIT_BAD_INPUT = 2
@@ -108,7 +108,10 @@ def _scenario(args: argparse.Namespace):
     """The scenario of a command with its --set overrides applied (validated as the file)."""
     from dlcc.simulation.scenario import load_scenario, parse_override
 
-    return load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
+    overrides = dict(parse_override(text) for text in args.set)
+    if getattr(args, "until", None) is not None:
+        overrides["until_s"] = args.until
+    return load_scenario(args.scenario, overrides)
 
 
 def _record_overrides(path: Path, scenario) -> None:
@@ -129,15 +132,24 @@ def _draw(args: argparse.Namespace, folder: Path, figures) -> None:
         draw_figures(folder, figures)
 
 
-def _scenario_and_folder(args: argparse.Namespace, suffix: str = ""):
+# The default output folder of each command: dlcc-out/<scenario name><suffix>, so no two
+# commands share one (and a folder holding another command's results is never replaced).
+FOLDER_SUFFIX = {"simulate": "", "capacity": "-capacity", "tradeoff": "-tradeoff",
+                 "controllers": "-controllers", "optimal-capacity": "-optimal",
+                 "threshold": "-threshold", "motor-sizing": "-motor-sizing",
+                 "experiment": "-experiment"}
+
+
+def _scenario_and_folder(args: argparse.Namespace):
     """The validated scenario and its checked output folder (before any long run): --out,
-    or dlcc-out/<scenario name><suffix>; refused if it is or holds one of the files read."""
+    or dlcc-out/<scenario name><the command's suffix>; refused if it is or holds one of the
+    files read, or holds another command's results."""
     from dlcc.io.output import result_folder_name
 
     scenario = _scenario(args)
     out = (Path(args.out) if args.out else
-           Path("dlcc-out") / result_folder_name(scenario.name + suffix))
-    _check_out(out, _scenario_inputs(scenario))
+           Path("dlcc-out") / result_folder_name(scenario.name + FOLDER_SUFFIX[args.command]))
+    _check_out(out, _scenario_inputs(scenario), args.command)
     return scenario, out
 
 
@@ -147,11 +159,64 @@ def _scenario_inputs(scenario) -> tuple[Path, ...]:
     return scenario_files(scenario)
 
 
-def _check_out(out: Path, inputs) -> None:
-    """Every command's output folder check: a folder dlcc may replace, none of its inputs."""
+def _check_out(out: Path, inputs, command: str) -> None:
+    """Every command's output folder check: a folder dlcc may replace (not another command's
+    results), none of its inputs."""
     from dlcc.io.output import check_output_folder
 
-    check_output_folder(out, inputs=inputs)
+    check_output_folder(out, inputs=inputs, command=command)
+
+
+def _mark(folder: Path, args: argparse.Namespace) -> None:
+    """Record in a written result folder which command wrote it (see _check_out)."""
+    from dlcc.io.output import record_command
+
+    record_command(folder, args.command)
+
+
+def _run_lines(scenario, result) -> list[str]:
+    """What a run covered and one pass/fail line per constraint (and divergence)."""
+    from dlcc.simulation.constraints import paper_constraints
+
+    m = result.metrics
+    span = (f"the whole {scenario.motion_s:g} s motion"
+            + (f" and {scenario.hold_after_s:g} s held after it" if scenario.hold_after_s else ""))
+    if scenario.partial:
+        span = (f"PARTIAL: until_s = {scenario.duration:g} s of the {scenario.motion_s:g} s "
+                "motion; the verdicts cover only that part")
+    lines = [f"  simulated 0 to {result.t[-1]:g} s ({span})"]
+    for constraint in paper_constraints(result.error_bound_m):
+        check = constraint.check(result)
+        verdict = "pass" if check.passes else "FAIL"
+        if constraint.name == "error":
+            lines.append(f"  error bound {1e3 * constraint.bound_m:g} mm: {verdict} (max error "
+                         f"{1e3 * m.max_error_m:.3f} mm at {m.max_error_time_s:.3f} s, largest "
+                         f"joint-angle error on joint {check.joint}; final "
+                         f"{1e3 * m.final_error_m:.3f} mm, RMS {1e3 * m.rms_error_m:.3f} mm)")
+        elif constraint.name == "torque":
+            lines.append(f"  torque bound (torque / available torque <= 1): {verdict} (max "
+                         f"{m.max_torque_ratio:.3f} on joint {check.joint} at "
+                         f"{check.time_s:.3f} s" + (f"; beyond the bound for "
+                                                    f"{m.saturated_time_s:.3f} s on joints "
+                                                    f"{', '.join(map(str, m.saturated_joints))}"
+                                                    if m.saturated else "") + ")")
+        else:
+            lines.append(f"  {constraint.name} bound {constraint.bound:g}: {verdict} (value "
+                         f"{check.value:.4g}, joint {check.joint} at {check.time_s:.3f} s)")
+    lines.append("  divergence: " + ("none (pass)" if result.status == RunStatus.OK
+                                     else f"FAIL ({result.status}: {result.message})"))
+    return lines
+
+
+def _verdict(result) -> str:
+    """"pass" if the run met every constraint, else "FAIL (names)"."""
+    from dlcc.simulation.constraints import paper_constraints
+
+    failed = [c.name for c in paper_constraints(result.error_bound_m)
+              if not c.check(result).passes]
+    if result.status != RunStatus.OK:
+        failed.append("diverged")
+    return "pass" if not failed else f"FAIL ({', '.join(failed)})"
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -166,13 +231,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         progress.close()
     write_simulation(result, out, plots=False)
     _record_overrides(out / "summary.json", scenario)
+    _mark(out, args)
     m = result.metrics
-    print(f"{result.scenario}: status {result.status}, payload {result.payload_kg:g} kg")
-    print(f"  max error {1e3 * m.max_error_m:.3f} mm at {m.max_error_time_s:.3f} s "
-          f"(bound {1e3 * result.error_bound_m:g} mm), final {1e3 * m.final_error_m:.3f} mm, "
-          f"RMS {1e3 * m.rms_error_m:.3f} mm")
-    print(f"  max torque ratio {m.max_torque_ratio:.3f} (joint {m.max_torque_ratio_joint} at "
-          f"{m.max_torque_ratio_time_s:.3f} s), saturated: {m.saturated}")
+    print(f"{result.scenario}: payload {result.payload_kg:g} kg, verdict {_verdict(result)}")
+    print("\n".join(_run_lines(scenario, result)))
     if m.left_position_limits:
         j = m.position_limit_joint
         print(f"  warning: the simulated arm left its position limits: joint {j} by "
@@ -225,6 +287,7 @@ def run_capacity(args: argparse.Namespace) -> int:
         progress.close()
     write_capacity(result, folder, plots=False)
     _record_overrides(folder / "capacity.json", scenario)
+    _mark(folder, args)
     status = _print_capacity(result, folder)
     _draw(args, folder, capacity_figures(result))
     return status
@@ -277,6 +340,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
         progress.close()
     write_tradeoff(result, folder, plots=False)
     _record_overrides(folder / "tradeoff.json", scenario)
+    _mark(folder, args)
     grid = len(scenario.tradeoff.natural_frequency) * len(scenario.tradeoff.damping_ratio)
     print(f"{result.scenario}: {len(result.points)} of {grid} gain points at payload "
           f"{result.payload_kg:g} kg")
@@ -325,11 +389,13 @@ def _print_study(result, folder: Path) -> None:
                                           in summary["limited_by_share"].items()))
     for row in summary.get("ranking", [])[:5]:
         if row["effect"] is not None:
-            print(f"  {row['parameter']}: low {row['low']:.4g}, high {row['high']:.4g} "
+            print(f"  {row['parameter']}{joint_note(row['parameter'])}: low {row['low']:.4g}, "
+                  f"high {row['high']:.4g} "
                   f"(effect {row['effect']:.3g} {unit})")
     if "best" in summary:
         best = summary["best"]
-        where = ", ".join(f"{k} = {v}" if isinstance(v, str) else f"{k} = {v:.4g}"
+        where = ", ".join(f"{k}{joint_note(k)} = {v}" if isinstance(v, str)
+                          else f"{k}{joint_note(k)} = {v:.4g}"
                           for k, v in best.items() if k not in ("index", measure))
         print(f"  largest {measure} {best[measure]:.4g} {unit} at {where}")
     failed = [p for p in result.points if not p.computed]
@@ -349,7 +415,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     _check_workers(args)
     spec = load_study(args.study)
     folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(spec.name)
-    _check_out(folder, study_files(spec))
+    _check_out(folder, study_files(spec), args.command)
     progress = _Progress(f"study {spec.name}",
                          unit="search" if spec.kind == "motor-sizing" else "point")
     try:
@@ -359,7 +425,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     if spec.kind == "motor-sizing":
-        print(f"{spec.name}: {result.describe()}\n  outputs in {folder}/")
+        print(f"{spec.name}: {motor_sizing_table(result)}\n  outputs in {folder}/")
         return 0
     if result.status == StudyStatus.INTERRUPTED:
         print(f"{spec.name}: interrupted; {len(result.points)} of {spec.point_count} points "
@@ -372,7 +438,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, compute) -> int:
     """Run compute(scenario, progress) on the command's scenario, save the result into
     --out (default dlcc-out/<scenario>-<suffix>, checked first) and print its findings."""
-    scenario, folder = _scenario_and_folder(args, f"-{suffix}")
+    scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"{label} {args.scenario}", unit=unit)
     try:
         result = compute(scenario, progress)
@@ -381,10 +447,60 @@ def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, co
     stem = suffix.replace("-", "_")
     result.save(folder, plots=False)
     _record_overrides(folder / f"{stem}.json", scenario)
-    print(result.describe())
+    _mark(folder, args)
+    print(motor_sizing_table(result) if suffix == "motor-sizing" else result.describe())
     print(f"  outputs in {folder}/")
     _draw(args, folder, [(f"{stem}.png", result.plot)])
     return 0
+
+
+def motor_sizing_table(sizing) -> str:
+    """A motor sizing's findings as lines: the nominal DLCC, the common factor, then a table
+    with a row per joint (1-based) and the warnings."""
+    from dlcc.analysis.sizing import _cause
+    from dlcc.outcomes import ThresholdStatus
+
+    what = "Us and ws" if sizing.scale_speed else "Us (ws fixed)"
+    base, common = sizing.nominal, sizing.common
+    lines = [f"{sizing.scenario}: motor sizing for a {sizing.target_kg:g} kg target (nominal "
+             f"DLCC {base.dlcc_kg:.3f} kg, {base.limited_by or 'above the ceiling'})"]
+    if common.status == ThresholdStatus.PASSES_AT_LOW:
+        lines.append(f"  the nominal motors already carry it; even {common.low:g} x {what} does")
+    elif sizing.factor is None:
+        lines.append(f"  no common factor on {what} up to {common.high:g} carries it "
+                     f"({_cause(common.limit)})")
+    else:
+        lines.append(f"  common factor on every joint's {what}: {sizing.factor:.3f} (at "
+                     f"{common.below:.3f}: {_cause(common.limit)}); joint "
+                     f"{sizing.neediest_joint} needs it most")
+    header = ("joint", "factor alone", "physical factor",
+              f"DLCC gained, motor x {sizing.gain_factor:g}")
+    rows, causes = [], []
+    for j, (alone, physical, gain) in enumerate(zip(sizing.per_joint, sizing.physical.required,
+                                                    sizing.dlcc_gain_kg, strict=True), start=1):
+        if alone.threshold is None:
+            text = "not alone *"
+            causes.append(f"  * joint {j} alone: {_cause(alone.limit)}")
+        elif alone.status == ThresholdStatus.PASSES_AT_LOW:
+            text = f"<= {alone.low:g}"
+        else:
+            text = f"{alone.threshold:.3f}"
+        rows.append((str(j), text, f"{physical:.3f}", "?" if gain is None else f"{gain:+.3f} kg"))
+    widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
+    lines += ["  " + "  ".join(cell.rjust(width) for cell, width in zip(row, widths, strict=True))
+              for row in (header, *rows)]
+    lines.append("  factor alone: the factor on that joint's motor with the others nominal; "
+                 "physical: commanded over available torque along an unsaturated run"
+                 + (" (SATURATED)" if sizing.physical.saturated else ""))
+    lines += causes
+    searches = [("nominal motors", base), *((f"joint {j}'s motor x {sizing.gain_factor:g}", g)
+                                            for j, g in enumerate(sizing.gained, start=1))]
+    lines += [f"  warning: with the {name} the capacity is not monotone in the payload, so a "
+              "passing target need not mean a DLCC above it"
+              for name, search in searches if search.non_monotonic]
+    lines += [f"  warning: {note}" for r in (sizing.common, *sizing.per_joint)
+              for note in r.non_monotonic_notes]
+    return "\n".join(lines)
 
 
 def _cmd_threshold(args: argparse.Namespace) -> int:
@@ -406,6 +522,79 @@ def _cmd_motor_sizing(args: argparse.Namespace) -> int:
                            executor=args.executor, progress=progress,
                            **({} if args.gain_factor is None  # motor_sizing's default
                               else {"gain_factor": args.gain_factor})))
+
+
+def _parse_pose(text: str | None, dof: int):
+    """--pose "q1,...,qn" (rad) as an array, or the zero pose."""
+    import numpy as np
+
+    from dlcc.schema import parse_decimal
+
+    if text is None:
+        return np.zeros(dof)
+    cells = text.split(",")
+    if len(cells) != dof:
+        raise InputError("command line", "--pose", text, f"needs {dof} comma-separated joint "
+                         f"angles (rad), one per joint; got {len(cells)}")
+    return np.array([parse_decimal("command line", f"--pose (joint {j})", cell)
+                     for j, cell in enumerate(cells, start=1)])
+
+
+def inspect_lines(robot, pose) -> list[str]:
+    """What `dlcc inspect` prints about a robot at a pose (rad): joints, masses, motors, tool
+    frame, reach and the holding capacity, joints counted from 1."""
+    import numpy as np
+    import pinocchio as pin
+
+    from dlcc.dynamics.inspection import holding_capacity, link_masses, reach_m
+
+    d = robot.description
+    masses = link_masses(robot)
+    names = [robot.model.names[i] for i in range(1, robot.model.njoints)]
+    lines = [f"{d.name}: {d.dof} joints, {d.description}".rstrip(", "),
+             f"  file {d.file}" + (f" (URDF {d.urdf_path})" if d.urdf_path else ""),
+             f"  total mass {masses.sum():.4g} kg (links moved by the joints; no payload)"]
+    header = ("joint", "name", "q_min rad", "q_max rad", "qd_max rad/s", "mass kg", "Us N m",
+              "ws rad/s")
+    rows = [(str(j + 1), names[j], f"{d.q_min[j]:.4g}", f"{d.q_max[j]:.4g}",
+             f"{d.qd_max[j]:.4g}", f"{masses[j]:.4g}", f"{d.motors.stall_torque[j]:.4g}",
+             f"{d.motors.no_load_speed[j]:.4g}") for j in range(d.dof)]
+    widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
+    lines += ["  " + "  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True))
+              for row in (header, *rows)]
+    rpy = pin.rpy.matrixToRpy(d.tool[:3, :3])
+    parent = d.tool_parent or f"joint {d.dof}'s (last) link frame"
+    lines.append(f"  tool frame in {parent}: translation "
+                 f"{np.array2string(d.tool[:3, 3], precision=4)} m, rpy "
+                 f"{np.array2string(rpy, precision=4)} rad")
+    tool = robot.tool_position(pose)
+    lines.append(f"  reach <= {reach_m(robot):.4g} m from joint 1 (the lengths between joint "
+                 "origins and the tool point)")
+    held = holding_capacity(robot, pose)
+    lines.append(f"  at the pose q = {np.array2string(pose, precision=4)} rad: tool point "
+                 f"{np.array2string(tool, precision=4)} m")
+    lines.append("  gravity torque unloaded " + np.array2string(held.gravity_nm, precision=4)
+                 + " N m, per kg at the tool point "
+                 + np.array2string(held.per_kg_nm, precision=4) + " N m/kg")
+    if held.payload_kg is None:
+        worst = int(np.argmax(np.abs(held.gravity_nm) / held.stall_torque_nm)) + 1
+        lines.append(f"  static (holding) capacity: none: the unloaded arm needs more than "
+                     f"joint {worst}'s stall torque")
+    elif held.joint is None:
+        lines.append("  static (holding) capacity: unbounded (no joint's gravity torque grows "
+                     "with a load at the tool point at this pose)")
+    else:
+        lines.append(f"  static (holding) capacity {held.payload_kg:.4g} kg (point load at the "
+                     f"tool point, |G(q, m)| <= Us; joint {held.joint} binds)")
+    return lines
+
+
+def _cmd_inspect(args: argparse.Namespace) -> int:
+    from dlcc.dynamics.robot import load_robot
+
+    robot = load_robot(args.robot)
+    print("\n".join(inspect_lines(robot, _parse_pose(args.pose, robot.dof))))
+    return 0
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
@@ -449,9 +638,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from dlcc.io.output import comparison_figures, write_comparison
 
     out = Path(args.out or Path(args.run_dir) / "compare")
-    _check_out(out, (args.run_dir, args.measured))
+    _check_out(out, (args.run_dir, args.measured), args.command)
     comparison = compare_run(args.run_dir, args.measured)
     write_comparison(comparison, out, plots=False)
+    _mark(out, args)
     print(f"{args.measured} against the simulation in {args.run_dir}:")
     _print_comparison(comparison.summary)
     print(f"  outputs in {out}/")
@@ -464,9 +654,14 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
     scenario, out = _scenario_and_folder(args)
     result = run_experiment(scenario, out, plots=not args.no_plots)
+    _mark(out, args)
     print(f"{result.experiment.scenario}: ideal simulation vs realistic plant "
           f"({result.experiment.t[-1]:.2f} s)")
-    print(f"  experiment status {result.experiment.status}; final distance to goal "
+    for label, run in (("ideal simulation", result.simulation),
+                       ("realistic plant", result.experiment)):
+        print(f"  {label}: verdict {_verdict(run)}")
+        print("\n".join("  " + line for line in _run_lines(scenario, run)))
+    print(f"  final distance to goal on the realistic plant "
           f"{1e3 * result.experiment.summary()['final_distance_to_goal_m']:.3f} mm")
     _print_comparison(result.comparison.summary)
     print(f"  outputs in {result.out}/ (simulation/, experiment/, measured.csv, compare/)")
@@ -496,11 +691,19 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_animate(args: argparse.Namespace) -> int:
+def animation_frames(run, frames: int):
+    """The sample indices (frames,) of an animation of a run and the arm's base, joint and
+    tool-point positions at them (frames, dof + 2, 3) m, on the run's exact arm (its robot
+    file with the run's robot overrides)."""
     import numpy as np
 
+    robot = run.robot_model()
+    index = np.linspace(0, len(run.t) - 1, min(frames, len(run.t))).round().astype(int)
+    return index, np.array([robot.joint_origins(q) for q in run.q[index]])
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
     from dlcc import plots
-    from dlcc.dynamics.robot import load_robot
     from dlcc.io.output import atomic_write
     from dlcc.io.rundir import load_run
 
@@ -509,9 +712,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     if args.fps < 1:
         raise InputError("command line", "--fps", args.fps, "must be >= 1")
     run = load_run(args.run_dir)
-    robot = load_robot(run.robot, payload_kg=run.payload_kg)
-    index = np.linspace(0, len(run.t) - 1, min(args.frames, len(run.t))).round().astype(int)
-    frames = np.array([robot.joint_origins(q) for q in run.q[index]])
+    _, frames = animation_frames(run, args.frames)
     out = Path(args.out or Path(args.run_dir) / "animation.gif")
     if out.suffix.lower() != ".gif":
         raise InputError("command line", "--out", str(out), "must be a .gif file")
@@ -540,7 +741,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         if law not in CONTROL_LAWS:
             raise InputError("command line", "--laws", law,
                              f"each must be one of {', '.join(CONTROL_LAWS)}")
-    scenario, folder = _scenario_and_folder(args, "-controllers")
+    scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"controllers {args.scenario}", unit="law")
     try:
         result = controllers(scenario, laws, workers=args.workers, scheduler=args.scheduler,
@@ -549,6 +750,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
         progress.close()
     write_controllers(result, folder, plots=False)
     _record_overrides(folder / "controllers.json", scenario)
+    _mark(folder, args)
     print(f"{result.scenario}: DLCC by control law (error bound "
           f"{1e3 * scenario.error_bound_m:g} mm, resolution "
           f"{1e3 * scenario.capacity.resolution_kg:g} g, ceiling "
@@ -582,7 +784,7 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
     from dlcc.analysis.optimal import SolverSettings, optimal_capacity
     from dlcc.io.output import optimal_figures, write_optimal
 
-    scenario, folder = _scenario_and_folder(args, "-optimal")
+    scenario, folder = _scenario_and_folder(args)
     settings = SolverSettings(transcription=args.transcription, rk4_steps=args.rk4_steps,
                               max_iterations=args.max_iterations, hessian=args.hessian)
     progress = _Progress(f"optimal-capacity {args.scenario}", unit="solve")
@@ -595,6 +797,7 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
         progress.close()
     write_optimal(result, folder, plots=False)
     _record_overrides(folder / "optimal.json", scenario)
+    _mark(folder, args)
     payload = result.objective == "payload"
     best = result.best
     method = (f"multiple shooting, {best.rk4_steps} RK4 steps per interval" if best.rk4_steps
@@ -644,6 +847,13 @@ def _add_set(command: argparse.ArgumentParser) -> None:
              "(repeatable), e.g. --set payload_kg=0.5 --set controller.natural_frequency=20")
 
 
+def _add_until(command: argparse.ArgumentParser) -> None:
+    command.add_argument(
+        "--until", type=float, metavar="SECONDS",
+        help="stop the simulation at this time, maybe before the motion ends: a partial run, "
+             "marked so in its output (the scenario key until_s; capacity searches refuse it)")
+
+
 def _add_no_plots(command: argparse.ArgumentParser) -> None:
     command.add_argument("--no-plots", action="store_true",
                          help="write the results only, no figures (matplotlib is not loaded)")
@@ -675,6 +885,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim = commands.add_parser("simulate", help="simulate a scenario (bundled name or .toml)")
     sim.add_argument("scenario")
     sim.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+    _add_until(sim)
     _add_set(sim)
     _add_no_plots(sim)
     sim.set_defaults(run=_cmd_simulate)
@@ -682,7 +893,7 @@ def build_parser() -> argparse.ArgumentParser:
                             ("tradeoff", _cmd_tradeoff, "gain sweep: accuracy vs torque")):
         sub = commands.add_parser(name, help=text)
         sub.add_argument("scenario")
-        sub.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+        sub.add_argument("--out", help=f"output folder (default dlcc-out/<scenario>-{name})")
         _add_workers(sub, EXECUTORS)
         _add_set(sub)
         _add_no_plots(sub)
@@ -758,7 +969,7 @@ def build_parser() -> argparse.ArgumentParser:
     limit.add_argument("scenario")
     limit.add_argument("--path", action="append", required=True,
                        help="dotted path of the parameter (repeat to link paths, e.g. "
-                       "--path duration --path trajectory.duration)")
+                       "--path robot.links[1].mass --path robot.links[2].mass)")
     limit.add_argument("--low", type=float, required=True, help="lower end of the search")
     limit.add_argument("--high", type=float, required=True, help="upper end of the search")
     limit.add_argument("--payload-kg", type=float, required=True, help="payload (kg)")
@@ -783,6 +994,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(sizing)
     _add_no_plots(sizing)
     sizing.set_defaults(run=_cmd_motor_sizing)
+    inspect = commands.add_parser("inspect", help="a robot's joints, limits, masses, motors, "
+                                  "tool frame, reach and holding capacity at a pose")
+    inspect.add_argument("robot", help="bundled robot name or .toml/.urdf file")
+    inspect.add_argument("--pose", metavar="Q1,...", help="joint angles (rad) of the holding "
+                         "capacity, comma-separated (default the zero pose)")
+    inspect.set_defaults(run=_cmd_inspect)
     mjcf = commands.add_parser("export-mjcf", help="write a robot as a MuJoCo MJCF file")
     mjcf.add_argument("robot", help="bundled robot name or .toml/.urdf file")
     mjcf.add_argument("out", help="output .xml file")
@@ -796,7 +1013,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.set_defaults(run=_cmd_compare)
     experiment = commands.add_parser("experiment", help="simulation vs realistic-plant workflow")
     experiment.add_argument("scenario")
-    experiment.add_argument("--out", help="output folder (default dlcc-out/<scenario>)")
+    experiment.add_argument("--out", help="output folder (default "
+                            "dlcc-out/<scenario>-experiment)")
+    _add_until(experiment)
     _add_set(experiment)
     _add_no_plots(experiment)
     experiment.set_defaults(run=_cmd_experiment)
@@ -815,7 +1034,7 @@ def build_parser() -> argparse.ArgumentParser:
     animate.set_defaults(run=_cmd_animate)
     demo = commands.add_parser("demo", help="the main job on the bundled default: the paper's "
                                "IK table and the DLCC of paper-ptp")
-    demo.add_argument("--out", help="output folder (default dlcc-out/paper-ptp)")
+    demo.add_argument("--out", help="output folder (default dlcc-out/paper-ptp-capacity)")
     _add_no_plots(demo)
     demo.set_defaults(run=_cmd_demo)
     return parser

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 
 class InputError(ValueError):
     """Bad input: names the file, the field, the value and the rule it breaks."""
@@ -11,12 +13,23 @@ class InputError(ValueError):
         self.field = field
         self.value = value
         self.rule = rule
-        super().__init__(f"{_clip(self.source, 200)}: field '{_clip(field, 200)}' = "
-                         f"{_clip(repr(value), 120)}: {rule}")
+        super().__init__(f"{_clip(self.source, 200)}: field '{_clip(field, 200)}'"
+                         f"{joint_note(field)} = {_clip(repr(value), 120)}: {rule}")
 
     def __reduce__(self):
         # rebuilt from its four parts, so it crosses process and Dask boundaries intact
         return InputError, (self.source, self.field, self.value, self.rule)
+
+
+# a row of the robot file's links, or an element of a per-joint motor array: joint index + 1
+_JOINT_INDEX = re.compile(r"(?:^|\.)(?:links|motors\.[a-z_]+)\[(\d+)\]")
+
+
+def joint_note(field: str) -> str:
+    """" (joint N)" for a path into joint N's row or motor value (paths are TOML array
+    indices, counted from 0; joints are counted from 1), else ""."""
+    match = _JOINT_INDEX.search(field) if isinstance(field, str) else None
+    return f" (joint {int(match.group(1)) + 1})" if match else ""
 
 
 def _clip(text: str, length: int) -> str:

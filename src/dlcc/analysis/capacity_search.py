@@ -521,6 +521,7 @@ def scenario_capacity(scenario: Scenario, controller: ControllerSpec | None, exe
                       constraints: Sequence[Constraint] | None = None) -> CapacityResult:
     """DLCC of a scenario (optionally under another controller spec or with other
     constraints) on a given executor."""
+    scenario.require_whole_motion("a capacity search")
     constraints = tuple(constraints or paper_constraints(scenario.error_bound_m))
     task = partial(evaluate, scenario, controller, constraints=constraints)
     return search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,

@@ -302,7 +302,7 @@ def prepared_motion_duration(prepared: Prepared) -> float:
     trajectory = prepared.trajectory
     if isinstance(trajectory, PointToPoint | JointTable):
         return float(trajectory.duration)
-    return float(prepared.scenario.duration)
+    return float(prepared.scenario.motion_s)
 
 
 def _rk4_map(dynamics: SymbolicDynamics, steps: int) -> casadi.Function:

@@ -287,6 +287,7 @@ def threshold(scenario: Scenario | str, path: str | Sequence[str], low: float, h
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    scenario.require_whole_motion("a threshold search")
     paths = (path,) if isinstance(path, str) else tuple(path)
     if not paths:
         raise InputError("threshold", "path", [], "needs at least one dotted path")
@@ -553,6 +554,7 @@ def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool =
     gain_factor. The searches run in parallel (each serially in one worker)."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    scenario.require_whole_motion("motor sizing")
     # checked here, not in the workers (whose errors would reach us as other exceptions)
     target_kg = check_number("motor_sizing", "target_kg", target_kg, exclusive_minimum=0.0)
     gain_factor = check_number("motor_sizing", "gain_factor", gain_factor,

@@ -142,6 +142,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     """Sweep the scenario's [tradeoff] gain grid; grid points run in parallel."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
+    scenario.require_whole_motion("a trade-off study")
     spec = scenario.tradeoff
     grid = [(wn, zeta) for zeta in spec.damping_ratio for wn in spec.natural_frequency]
     pid = scenario.controller.pid

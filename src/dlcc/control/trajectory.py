@@ -113,10 +113,12 @@ class CartesianCircle:
     def angle(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Circle angle phi (rad) and its first two time derivatives at times t (s)."""
         rate = 2.0 * np.pi / self.period
+        moving = (t >= 0.0) & (t <= self.duration)  # held still before and after
         t = np.clip(t, 0.0, self.duration)
         ramp = self.ramp_time
         if ramp <= 0.0:
-            return self.start_angle + rate * t, np.full_like(t, rate), np.zeros_like(t)
+            return (self.start_angle + rate * t, np.where(moving, rate, 0.0),
+                    np.zeros_like(t))
         up_f, up_int, up_df = _smoothstep(np.clip(t / ramp, 0.0, 1.0))
         down_u = np.clip((self.duration - t) / ramp, 0.0, 1.0)
         down_f, down_int, down_df = _smoothstep(down_u)

@@ -126,12 +126,40 @@ def _overlapping(out: Path, inputs: Iterable[str | Path]) -> Path | None:
     return None
 
 
+def folder_command(folder: Path) -> str | None:
+    """The dlcc command whose results a folder holds, as its manifest records it ("study" for
+    a study folder); None where the manifest names none (the Python API's save, dlcc 0.1)."""
+    try:
+        record = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict):
+        return None
+    command = record.get("command", "study" if record.get("kind") == "study" else None)
+    return command if isinstance(command, str) else None
+
+
+def record_command(folder: Path, command: str) -> None:
+    """Name the command that wrote a result folder in its manifest (see folder_command)."""
+    path = Path(folder) / MANIFEST
+    record = json.loads(path.read_text(encoding="utf-8"))
+    record["command"] = command
+    text = json.dumps(record) + "\n"
+    atomic_write(path, lambda temp: temp.write_text(text, encoding="utf-8"))
+
+
 def check_output_folder(out: Path, source: str = "command line", field: str = "--out",
-                        inputs: Iterable[str | Path] = ()) -> None:
+                        inputs: Iterable[str | Path] = (), command: str | None = None) -> None:
     """Refuse an --out that is a file (or a FIFO, a device, a link), an existing folder dlcc
-    did not write, or that is or holds one of the command's input files or folders."""
+    did not write, a folder holding another command's results (with `command`), or that is
+    or holds one of the command's input files or folders."""
     out = Path(out)
     try:
+        other = folder_command(out) if command is not None and out.is_dir() else None
+        if other is not None and other != command:
+            raise InputError(source, field, str(out), f"holds the results of dlcc {other} "
+                             f"({MANIFEST} says so); refusing to replace them with those of "
+                             f"dlcc {command}: give another --out, or delete the folder")
         overlap = _overlapping(out, inputs)
         if overlap is not None:
             raise InputError(source, field, str(out), f"is or holds the input {overlap}; dlcc "

@@ -181,7 +181,7 @@ def build_trajectory(robot: Robot, scenario: Scenario
     if isinstance(spec, CircleSpec):
         return CartesianCircle(
             robot=robot, centre=spec.centre, radius=spec.radius, normal=spec.normal,
-            period=spec.period, duration=scenario.duration,
+            period=spec.period, duration=scenario.motion_s,
             orientation=robot.fk(spec.orientation_q)[:3, :3], q_seed=spec.orientation_q,
             start_angle=spec.start_angle, ramp_time=spec.ramp_time,
             singularity_condition=spec.singularity_condition)

@@ -79,6 +79,12 @@ MAX_SENSOR_ANGLE_RAD = math.pi
 MAX_SENSOR_SPEED_RAD_S = 1e3
 MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
 ROBOT_PREFIX = "robot."  # overrides and replace paths beginning so address the robot file
+REMOVED_DURATION = (
+    "the top-level duration is gone: the simulation covers the motion (trajectory.duration; "
+    "a circle's trajectory.period + trajectory.ramp_time; a joint table's last time), so "
+    "change the motion time there; hold_after_s (s, default 0) simulates on after the motion "
+    "ends, and until_s (s) stops early on purpose (a partial run, which the capacity search "
+    "refuses)")
 
 
 @dataclass(frozen=True)
@@ -162,6 +168,7 @@ class CircleSpec:
     start_angle: float = 0.0
     ramp_time: float = 0.0
     singularity_condition: float = 1e3
+    turns: float = 1.0  # how far the tool goes round: the motion takes turns * period + ramp_time
 
 
 @dataclass(frozen=True)
@@ -240,6 +247,7 @@ class Scenario:
     description: str
     robot: str  # bundled name or resolved path
     payload_kg: float
+    # s simulated: the motion (motion_s), then hold_after_s; or until until_s (a partial run)
     duration: float
     step: float  # s, the largest step <= the requested one that divides the duration
     control_every: int
@@ -262,6 +270,31 @@ class Scenario:
     # the robot-file paths set (without "robot."): part of what the scenario is, since the
     # robot is named by file, so two arms from one file differ only here
     robot_overrides: dict[str, Any] = field(default_factory=dict)
+    hold_after_s: float = 0.0  # s simulated after the motion ends, the arm held at its end
+    until_s: float | None = None  # s: the run asked to stop here, maybe before the motion ends
+
+    @property
+    def motion_s(self) -> float:
+        """The desired motion's length (s): see motion_duration."""
+        return motion_duration(self.trajectory)
+
+    @property
+    def partial(self) -> bool:
+        """True if the simulation ends before the motion does (until_s, or a duration set
+        in Python): its numbers describe only the start of the motion."""
+        return self.duration < self.motion_s * (1.0 - 1e-12)
+
+    def require_whole_motion(self, what: str) -> None:
+        """InputError if this is a partial run: `what` (a capacity search, ...) judges a
+        payload by the whole motion."""
+        if self.partial:
+            asked = (f"until_s = {self.until_s:g} s" if self.until_s is not None
+                     else f"a duration of {self.duration:g} s")
+            raise InputError(self.file, "until_s", self.until_s if self.until_s is not None
+                             else self.duration,
+                             f"{asked} ends the simulation before the motion "
+                             f"({self.motion_s:g} s); {what} judges the whole motion: remove "
+                             "until_s (or shorten the motion itself, e.g. trajectory.duration)")
 
     @property
     def compiled_allowed(self) -> bool:
@@ -310,6 +343,17 @@ class Scenario:
                  "controller.kp": kp.tolist(), "controller.kd": kd.tolist()}
         return replace(self, controller=replace(self.controller, kp=kp, kd=kd),
                        overrides={**self.overrides, **gains})
+
+
+def motion_duration(trajectory: PointToPointSpec | CircleSpec | HoldSpec | JointTableSpec
+                    ) -> float:
+    """A desired motion's length (s): a point-to-point or hold's duration, a circle's turns
+    with its ramps (turns * period + ramp_time), a joint table's last time."""
+    if isinstance(trajectory, CircleSpec):
+        return trajectory.turns * trajectory.period + trajectory.ramp_time
+    if isinstance(trajectory, JointTableSpec):
+        return float(trajectory.t[-1])
+    return trajectory.duration
 
 
 def bundled_scenarios() -> dict[str, str]:
@@ -372,6 +416,31 @@ def load_scenario(name_or_path: str | Path,
     """
     path = resolve_scenario_path(name_or_path)
     overrides = dict(overrides or {})
+    for _ in range(len(overrides)):
+        try:
+            return _load_scenario(path, overrides)
+        except InputError as exc:  # a bare word read as TOML where the field wants a string
+            key = next((k for k, v in overrides.items() if _as_word(v) is not None
+                        and exc.field in (k, k.removeprefix(ROBOT_PREFIX))
+                        and exc.rule == "must be a string"), None)
+            if key is None:
+                raise
+            overrides[key] = _as_word(overrides[key])
+    return _load_scenario(path, overrides)
+
+
+def _as_word(value: Any) -> str | None:
+    """A --set value TOML read as a boolean or number (true, 15) spelt as the word typed."""
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if isinstance(value, float | np.floating) and math.isfinite(value):
+        return repr(float(value))
+    return None
+
+
+def _load_scenario(path: Path, overrides: dict[str, Any]) -> Scenario:
     own = {k: v for k, v in overrides.items() if not k.startswith(ROBOT_PREFIX)}
     robot = {k[len(ROBOT_PREFIX):]: v.tolist() if isinstance(v, np.ndarray) else v
              for k, v in overrides.items() if k.startswith(ROBOT_PREFIX)}  # lists compare
@@ -405,13 +474,23 @@ def parse_scenario(data: dict, source: str | Path,
     except InputError as exc:
         raise root.error("robot", robot, exc.rule) from None
     dof = load_description(robot, robot_overrides).dof  # per-joint values are checked with it
-    duration = root.number("duration", exclusive_minimum=0.0)
-    step = root.number("step", 0.001, exclusive_minimum=0.0, maximum=duration)
+    if root.has("duration"):
+        raise root.error("duration", root.data["duration"], REMOVED_DURATION)
+    step = root.number("step", 0.001, exclusive_minimum=0.0)
+    trajectory = _trajectory(root.sub("trajectory"), step, dof)
+    hold_after = root.number("hold_after_s", _default(Scenario, "hold_after_s"), minimum=0.0,
+                             maximum=MAX_MOTION_S)
+    whole = motion_duration(trajectory) + hold_after
+    until = (root.number("until_s", exclusive_minimum=0.0, maximum=whole)
+             if root.has("until_s") else None)
+    duration = whole if until is None else until
+    if step > duration:
+        raise root.error("step", step, f"must be <= the simulated time {duration:g} s")
     if duration / step > MAX_STEPS:  # checked as a float: 1e-320 s steps overflow an integer
-        raise root.error("step", step, f"duration {duration:g} s / step {step:g} s = "
+        raise root.error("step", step, f"simulated time {duration:g} s / step {step:g} s = "
                          f"{duration / step:.4g} "
                          f"steps; at most {MAX_STEPS} steps (about 0.35 GB) are simulated: "
-                         "use a longer step or a shorter duration")
+                         "use a longer step or a shorter motion")
     steps = math.ceil(duration / step - 1e-9)
     control_period = root.number("control_period", step, exclusive_minimum=0.0,
                                  maximum=duration)
@@ -430,7 +509,7 @@ def parse_scenario(data: dict, source: str | Path,
         integrator=root.string("integrator", "rk4", INTEGRATORS),
         error_bound_m=root.number("error_bound_m", 0.010, exclusive_minimum=0.0),
         controller=_controller(root.sub("controller"), dof),
-        trajectory=_trajectory(root.sub("trajectory"), step, dof),
+        trajectory=trajectory,
         plant=_plant(root.sub("plant", required=False), dof),
         sensors=_sensors(root.sub("sensors", required=False)),
         control_delay_samples=root.integer(
@@ -445,6 +524,8 @@ def parse_scenario(data: dict, source: str | Path,
         engine=root.string("engine", _default(Scenario, "engine"), ENGINES),
         payload=_payload_shape(root.sub("payload", required=False)),
         file=str(source),
+        hold_after_s=hold_after,
+        until_s=until,
     )
     scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
     root.finish()
@@ -649,11 +730,12 @@ def _trajectory(table: Table, step: float, dof: int
         if not np.max(np.abs(normal)) > 0:
             raise table.error("normal", normal.tolist(), "plane normal must be non-zero")
         normal = normal / np.max(np.abs(normal))  # same direction; its norm cannot overflow
+        period = table.number("period", minimum=step, maximum=MAX_MOTION_S)
         spec = CircleSpec(
             centre=table.array("centre", (3,)),
             radius=table.number("radius", exclusive_minimum=0.0),
             normal=normal,
-            period=table.number("period", minimum=step, maximum=MAX_MOTION_S),
+            period=period,
             orientation_q=table.array("orientation_q", (dof,)),
             start_angle=table.number("start_angle", _default(CircleSpec, "start_angle")),
             ramp_time=table.number("ramp_time", _default(CircleSpec, "ramp_time"), minimum=0.0,
@@ -661,7 +743,13 @@ def _trajectory(table: Table, step: float, dof: int
             singularity_condition=table.number("singularity_condition",
                                                _default(CircleSpec, "singularity_condition"),
                                                exclusive_minimum=1.0),
+            turns=table.number("turns", _default(CircleSpec, "turns"), exclusive_minimum=0.0,
+                               maximum=MAX_MOTION_S / period),
         )
+        if spec.turns * spec.period < step:
+            raise table.error("turns", spec.turns, f"turns * period = "
+                              f"{spec.turns * spec.period:.4g} s is shorter than one step "
+                              f"({step:g} s)")
     table.finish()
     return spec
 

@@ -1,0 +1,112 @@
+"""dlcc inspect: a robot's masses, reach and static (holding) capacity, against the planar
+two-link arm's closed form (robots/twolink.toml: 1 m, 1 kg links, centres of mass at
+mid-link, gravity 9.81 m/s^2 along -y, Us = (60, 20) N m)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dlcc.cli import main
+from dlcc.dynamics.inspection import holding_capacity, link_masses, reach_m
+from dlcc.dynamics.robot import load_robot
+
+G = 9.81
+US = np.array([60.0, 20.0])
+DATA = Path(__file__).parent / "data"
+
+
+def twolink_gravity(q1: float, q2: float, m: float) -> np.ndarray:
+    """Holding torques (N m) of the two-link arm with a point load m (kg) at its tip."""
+    c1, c12 = math.cos(q1), math.cos(q1 + q2)
+    return G * np.array([(0.5 + 1.0 + m) * c1 + (0.5 + m) * c12, (0.5 + m) * c12])
+
+
+def closed_form_capacity(q1: float, q2: float) -> float | None:
+    """The largest m with |G_i(q, m)| <= Us_i, G affine in m (None: not even unloaded)."""
+    a, b = twolink_gravity(q1, q2, 0.0), twolink_gravity(q1, q2, 1.0) - twolink_gravity(
+        q1, q2, 0.0)
+    if np.any(np.abs(a) > US):
+        return None
+    return min(((US[i] * np.sign(b[i]) - a[i]) / b[i] for i in range(2) if b[i] != 0.0),
+               default=math.inf)
+
+
+@pytest.fixture(scope="module")
+def twolink():
+    return load_robot("twolink")
+
+
+def test_stretched_out_the_elbow_binds_at_the_closed_form(twolink):
+    held = holding_capacity(twolink, np.zeros(2))
+    # joint 1: (60 - 2 g) / (2 g) = 2.058 kg; joint 2: (20 - g / 2) / g = 1.539 kg
+    assert held.joint == 2
+    assert held.payload_kg == pytest.approx((20.0 - G / 2) / G, rel=1e-12)
+    np.testing.assert_allclose(held.gravity_nm, [2 * G, G / 2], rtol=1e-12)
+    np.testing.assert_allclose(held.per_kg_nm, [2 * G, G], rtol=1e-12)
+
+
+def test_pointing_up_holds_any_load_and_a_vertical_forearm_leaves_the_shoulder(twolink):
+    up = holding_capacity(twolink, np.array([math.pi / 2, 0.0]))
+    assert up.payload_kg > 1e15  # cos(pi / 2) = 6e-17: the load's torque arm is nil
+    elbow_up = holding_capacity(twolink, np.array([0.0, math.pi / 2]))
+    assert elbow_up.joint == 1
+    assert elbow_up.payload_kg == pytest.approx(60.0 / G - 1.5, rel=1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(q1=st.floats(-math.pi, math.pi), q2=st.floats(-math.pi, math.pi))
+def test_holding_capacity_is_the_closed_form_at_every_pose(q1, q2):
+    robot = load_robot("twolink")
+    held = holding_capacity(robot, np.array([q1, q2]))
+    np.testing.assert_allclose(held.gravity_nm, twolink_gravity(q1, q2, 0.0), atol=1e-9)
+    expected = closed_form_capacity(q1, q2)
+    if expected is None:
+        assert held.payload_kg is None
+    elif math.isinf(expected) or expected > 1e9:  # a load along the gravity line
+        assert held.payload_kg > 1e8
+    else:
+        assert held.payload_kg == pytest.approx(expected, rel=1e-7, abs=1e-9)
+        loaded = robot.with_payload(held.payload_kg).gravity(np.array([q1, q2]))
+        assert np.max(np.abs(loaded) - US) == pytest.approx(0.0, abs=1e-7)  # on the bound
+
+
+def test_masses_and_reach(twolink):
+    np.testing.assert_allclose(link_masses(twolink), [1.0, 1.0])
+    assert reach_m(twolink) == pytest.approx(2.0)
+    # tests/data/twolink.urdf: links of 3 and 2 kg, 0.5 and 0.4 m, the tool at the tip
+    urdf = load_robot(DATA / "twolink.urdf")
+    np.testing.assert_allclose(link_masses(urdf), [3.0, 2.0])
+    assert reach_m(urdf) == pytest.approx(0.9)
+
+
+def test_cli_inspect_prints_the_table_and_the_capacity(capsys):
+    assert main(["inspect", "twolink"]) == 0
+    out = capsys.readouterr().out
+    assert "total mass 2 kg" in out and "reach <= 2 m" in out
+    assert f"static (holding) capacity {(20.0 - G / 2) / G:.4g} kg" in out
+    assert "joint 2 binds" in out
+    rows = [line.split() for line in out.splitlines() if line.strip()[:1].isdigit()]
+    assert [row[0] for row in rows] == ["1", "2"]  # joints counted from 1
+    assert rows[1][-2:] == ["20", "3"]  # Us, ws of joint 2
+    assert all(len(line) <= 100 for line in out.splitlines())
+    assert main(["inspect", "twolink", "--pose=0,1.5707963267948966"]) == 0
+    assert f"capacity {60.0 / G - 1.5:.4g} kg" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("argv", "words"), [
+    (["inspect", "twolink", "--pose", "0"], ["--pose", "needs 2"]),
+    (["inspect", "twolink", "--pose", "0,abc"], ["joint 2", "decimal"]),
+    (["inspect", "no-such-robot"], ["no-such-robot"]),
+])
+def test_cli_inspect_bad_input_exits_2(argv, words, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("dlcc: error: ") and "Traceback" not in err
+    for word in words:
+        assert word in err
