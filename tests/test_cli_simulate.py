@@ -332,8 +332,8 @@ def test_ctrl_c_while_drawing_keeps_the_results_and_the_figures_drawn(tmp_path, 
     assert "max error" in captured.out and captured.err == "dlcc: interrupted\n"
     held = ["joint_angles.png", "joint_torques.png", "summary.json", "timeseries.csv"]
     assert sorted(p.name for p in out.iterdir()) == sorted([*held, "dlcc-manifest.json"])
-    assert json.loads((out / "dlcc-manifest.json").read_text()) == {"complete": True,
-                                                                  "files": held}
+    assert json.loads((out / "dlcc-manifest.json").read_text()) == {
+        "complete": True, "files": held, "command": "simulate"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "short.toml"]
 
 
@@ -509,7 +509,7 @@ def test_bare_words_are_strings_where_the_field_wants_one(tmp_path, capsys):
     assert load_scenario("twolink-ptp", {"payload_kg": 1}).payload_kg == 1.0
     assert main(["simulate", "twolink-ptp", "--set", "controller.natural_frequency=true",
                  *TWOLINK_BRIEF, "--out", str(tmp_path / "bad")]) == 2
-    assert "must be" in capsys.readouterr().err
+    assert "must have 2 numbers" in capsys.readouterr().err
 
 
 def test_a_path_into_a_joint_row_names_the_joint_from_1(tmp_path, capsys):

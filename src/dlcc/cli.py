@@ -470,9 +470,9 @@ def motor_sizing_table(sizing) -> str:
         lines.append(f"  no common factor on {what} up to {common.high:g} carries it "
                      f"({_cause(common.limit)})")
     else:
-        lines.append(f"  common factor on every joint's {what}: {sizing.factor:.3f} (at "
-                     f"{common.below:.3f}: {_cause(common.limit)}); joint "
+        lines.append(f"  common factor on every joint's {what}: {sizing.factor:.3f}; joint "
                      f"{sizing.neediest_joint} needs it most")
+        lines.append(f"    at {common.below:.3f}: {_cause(common.limit)}")
     header = ("joint", "factor alone", "physical factor",
               f"DLCC gained, motor x {sizing.gain_factor:g}")
     rows, causes = [], []
@@ -489,8 +489,9 @@ def motor_sizing_table(sizing) -> str:
     widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
     lines += ["  " + "  ".join(cell.rjust(width) for cell, width in zip(row, widths, strict=True))
               for row in (header, *rows)]
-    lines.append("  factor alone: the factor on that joint's motor with the others nominal; "
-                 "physical: commanded over available torque along an unsaturated run"
+    lines.append("  factor alone: on that joint's motor, the others nominal; physical factor: "
+                 "commanded over")
+    lines.append("  available torque along an unsaturated run"
                  + (" (SATURATED)" if sizing.physical.saturated else ""))
     lines += causes
     searches = [("nominal motors", base), *((f"joint {j}'s motor x {sizing.gain_factor:g}", g)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import re
-
 
 class InputError(ValueError):
     """Bad input: names the file, the field, the value and the rule it breaks."""
@@ -22,13 +20,15 @@ class InputError(ValueError):
 
 
 # a row of the robot file's links, or an element of a per-joint motor array: joint index + 1
-_JOINT_INDEX = re.compile(r"(?:^|\.)(?:links|motors\.[a-z_]+)\[(\d+)\]")
+_JOINT_INDEX = r"(?:^|\.)(?:links|motors\.[a-z_]+)\[(\d+)\]"
 
 
 def joint_note(field: str) -> str:
     """" (joint N)" for a path into joint N's row or motor value (paths are TOML array
     indices, counted from 0; joints are counted from 1), else ""."""
-    match = _JOINT_INDEX.search(field) if isinstance(field, str) else None
+    import re  # here: the console script imports this module before it can catch a Ctrl-C
+
+    match = re.search(_JOINT_INDEX, field) if isinstance(field, str) else None
     return f" (joint {int(match.group(1)) + 1})" if match else ""
 
 
