@@ -195,8 +195,7 @@ def test_version(capsys):
 
 
 def test_run_folder_reads_back_into_the_same_result(short_runs):
-    from dlcc.io.rundir import load_run
-    from dlcc.simulation.runner import simulate
+    from dlcc.simulation.runner import load_run, simulate
     from dlcc.simulation.scenario import load_scenario
 
     run = load_run(short_runs[1])
@@ -272,7 +271,7 @@ def test_progress_bar_draws_and_clears_on_a_pty_without_size(monkeypatch):
 def test_run_folder_from_before_the_limit_report_still_reads(short_runs, tmp_path):
     import shutil
 
-    from dlcc.io.rundir import load_run
+    from dlcc.simulation.runner import load_run
 
     old = tmp_path / "old"
     shutil.copytree(short_runs[0], old)

@@ -1,18 +1,25 @@
-"""The package's layering, as the README draws it: a module imports (at module level) only
-modules of its own stage or lower ones. Imports inside functions (a result's save/load/plot
-reaching the io layer or plots on demand) are the documented exception."""
+"""The package's layering: a module imports only modules of its own stage or lower ones, at
+module level and inside functions alike (a lazy import is still a dependency), and the import
+graph of the package's modules has no cycle.
+
+The stages, lowest first: the foundations (errors, outcomes, records, schema, provenance); the
+figures (dlcc.plots: drawing functions that take arrays and results by their attributes, and
+import no result class); io (atomic folders, JSON records, CSV tables: it knows no result
+class); then the pipeline (model, dynamics, control, simulation, analysis), whose result types
+save and load themselves through io; the CLI on top.
+"""
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
 
-# The stages, lowest first: the foundations are the package's top-level modules; each other
-# stage is a subpackage; the views (plots, cli) are top-level modules above everything.
-STAGES = ("foundations", "model", "dynamics", "control", "simulation", "analysis", "io", "views")
-FOUNDATIONS = {"errors", "outcomes", "records", "schema"}
-VIEWS = {"plots", "cli"}
+STAGES = ("foundations", "figures", "io", "model", "dynamics", "control", "simulation",
+          "analysis", "cli")
+FOUNDATIONS = {"errors", "outcomes", "records", "schema", "provenance"}
+FIGURES = {"plots"}
 DATA = {"robots", "scenarios", "studies"}  # packages of data files, found with importlib.resources
+COMPILED = {"_kernel", "_symbolic", "_generated"}  # nanobind extensions (no Python source)
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "dlcc"
 
 
@@ -21,8 +28,8 @@ def stage_of(module: str) -> str:
     head = module.split(".")[0]
     if head in FOUNDATIONS:
         return "foundations"
-    if head in VIEWS:
-        return "views"
+    if head in FIGURES:
+        return "figures"
     return head
 
 
@@ -38,41 +45,146 @@ def package_modules() -> dict[str, Path]:
     return found
 
 
+def _imported(node: ast.AST) -> set[str]:
+    """The dlcc modules one import statement names (below dlcc, dotted)."""
+    if isinstance(node, ast.ImportFrom) and node.level == 0:
+        if node.module == "dlcc":  # from dlcc import plots
+            return {alias.name for alias in node.names}
+        if (node.module or "").startswith("dlcc."):
+            return {node.module[len("dlcc."):]}
+    if isinstance(node, ast.Import):
+        return {a.name[len("dlcc."):] for a in node.names if a.name.startswith("dlcc.")}
+    return set()
+
+
+def _walk(node: ast.AST, function_level: bool):
+    """The import statements below node, skipping `if TYPE_CHECKING:` blocks (annotations
+    only, never run) and, unless function_level, the bodies of functions and classes."""
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+            yield from (n for branch in child.orelse for n in _walk_one(branch, function_level))
+            continue
+        if not function_level and isinstance(
+                child, ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef | ast.Lambda):
+            continue
+        if isinstance(child, ast.Import | ast.ImportFrom):
+            yield child
+        yield from _walk(child, function_level)
+
+
+def _walk_one(node: ast.AST, function_level: bool):
+    if isinstance(node, ast.Import | ast.ImportFrom):
+        yield node
+    yield from _walk(node, function_level)
+
+
+def imports_of(path: Path, function_level: bool = True) -> set[str]:
+    """dlcc modules the module imports: at module level and (by default) inside functions
+    and methods too, leaving out only `if TYPE_CHECKING:` blocks."""
+    names: set[str] = set()
+    for node in _walk(ast.parse(path.read_text()), function_level):
+        names |= _imported(node)
+    return names
+
+
 def module_level_imports(path: Path) -> set[str]:
     """dlcc modules imported by the module's top-level statements (not under TYPE_CHECKING)."""
-    names = set()
-    for node in ast.parse(path.read_text()).body:
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            continue
-        for inner in ast.walk(node) if isinstance(node, ast.If | ast.Try) else [node]:
-            if isinstance(inner, ast.ImportFrom) and (inner.module or "").startswith("dlcc."):
-                names.add(inner.module[len("dlcc."):])
-            elif isinstance(inner, ast.Import):
-                names |= {a.name[len("dlcc."):] for a in inner.names
-                          if a.name.startswith("dlcc.")}
-    return names
+    return imports_of(path, function_level=False)
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Module -> the package modules it imports (anywhere), compiled extensions left out."""
+    modules = package_modules()
+    graph = {}
+    for module, path in modules.items():
+        targets = set()
+        for name in imports_of(path):
+            # "from dlcc.analysis import study" names a module; "from dlcc.x import f" its module
+            while name and name not in modules:
+                name = name.rpartition(".")[0]
+            if name and name != module:
+                targets.add(name)
+        graph[module] = targets
+    return graph
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One import cycle as a list of modules (first == last), or [] if the graph is acyclic."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str]:
+        state[node] = 1
+        path.append(node)
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                return path[path.index(target):] + [target]
+            if target not in state:
+                found = visit(target)
+                if found:
+                    return found
+        path.pop()
+        state[node] = 2
+        return []
+
+    for node in sorted(graph):
+        if node not in state:
+            found = visit(node)
+            if found:
+                return found
+    return []
+
+
+def stage_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The stages each stage imports (its own left out)."""
+    stages: dict[str, set[str]] = {stage: set() for stage in STAGES}
+    for module, targets in graph.items():
+        stages[stage_of(module)] |= {stage_of(t) for t in targets} - {stage_of(module)}
+    return stages
 
 
 def test_every_module_belongs_to_a_stage():
     unknown = {m for m in package_modules() if stage_of(m) not in STAGES}
-    assert unknown <= {"_kernel"}, unknown
+    assert unknown <= COMPILED, unknown
     assert {stage_of(m) for m in package_modules()} == set(STAGES)
 
 
-def test_no_module_imports_a_higher_stage():
+def test_no_module_imports_a_higher_stage_even_inside_a_function():
     rank = {stage: i for i, stage in enumerate(STAGES)}
     upward = []
     for module, path in package_modules().items():
-        for imported in module_level_imports(path):
+        for imported in imports_of(path):
             if stage_of(imported) in rank and rank[stage_of(imported)] > rank[stage_of(module)]:
                 upward.append(f"{module} ({stage_of(module)}) imports {imported} "
                               f"({stage_of(imported)})")
     assert upward == []
 
 
-def test_the_layer_check_sees_an_upward_import(tmp_path):
-    """The check itself: an upward import is found; one inside a function is not counted."""
+def test_the_import_graph_has_no_cycle():
+    graph = import_graph()
+    print("import graph by stage (each stage -> the lower stages it imports):")
+    for stage, targets in stage_graph(graph).items():
+        print(f"  {stage} -> {', '.join(sorted(targets, key=STAGES.index)) or '-'}")
+    print("modules -> the package modules they import:")
+    for module in sorted(graph):
+        print(f"  {module} -> {', '.join(sorted(graph[module])) or '-'}")
+    assert find_cycle(graph) == []
+
+
+def test_the_layer_check_sees_an_upward_import_also_inside_a_function(tmp_path):
+    """The check itself: an upward import is found at module level and inside a function or
+    method; one under TYPE_CHECKING is not counted."""
     bad = tmp_path / "bad.py"
-    bad.write_text("from dlcc.plots import pareto\n\ndef f():\n    from dlcc.cli import main\n")
+    bad.write_text("from typing import TYPE_CHECKING\nfrom dlcc.plots import pareto\n\n"
+                   "if TYPE_CHECKING:\n    from dlcc.analysis.study import StudyResult\n\n"
+                   "def f():\n    from dlcc.cli import main\n\n"
+                   "class C:\n    def save(self):\n        from dlcc import io\n")
     assert module_level_imports(bad) == {"plots"}
-    assert stage_of("plots") == "views" and stage_of("simulation.runner") == "simulation"
+    assert imports_of(bad) == {"plots", "cli", "io"}
+    assert stage_of("plots") == "figures" and stage_of("simulation.runner") == "simulation"
+    assert stage_of("plots.capacity") == "figures"  # plots split into a package
+
+
+def test_the_cycle_check_sees_a_cycle():
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) == []

@@ -114,3 +114,96 @@ def test_robot_overrides_travel_with_the_result(short_ptp, tmp_path):
     result.save(tmp_path / "run")
     back = SimulationResult.load(tmp_path / "run")
     assert back == result and back.robot_model().model.armature[4] == 0.05
+
+
+# --- one protocol: provenance inside the result, API save() and CLI write the same folder ---
+
+def _folder_records(folder) -> dict:
+    """Every file of a result folder: JSON as data, others as bytes (the manifest's order
+    of names too)."""
+    import json
+
+    records = {}
+    for path in sorted(folder.iterdir()):
+        records[path.name] = (json.loads(path.read_text()) if path.suffix == ".json"
+                              else path.read_bytes())
+    return records
+
+
+@pytest.mark.parametrize(("command", "overrides", "compute"), [
+    ("simulate", {"payload_kg": 0.7}, lambda s: simulate(s)),
+    ("capacity", {"capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1},
+     lambda s: capacity(s)),
+])
+def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command, overrides,
+                                                      compute):
+    """`dlcc COMMAND --set ...` and `compute(load_scenario(..., overrides)).save()` write the
+    same files with the same contents (no field left out: the runs are deterministic)."""
+    from dlcc.cli import main
+
+    arguments = [f"{key}={value}" for key, value in overrides.items()]
+    cli_out, api_out = tmp_path / "cli", tmp_path / "api"
+    status = main([command, "twolink-ptp", *(a for pair in (("--set", x) for x in arguments)
+                                             for a in pair), "--out", str(cli_out),
+                   "--no-plots"])
+    assert status == 0
+    result = compute(load_scenario("twolink-ptp", overrides))
+    result.save(api_out, plots=False)
+    cli, api = _folder_records(cli_out), _folder_records(api_out)
+    assert sorted(cli) == sorted(api)
+    assert cli == api
+    record = next(v for k, v in api.items() if k != "manifest.json" and k.endswith(".json"))
+    assert record["overrides"] == overrides
+    assert record["scenario_file"].endswith("twolink-ptp.toml")
+    import hashlib
+    from pathlib import Path
+
+    assert record["scenario_sha256"] == hashlib.sha256(
+        Path(record["scenario_file"]).read_bytes()).hexdigest()
+    import pinocchio
+
+    import dlcc
+    assert record["dlcc_version"] == dlcc.__version__
+    assert record["pinocchio_version"] == pinocchio.__version__
+    assert record["law"] == "fl"
+
+
+def test_provenance_travels_with_every_result_and_back(short_ptp, tmp_path):
+    """Provenance is part of the result: it round-trips, and two results differing only in
+    it are not equal."""
+    from dlcc.provenance import Provenance
+
+    scenario = load_scenario("twolink-ptp", {"capacity.ceiling_kg": 0.1,
+                                             "capacity.start_kg": 0.1})
+    found = capacity(scenario)
+    assert found.provenance == Provenance.of(scenario)
+    assert found.provenance.overrides == {"capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1}
+    found.save(tmp_path / "c", plots=False)
+    back = CapacityResult.load(tmp_path / "c")
+    assert back == found and back.provenance == found.provenance
+    assert back != dataclasses.replace(found, provenance=dataclasses.replace(
+        found.provenance, scenario_sha256="0" * 64))
+
+
+def test_a_capacity_record_of_dlcc_0_1_still_loads(tmp_path):
+    """limited_by as one string ("error and torque") or null, and no provenance keys, as the
+    earlier dlcc wrote capacity.json: read back as a tuple of names and an empty
+    provenance."""
+    import json
+
+    from dlcc.analysis.capacity_search import limited_by_names
+    from dlcc.provenance import Provenance
+
+    found = capacity(load_scenario("twolink-ptp", {"capacity.ceiling_kg": 0.1,
+                                                   "capacity.start_kg": 0.1}))
+    record = found.as_dict()
+    for key in ("scenario_sha256", "law", "dlcc_version", "pinocchio_version"):
+        del record[key]
+    record["limited_by"] = " and ".join(found.limited_by) or None
+    (tmp_path / "capacity.json").write_text(json.dumps(record))
+    old = CapacityResult.load(tmp_path)
+    assert old.limited_by == found.limited_by
+    assert old.provenance == Provenance(scenario_file=found.provenance.scenario_file,
+                                        overrides=found.provenance.overrides)
+    assert limited_by_names("error and torque") == ("error", "torque")
+    assert limited_by_names(None) == () and limited_by_names(["torque"]) == ("torque",)

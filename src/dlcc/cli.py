@@ -10,7 +10,6 @@ Heavy modules are imported inside the commands, so an early Ctrl-C is caught too
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
 import sys
@@ -111,15 +110,6 @@ def _scenario(args: argparse.Namespace):
     return load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
 
 
-def _record_overrides(path: Path, scenario) -> None:
-    """Add the scenario file and its --set overrides to a written JSON result."""
-    from dlcc.io.output import write_json
-
-    data = json.loads(path.read_text())
-    data.update(scenario_file=scenario.file, overrides=scenario.overrides)
-    write_json(path, data)
-
-
 def _draw(args: argparse.Namespace, folder: Path, figures) -> None:
     """A command's figures, drawn into its result folder once the results are written there
     (unless --no-plots); a figure that fails is a warning, never a failed command."""
@@ -155,7 +145,7 @@ def _check_out(out: Path, inputs) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from dlcc.io.output import simulation_figures, write_simulation
+    from dlcc.io.output import simulation_figures
     from dlcc.simulation.runner import simulate
 
     scenario, out = _scenario_and_folder(args)
@@ -164,8 +154,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         result = simulate(scenario, progress=progress)
     finally:
         progress.close()
-    write_simulation(result, out, plots=False)
-    _record_overrides(out / "summary.json", scenario)
+    result.save(out, plots=False)  # the result writes its files, provenance included
     m = result.metrics
     print(f"{result.scenario}: status {result.status}, payload {result.payload_kg:g} kg")
     print(f"  max error {1e3 * m.max_error_m:.3f} mm at {m.max_error_time_s:.3f} s "
@@ -214,7 +203,7 @@ def _check_workers(args: argparse.Namespace) -> None:
 def run_capacity(args: argparse.Namespace) -> int:
     """DLCC search with outputs; returns the exit status."""
     from dlcc.analysis.capacity_search import capacity
-    from dlcc.io.output import capacity_figures, write_capacity
+    from dlcc.io.output import capacity_figures
 
     scenario, folder = _scenario_and_folder(args)
     progress = _Progress(f"DLCC {args.scenario}")
@@ -223,8 +212,7 @@ def run_capacity(args: argparse.Namespace) -> int:
                           progress=progress, executor=args.executor)
     finally:
         progress.close()
-    write_capacity(result, folder, plots=False)
-    _record_overrides(folder / "capacity.json", scenario)
+    result.save(folder, plots=False)
     status = _print_capacity(result, folder)
     _draw(args, folder, capacity_figures(result))
     return status
@@ -237,21 +225,22 @@ def _print_capacity(result, folder: Path) -> int:
     if result.status == SearchStatus.INTERRUPTED:
         print(f"  interrupted after {len(result.evaluations)} simulations; kept in {folder}/")
         return EXIT_INTERRUPTED
+    from dlcc.analysis.capacity_search import limited_by_text
+    from dlcc.simulation.constraints import binding_place
+
     for part in result.constraints:
         where = ""
         if part.first_failure_kg is not None:
-            joint = (f"largest joint-angle error on joint {part.joint}"
-                     if part.constraint == "error" else f"joint {part.joint} beyond its bound"
-                     if part.constraint == "torque" else f"binding on joint {part.joint}")
             where = (f"; fails at {part.first_failure_kg:g} kg at t = {part.time_s:.3f} s, "
-                     f"{joint}")
+                     f"{binding_place(part.constraint, part.joint)}")
         bound = ">=" if part.status == SearchStatus.ABOVE_CEILING else "="
         print(f"  capacity under the {part.constraint} bound {bound} {part.capacity_kg:.3f} kg "
               f"({part.status}{where})")
-    if result.limited_by is None:
-        print(f"  DLCC >= {result.dlcc_kg:.3f} kg: both bounds hold up to the search ceiling")
+    if not result.limited_by:
+        print(f"  DLCC >= {result.dlcc_kg:.3f} kg: every bound holds up to the search ceiling")
     else:
-        print(f"  DLCC = {result.dlcc_kg:.3f} kg, limited by the {result.limited_by} bound")
+        print(f"  DLCC = {result.dlcc_kg:.3f} kg, limited by the "
+              f"{limited_by_text(result.limited_by)} bound")
     for note in result.non_monotonic_notes:
         print(f"  warning: {note}")
     print(f"  {len(result.evaluations)} simulations; outputs in {folder}/")
@@ -265,7 +254,7 @@ def _cmd_capacity(args: argparse.Namespace) -> int:
 
 def _cmd_tradeoff(args: argparse.Namespace) -> int:
     from dlcc.analysis.tradeoff import tradeoff
-    from dlcc.io.output import tradeoff_figures, write_tradeoff
+    from dlcc.io.output import tradeoff_figures
 
     _check_workers(args)
     scenario, folder = _scenario_and_folder(args)
@@ -275,8 +264,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
                           progress=progress, executor=args.executor)
     finally:
         progress.close()
-    write_tradeoff(result, folder, plots=False)
-    _record_overrides(folder / "tradeoff.json", scenario)
+    result.save(folder, plots=False)
     grid = len(scenario.tradeoff.natural_frequency) * len(scenario.tradeoff.damping_ratio)
     print(f"{result.scenario}: {len(result.points)} of {grid} gain points at payload "
           f"{result.payload_kg:g} kg")
@@ -290,7 +278,7 @@ def _cmd_tradeoff(args: argparse.Namespace) -> int:
         b = result.best_capacity
         among = " among the finished points" if result.interrupted else ""
         print(f"  largest DLCC{among} {b.dlcc_kg:.3f} kg at wn {b.natural_frequency:g} rad/s, zeta "
-              f"{b.damping_ratio:g} ({b.limited_by or 'ceiling'})")
+              f"{b.damping_ratio:g} ({' and '.join(b.limited_by) or 'ceiling'})")
     print(f"  outputs in {folder}/")
     _draw(args, folder, tradeoff_figures(result))
     return EXIT_INTERRUPTED if result.interrupted else 0
@@ -380,7 +368,6 @@ def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, co
         progress.close()
     stem = suffix.replace("-", "_")
     result.save(folder, plots=False)
-    _record_overrides(folder / f"{stem}.json", scenario)
     print(result.describe())
     print(f"  outputs in {folder}/")
     _draw(args, folder, [(f"{stem}.png", result.plot)])
@@ -446,12 +433,12 @@ def _print_comparison(summary: dict) -> None:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     from dlcc.analysis.compare import compare_run
-    from dlcc.io.output import comparison_figures, write_comparison
+    from dlcc.io.output import comparison_figures
 
     out = Path(args.out or Path(args.run_dir) / "compare")
     _check_out(out, (args.run_dir, args.measured))
     comparison = compare_run(args.run_dir, args.measured)
-    write_comparison(comparison, out, plots=False)
+    comparison.save(out, plots=False)
     print(f"{args.measured} against the simulation in {args.run_dir}:")
     _print_comparison(comparison.summary)
     print(f"  outputs in {out}/")
@@ -479,8 +466,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 def _cmd_plot(args: argparse.Namespace) -> int:
     from dlcc import plots
     from dlcc.io.output import save_figure
-    from dlcc.io.rundir import load_run
-    from dlcc.simulation.runner import RUN_FIGURES
+    from dlcc.simulation.runner import RUN_FIGURES, load_run
 
     runs = [load_run(folder) for folder in args.run_dirs]
     out = Path(args.out or (args.run_dirs[0] if len(runs) == 1 else "dlcc-out/plot"))
@@ -502,7 +488,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     from dlcc import plots
     from dlcc.dynamics.robot import load_robot
     from dlcc.io.output import atomic_write
-    from dlcc.io.rundir import load_run
+    from dlcc.simulation.runner import load_run
 
     if args.frames < 2:
         raise InputError("command line", "--frames", args.frames, "must be >= 2")
@@ -531,7 +517,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _cmd_controllers(args: argparse.Namespace) -> int:
     from dlcc.analysis.controllers import controllers
-    from dlcc.io.output import controllers_figures, write_controllers
+    from dlcc.io.output import controllers_figures
     from dlcc.simulation.scenario import CONTROL_LAWS
 
     _check_workers(args)
@@ -547,8 +533,7 @@ def _cmd_controllers(args: argparse.Namespace) -> int:
                              progress=progress, executor=args.executor)
     finally:
         progress.close()
-    write_controllers(result, folder, plots=False)
-    _record_overrides(folder / "controllers.json", scenario)
+    result.save(folder, plots=False)
     print(f"{result.scenario}: DLCC by control law (error bound "
           f"{1e3 * scenario.error_bound_m:g} mm, resolution "
           f"{1e3 * scenario.capacity.resolution_kg:g} g, ceiling "
@@ -580,7 +565,7 @@ def _capacity_text(capacity, timed: bool = True) -> str:
 
 def _cmd_optimal(args: argparse.Namespace) -> int:
     from dlcc.analysis.optimal import SolverSettings, optimal_capacity
-    from dlcc.io.output import optimal_figures, write_optimal
+    from dlcc.io.output import optimal_figures
 
     scenario, folder = _scenario_and_folder(args, "-optimal")
     settings = SolverSettings(transcription=args.transcription, rk4_steps=args.rk4_steps,
@@ -593,8 +578,7 @@ def _cmd_optimal(args: argparse.Namespace) -> int:
                                   progress=progress, settings=settings)
     finally:
         progress.close()
-    write_optimal(result, folder, plots=False)
-    _record_overrides(folder / "optimal.json", scenario)
+    result.save(folder, plots=False)
     payload = result.objective == "payload"
     best = result.best
     method = (f"multiple shooting, {best.rk4_steps} RK4 steps per interval" if best.rk4_steps

@@ -21,6 +21,18 @@ class SearchStatus(StrEnum):
     INTERRUPTED = "interrupted"  # Ctrl-C before it was known
 
 
+class SweepStatus(StrEnum):
+    """Whether a sweep of independent searches (the trade-off's gain points, the controllers'
+    laws) ran to the end."""
+
+    COMPLETE = "complete"
+    INTERRUPTED = "interrupted"  # Ctrl-C: the finished items are kept
+
+    @classmethod
+    def _missing_(cls, value):
+        return cls.COMPLETE if value == "found" else None  # dlcc 0.1 reused SearchStatus
+
+
 class PointStatus(StrEnum):
     """How one point of a study ended."""
 
@@ -32,7 +44,13 @@ class PointStatus(StrEnum):
     INVALID = "invalid"  # its scenario or robot was refused (not simulated)
     UNREACHABLE = "unreachable"  # its motion could not be built (IK, joint limits)
     SINGULAR = "singular"  # its motion starts or ends near a singularity (not computed)
-    ERROR = "error"  # an unforeseen failure (its message is kept)
+    # an unforeseen failure, an exception (its message is kept); not named ERROR, which a
+    # reader would take for the constraint called "error"
+    EXCEPTION = "exception"
+
+    @classmethod
+    def _missing_(cls, value):
+        return cls.EXCEPTION if value == "error" else None  # as dlcc 0.1 wrote it
 
 
 class StudyStatus(StrEnum):

@@ -277,7 +277,8 @@ def capacity_curve(result) -> Figure:
     if result.dlcc_kg is not None:
         for ax in (top, bottom):
             ax.axvline(result.dlcc_kg, color="k", ls=":",
-                       label=f"DLCC {result.dlcc_kg:.3f} kg ({result.limited_by or 'ceiling'})")
+                       label=f"DLCC {result.dlcc_kg:.3f} kg "
+                             f"({_binding_text(result.limited_by) or 'ceiling'})")
     for ax in (top, bottom):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -454,7 +455,13 @@ _BINDING_COLOURS = {"error": "tab:blue", "torque": "tab:red", "error and torque"
                     "": "tab:green"}  # "": above the search ceiling
 
 
-def _binding_label(name: str) -> str:
+def _binding_text(names) -> str:
+    """Binding constraint names (a tuple, or older text) as text: "error and torque"."""
+    return " and ".join(names) if isinstance(names, tuple | list) else (names or "")
+
+
+def _binding_label(name) -> str:
+    name = _binding_text(name)
     return f"limited by {name}" if name else "above the search ceiling"
 
 
@@ -494,7 +501,7 @@ def study_line(result) -> Figure:
     line = "none" if result.spec.parameters[0].choices else "-"
     ax.plot(x, y, ls=line, color="0.3", lw=1.5, zorder=2)
     if capacity:
-        bindings = [p.measures.get("limited_by", "") if p.computed else None
+        bindings = [_binding_text(p.measures.get("limited_by", "")) if p.computed else None
                     for p in result.points]
         for name in dict.fromkeys(b for b in bindings if b is not None):
             mask = np.array([b == name for b in bindings])
@@ -782,7 +789,8 @@ def motor_sizing_figure(result) -> Figure:
     need.set_ylim(0.0, top * 1.6)  # room for the legend above the bars
     need.grid(alpha=0.3, axis="y")
     gains = np.array([np.nan if g is None else g for g in result.dlcc_gain_kg])
-    colours = [_BINDING_COLOURS.get(g.limited_by or "", "tab:gray") for g in result.gained]
+    colours = [_BINDING_COLOURS.get(_binding_text(g.limited_by), "tab:gray")
+               for g in result.gained]
     gain.bar(joints, np.nan_to_num(gains), color=colours)
     for j, value in zip(joints, gains, strict=True):
         gain.text(j, max(np.nan_to_num(value), 0.0), "?" if np.isnan(value) else
@@ -795,7 +803,7 @@ def motor_sizing_figure(result) -> Figure:
     gain.axhline(0.0, color="k", lw=0.8)
     handles = [Patch(color=_BINDING_COLOURS.get(name, "tab:gray"),
                      label=_binding_label(name) + " then")
-               for name in dict.fromkeys(g.limited_by or "" for g in result.gained)]
+               for name in dict.fromkeys(_binding_text(g.limited_by) for g in result.gained)]
     handles.append(plt.Line2D([], [], color="k", ls="--" if drawn else "none", lw=1,
                               label=f"needed for the target: {needed:+.3g} kg"
                               + ("" if drawn else " (off scale)")))
@@ -806,7 +814,7 @@ def motor_sizing_figure(result) -> Figure:
     gain.margins(y=0.2)
     gain.grid(alpha=0.3, axis="y")
     figure.suptitle(f"{result.scenario}: motor sizing for {result.target_kg:g} kg (nominal "
-                    f"DLCC {nominal:.3f} kg, {_binding_label(result.nominal.limited_by or '')})",
+                    f"DLCC {nominal:.3f} kg, {_binding_label(result.nominal.limited_by)})",
                     fontsize=10)
     return figure
 
@@ -830,8 +838,8 @@ def controllers_figure(result) -> Figure:
                     label=f"under the {name} bound" if i == 0 else None)
     for i, found in enumerate(result.capacities):
         text = ("?" if found.dlcc_kg is None else
-                f"DLCC {'>= ' if found.limited_by is None else ''}{found.dlcc_kg:.3g} kg"
-                f" ({found.limited_by or 'ceiling'})")
+                f"DLCC {'>= ' if not found.limited_by else ''}{found.dlcc_kg:.3g} kg"
+                f" ({_binding_text(found.limited_by) or 'ceiling'})")
         ax.text(ceiling * 1.02, i, text, va="center", fontsize=9)
     ax.axvline(ceiling, color="0.4", ls=":", lw=1, label=f"search ceiling {ceiling:g} kg")
     ax.set_yticks(range(len(laws)), laws)

@@ -32,13 +32,17 @@ from __future__ import annotations
 import heapq
 import math
 from collections.abc import Callable, Generator, Iterable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
 from dlcc.analysis.evaluation import Evaluation, evaluate
-from dlcc.analysis.executors import make_executor
+from dlcc.analysis.executors import Executor, ExecutorChoice, make_executor
+from dlcc.io.output import write_capacity
+from dlcc.io.rundir import read_result_json
 from dlcc.outcomes import SearchStatus
+from dlcc.protocol import ResultView, plotted, reports_progress
+from dlcc.provenance import Provenance
 from dlcc.records import json_float
 from dlcc.simulation.constraints import Constraint, ErrorBound, paper_constraints
 from dlcc.simulation.scenario import CapacitySpec, ControllerSpec, Scenario, load_scenario
@@ -56,11 +60,15 @@ class ConstraintCapacity:
     time_s: float | None  # when it binds at first_failure_kg
 
 
-@dataclass(frozen=True)
-class CapacityResult:
+@dataclass(frozen=True, repr=False)
+class CapacityResult(ResultView):
+    """A DLCC search: the capacity under each constraint, the DLCC (their smallest) and what
+    sets it, every payload evaluated, and where the result came from."""
     scenario: str
     dlcc_kg: float | None
-    limited_by: str | None  # "error", "torque", "error and torque"; None above the ceiling
+    # the constraints that set the DLCC, in the search's order (several when they tie); ()
+    # when none binds below the ceiling, or the search was interrupted
+    limited_by: tuple[str, ...]
     status: SearchStatus
     constraints: tuple[ConstraintCapacity, ...]  # one per constraint, in the search's order
     error_bound_m: float | None  # the error constraint's bound (m), if it has one
@@ -69,6 +77,7 @@ class CapacityResult:
     non_monotonic: bool
     non_monotonic_notes: list[str]
     evaluations: list[Evaluation] = field(default_factory=list)
+    provenance: Provenance = field(default_factory=Provenance)
 
     def capacity_under(self, name: str) -> ConstraintCapacity:
         """The capacity under the constraint called `name` ("error", "torque", ...)."""
@@ -89,22 +98,33 @@ class CapacityResult:
     @property
     def binding(self) -> ConstraintCapacity | None:
         """The constraint that sets the DLCC (the first one, if several tie)."""
-        if self.limited_by is None:
+        if not self.limited_by:
             return None
-        return self.capacity_under(self.limited_by.split(" and ")[0])
+        return self.capacity_under(self.limited_by[0])
 
-    def plot(self):
+    def plot(self, ax=None):
         """Figure of max error and torque ratio against payload, DLCC marked (dlcc.plots)."""
         from dlcc import plots
 
-        return plots.capacity_curve(self)
+        return plotted(plots.capacity_curve, self, ax=ax)
+
+    def headline(self) -> dict:
+        return {"scenario": self.scenario, "dlcc_kg": self.dlcc_kg,
+                "limited_by": self.limited_by, "status": self.status,
+                **{f"capacity_{p.constraint}_kg": p.capacity_kg for p in self.constraints},
+                "simulations": len(self.evaluations)}
+
+    def rows(self) -> list[dict]:
+        """One row per payload evaluated, in the order the search visited them."""
+        return [{k: v for k, v in e.as_dict().items() if k != "checks"}
+                for e in self.evaluations]
 
     def as_dict(self) -> dict:
         binding = self.binding
         return {
             "scenario": self.scenario,
             "dlcc_kg": self.dlcc_kg,
-            "limited_by": self.limited_by,
+            "limited_by": list(self.limited_by),
             "status": self.status,
             **{f"capacity_{p.constraint}_kg": p.capacity_kg for p in self.constraints},
             **{f"capacity_{p.constraint}_status": p.status for p in self.constraints},
@@ -118,6 +138,7 @@ class CapacityResult:
             "non_monotonic_notes": self.non_monotonic_notes,
             "constraints": [asdict(part) for part in self.constraints],
             "evaluations": [e.as_dict() for e in self.evaluations],
+            **self.provenance.as_dict(),
         }
 
     @classmethod
@@ -125,26 +146,39 @@ class CapacityResult:
         """The result back from its `as_dict` record (as read from capacity.json)."""
         return cls(
             scenario=data["scenario"], dlcc_kg=json_float(data["dlcc_kg"]),
-            limited_by=data["limited_by"], status=SearchStatus(data["status"]),
+            limited_by=limited_by_names(data["limited_by"]), status=SearchStatus(data["status"]),
             constraints=tuple(ConstraintCapacity(**{**part, "status": SearchStatus(
                 part["status"])}) for part in data["constraints"]),
             error_bound_m=data["error_bound_m"], resolution_kg=data["resolution_kg"],
             ceiling_kg=data["ceiling_kg"], non_monotonic=data["non_monotonic"],
             non_monotonic_notes=list(data["non_monotonic_notes"]),
-            evaluations=[Evaluation.from_dict(e) for e in data["evaluations"]])
+            evaluations=[Evaluation.from_dict(e) for e in data["evaluations"]],
+            provenance=Provenance.from_dict(data))
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """capacity.json (the whole result) and capacity.png into folder (written as a unit)."""
-        from dlcc.io.output import write_capacity
-
-        return write_capacity(self, Path(folder))
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """capacity.json (the whole result) into folder (written as a unit), then capacity.png
+        (unless plots is False)."""
+        return write_capacity(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> CapacityResult:
         """The result a `save` (or `dlcc capacity`) wrote into folder."""
-        from dlcc.io.rundir import read_result_json
-
         return cls.from_dict(read_result_json(Path(folder) / "capacity.json"))
+
+
+def limited_by_names(value) -> tuple[str, ...]:
+    """A record's `limited_by` as constraint names: a list, or as older dlcc wrote it, one
+    string ("error and torque") or null (none binds)."""
+    if value is None or value == "":
+        return ()
+    if isinstance(value, str):
+        return tuple(value.split(" and "))
+    return tuple(value)
+
+
+def limited_by_text(names: Sequence[str]) -> str:
+    """Constraint names for people: "error", "error and torque"; "" for none."""
+    return " and ".join(names)
 
 
 Verdict = tuple[bool, float]  # one constraint on one payload: (passes, margin = bound - value)
@@ -490,10 +524,10 @@ def _result(search: _Search, spec: CapacitySpec, name: str,
     evaluations = [search.cache[k] for k in search.visited]
     candidates = [c for c in per if c.status != SearchStatus.ABOVE_CEILING]
     if not candidates:
-        limited_by, status = None, SearchStatus.ABOVE_CEILING
+        limited_by, status = (), SearchStatus.ABOVE_CEILING
     else:
         smallest = min(c.capacity_kg for c in candidates)
-        limited_by = " and ".join(c.constraint for c in candidates if c.capacity_kg == smallest)
+        limited_by = tuple(c.constraint for c in candidates if c.capacity_kg == smallest)
         status = (SearchStatus.ZERO if smallest == 0.0 and any(
             c.status == SearchStatus.ZERO for c in candidates) else SearchStatus.FOUND)
     notes = _non_monotonic(evaluations, search.constraints)
@@ -510,25 +544,29 @@ def _interrupted(search: _Search, spec: CapacitySpec, name: str) -> CapacityResu
                     for c in search.constraints)
     evaluations = [search.cache[k] for k in search.visited]
     return CapacityResult(
-        scenario=name, dlcc_kg=None, limited_by=None, status=SearchStatus.INTERRUPTED,
+        scenario=name, dlcc_kg=None, limited_by=(), status=SearchStatus.INTERRUPTED,
         constraints=unknown, error_bound_m=_error_bound(search),
         resolution_kg=spec.resolution_kg, ceiling_kg=search.payload(search.k_ceiling),
         non_monotonic=False, non_monotonic_notes=[], evaluations=evaluations)
 
 
-def scenario_capacity(scenario: Scenario, controller: ControllerSpec | None, executor,
+def scenario_capacity(scenario: Scenario, controller: ControllerSpec | None,
+                      executor: Executor,
                       progress: Callable | None = None,
                       constraints: Sequence[Constraint] | None = None) -> CapacityResult:
     """DLCC of a scenario (optionally under another controller spec or with other
     constraints) on a given executor."""
     constraints = tuple(constraints or paper_constraints(scenario.error_bound_m))
     task = partial(evaluate, scenario, controller, constraints=constraints)
-    return search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,
-                           constraints, scenario.name, executor.workers, progress)
+    found = search_capacity(lambda payloads: executor.map(task, payloads), scenario.capacity,
+                            constraints, scenario.name, executor.workers, progress)
+    return replace(found, provenance=Provenance.of(
+        scenario, (controller or scenario.controller).law))
 
 
+@reports_progress("sim")
 def capacity(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
-             progress: Callable | None = None, executor: str = "processes",
+             progress: Callable | None = None, executor: ExecutorChoice = "processes",
              constraints: Sequence[Constraint] | None = None) -> CapacityResult:
     """DLCC of a scenario (name, path or Scenario) on local processes or threads, or Dask.
 

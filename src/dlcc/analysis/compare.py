@@ -18,7 +18,10 @@ import numpy as np
 
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError
+from dlcc.io.output import MANIFEST, comparison_table, write_comparison
+from dlcc.io.rundir import read_result_json, read_table, robot_overrides_of
 from dlcc.model.description import resolve_robot_path
+from dlcc.protocol import ResultView, plotted, require_pandas
 from dlcc.records import fields_equal
 from dlcc.schema import (  # the joint-log reader lives with the other file checks
     MAX_JSON_BYTES,
@@ -31,8 +34,8 @@ from dlcc.schema import (  # the joint-log reader lives with the other file chec
 from dlcc.simulation.metrics import cartesian_error
 
 
-@dataclass(frozen=True, eq=False)
-class Comparison:
+@dataclass(frozen=True, eq=False, repr=False)
+class Comparison(ResultView):
     """Differences measured - simulated on the common time base."""
 
     __eq__ = fields_equal
@@ -47,15 +50,11 @@ class Comparison:
     def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
         """compare.json and compare.csv (the arrays, exactly) into folder, then the figures
         (unless plots is False)."""
-        from dlcc.io.output import write_comparison
-
         return write_comparison(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> Comparison:
         """The comparison a `save` (or `dlcc compare`) wrote into folder."""
-        from dlcc.io.rundir import load_comparison
-
         return load_comparison(folder)
 
     @property
@@ -63,14 +62,24 @@ class Comparison:
         """Eq. 24 between the measured and the simulated tool point, (N,) m."""
         return cartesian_error(self.tool_measured, self.tool_simulated)
 
-    def plot(self, kind: str = "path"):
+    def plot(self, kind: str = "path", ax=None):
         """Figure of the comparison: "path" (3D and distance against time) or "joint_angles"."""
         from dlcc import plots
 
         figures = {"path": plots.compare_path, "joint_angles": plots.compare_joint_angles}
         if kind not in figures:
             raise InputError("plot", "kind", kind, f"must be one of {', '.join(figures)}")
-        return figures[kind](self)
+        return plotted(figures[kind], self, ax=ax)
+
+    def headline(self) -> dict:
+        cartesian = self.summary.get("cartesian_difference_m", {})
+        return {"samples": len(self.t), "max_cartesian_difference_m": cartesian.get("max"),
+                "rms_cartesian_difference_m": cartesian.get("rms")}
+
+    def to_pandas(self):
+        """The compared arrays as a DataFrame: the columns of compare.csv; needs pandas."""
+        header, table = comparison_table(self)
+        return require_pandas().DataFrame(table, columns=header)
 
 
 def _stats(difference: np.ndarray) -> dict:
@@ -121,8 +130,6 @@ def compare_logs(robot: Robot, simulated: JointLog, measured: JointLog,
 
 def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     """Compare a `dlcc simulate` output folder with a measured joint-angle CSV."""
-    from dlcc.io.output import MANIFEST  # the run folder's completion mark (the io layer's)
-
     run_dir = Path(run_dir)
     if not (run_dir / MANIFEST).is_file():
         raise InputError(run_dir, "<folder>", str(run_dir),
@@ -152,8 +159,6 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
     except InputError as exc:
         raise InputError(summary_path, "robot", run_summary["robot"], exc.rule) from None
     try:
-        from dlcc.io.rundir import robot_overrides_of
-
         robot = load_robot(run_summary["robot"], payload_kg=payload_kg,
                            overrides=robot_overrides_of(summary_path, run_summary))
     except InputError as exc:  # name the summary that asked for it, and say why
@@ -168,3 +173,21 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
                                "robot": run_summary["robot"],
                                "payload_kg": run_summary["payload_kg"]})
     return comparison
+
+
+def load_comparison(folder: str | Path):
+    """compare.json and compare.csv of a comparison folder back into a Comparison."""
+    folder = Path(folder)
+    summary = read_result_json(folder / "compare.json")
+    table, header = read_table(folder / "compare.csv")
+    dof = sum(1 for name in header if name.startswith("q_sim"))
+    column = {name: i for i, name in enumerate(header)}
+
+    def pick(*names: str) -> np.ndarray:
+        return table[:, [column[n] for n in names]]
+
+    return Comparison(
+        t=table[:, 0], q_simulated=pick(*(f"q_sim{j + 1}_rad" for j in range(dof))),
+        q_measured=pick(*(f"q_meas{j + 1}_rad" for j in range(dof))),
+        tool_simulated=pick("x_sim_m", "y_sim_m", "z_sim_m"),
+        tool_measured=pick("x_meas_m", "y_meas_m", "z_meas_m"), summary=summary)

@@ -11,14 +11,18 @@ binds (the error bound or a motor).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
-from dlcc.analysis.capacity_search import CapacityResult, scenario_capacity
-from dlcc.analysis.executors import SerialExecutor, make_executor
+from dlcc.analysis.capacity_search import CapacityResult, limited_by_text, scenario_capacity
+from dlcc.analysis.executors import ExecutorChoice, SerialExecutor, make_executor
 from dlcc.errors import InputError
-from dlcc.outcomes import SearchStatus
+from dlcc.io.output import write_controllers
+from dlcc.io.rundir import read_result_json
+from dlcc.outcomes import SearchStatus, SweepStatus
+from dlcc.protocol import ResultView, plotted, reports_progress
+from dlcc.provenance import Provenance
 from dlcc.simulation.scenario import CONTROL_LAWS, ControllerSpec, Scenario, load_scenario
 
 
@@ -28,14 +32,15 @@ def law_controller(scenario: Scenario, law: str) -> ControllerSpec:
     return replace(scenario.controller, law=law, model_payload=model)
 
 
-@dataclass(frozen=True)
-class ControllersResult:
+@dataclass(frozen=True, repr=False)
+class ControllersResult(ResultView):
     """The DLCC search of one scenario under each law, in the order searched."""
 
     scenario: str
     laws: tuple[str, ...]
     capacities: tuple[CapacityResult, ...]  # one per law
-    status: SearchStatus  # interrupted if Ctrl-C stopped the comparison early
+    status: SweepStatus  # interrupted if Ctrl-C stopped the comparison early
+    provenance: Provenance = field(default_factory=Provenance)  # law: the scenario's own
 
     def capacity_of(self, law: str) -> CapacityResult:
         """The search under the law called `law`."""
@@ -54,7 +59,8 @@ class ControllersResult:
         for law, found in zip(self.laws, self.capacities, strict=True):
             binding = found.binding
             rows.append({
-                "law": law, "dlcc_kg": found.dlcc_kg, "limited_by": found.limited_by,
+                "law": law, "dlcc_kg": found.dlcc_kg,
+                "limited_by": limited_by_text(found.limited_by),
                 "status": found.status,
                 **{f"capacity_{p.constraint}_kg": p.capacity_kg for p in found.constraints},
                 **{f"capacity_{p.constraint}_status": p.status for p in found.constraints},
@@ -66,14 +72,15 @@ class ControllersResult:
     def as_dict(self) -> dict:
         return {"scenario": self.scenario, "laws": list(self.laws), "status": self.status,
                 "best": self.best, "rows": self.rows(),
-                "capacities": [c.as_dict() for c in self.capacities]}
+                "capacities": [c.as_dict() for c in self.capacities],
+                **self.provenance.as_dict()}
 
     @classmethod
     def from_dict(cls, data: dict) -> ControllersResult:
         """The result back from its `as_dict` record (controllers.json)."""
         return cls(scenario=data["scenario"], laws=tuple(data["laws"]),
                    capacities=tuple(CapacityResult.from_dict(c) for c in data["capacities"]),
-                   status=SearchStatus(data["status"]))
+                   status=SweepStatus(data["status"]), provenance=Provenance.from_dict(data))
 
     def __eq__(self, other) -> bool:
         if not isinstance(other, ControllersResult):
@@ -85,22 +92,24 @@ class ControllersResult:
     def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
         """controllers.json and controllers.csv into folder (as a unit), then controllers.png
         (unless plots is False)."""
-        from dlcc.io.output import write_controllers
-
         return write_controllers(self, Path(folder), plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> ControllersResult:
         """The result a `save` (or `dlcc controllers`) wrote into folder."""
-        from dlcc.io.rundir import read_result_json
-
         return cls.from_dict(read_result_json(Path(folder) / "controllers.json"))
 
-    def plot(self):
+    def plot(self, ax=None):
         """Bar figure: each law's capacity under each constraint, the DLCC marked."""
         from dlcc import plots
 
-        return plots.controllers_figure(self)
+        return plotted(plots.controllers_figure, self, ax=ax)
+
+    def headline(self) -> dict:
+        return {"scenario": self.scenario, "best": self.best,
+                **{f"dlcc_{law}_kg": c.dlcc_kg for law, c in zip(self.laws, self.capacities,
+                                                                  strict=True)},
+                "status": self.status}
 
     def table(self) -> str:
         """The comparison as aligned text, one line per law."""
@@ -109,7 +118,7 @@ class ControllersResult:
         for law, found in zip(self.laws, self.capacities, strict=True):
             parts = ", ".join(f"{p.constraint} {_kg(p.capacity_kg, p.status)}"
                               for p in found.constraints)
-            limited = (f"limited by {found.limited_by}" if found.limited_by
+            limited = (f"limited by {limited_by_text(found.limited_by)}" if found.limited_by
                        else "no bound broken below the ceiling")
             lines.append(f"  {law:<{width}}  DLCC {_kg(found.dlcc_kg, found.status):>10}  "
                          f"{limited:<24} ({parts})")
@@ -129,9 +138,10 @@ def _law_capacity(scenario: Scenario, law: str) -> CapacityResult:
     return found
 
 
+@reports_progress("law")
 def controllers(scenario: Scenario | str, laws: Sequence[str] = CONTROL_LAWS, workers: int = 1,
                 scheduler: str | None = None, progress: Callable | None = None,
-                executor: str = "processes") -> ControllersResult:
+                executor: ExecutorChoice = "processes") -> ControllersResult:
     """The DLCC of a scenario under each law (default: all); laws run in parallel."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -142,7 +152,7 @@ def controllers(scenario: Scenario | str, laws: Sequence[str] = CONTROL_LAWS, wo
                              f"must be one of {', '.join(CONTROL_LAWS)}")
     if not laws or len(set(laws)) != len(laws):
         raise InputError("controllers", "laws", list(laws), "needs one or more distinct laws")
-    capacities, status = [], SearchStatus.FOUND
+    capacities, status = [], SweepStatus.COMPLETE
     with make_executor(workers, scheduler, executor) as pool:
         try:
             for found in pool.imap(partial(_law_capacity, scenario), laws):
@@ -150,6 +160,7 @@ def controllers(scenario: Scenario | str, laws: Sequence[str] = CONTROL_LAWS, wo
                 if progress is not None:
                     progress(len(capacities), len(laws))
         except KeyboardInterrupt:
-            status = SearchStatus.INTERRUPTED
+            status = SweepStatus.INTERRUPTED
     return ControllersResult(scenario=scenario.name, laws=laws[:len(capacities)],
-                             capacities=tuple(capacities), status=status)
+                             capacities=tuple(capacities), status=status,
+                             provenance=Provenance.of(scenario))

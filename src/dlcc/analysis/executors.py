@@ -23,7 +23,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Iterable, Iterator
-from typing import Any
+from typing import Any, Protocol
 
 from dlcc.errors import InputError
 from dlcc.schema import check_number, parse_decimal
@@ -281,8 +281,47 @@ class DaskExecutor:
 EXECUTORS = ("processes", "threads")  # local kinds; Dask is chosen by a scheduler address
 
 
-def make_executor(workers: int = 1, scheduler: str | None = None, kind: str = "processes"):
-    """Dask when a scheduler address is given, else local processes or threads (serial for 1)."""
+class Executor(Protocol):
+    """What dlcc runs its work on (SerialExecutor, ThreadExecutor, ProcessExecutor,
+    DaskExecutor, or one of your own): ordered map and imap, and as_completed yielding
+    (index, value) pairs as they finish; a context manager that frees its workers."""
+
+    workers: int
+
+    def map(self, function: Callable, items: Iterable) -> list: ...
+
+    def imap(self, function: Callable, items: Iterable) -> Iterator: ...
+
+    def as_completed(self, function: Callable, items: Iterable) -> Iterator[tuple[int, Any]]: ...
+
+
+# every API's `executor`: a local kind ("processes", "threads") or an Executor it borrows
+ExecutorChoice = str | Executor
+
+
+class _Borrowed:
+    """An executor the caller made and keeps: entered and left without shutting it down."""
+
+    def __init__(self, executor: Executor):
+        self.executor = executor
+
+    def __enter__(self) -> Executor:
+        return self.executor
+
+    def __exit__(self, *exc) -> None:
+        pass
+
+
+def make_executor(workers: int = 1, scheduler: str | None = None,
+                  kind: ExecutorChoice = "processes"):
+    """Dask when a scheduler address is given, else local processes or threads (serial for 1);
+    an Executor object given as `kind` is used as it is (and left open)."""
+    if not isinstance(kind, str):
+        if not all(callable(getattr(kind, name, None))
+                   for name in ("map", "imap", "as_completed")):
+            raise InputError("executor", "executor", type(kind).__name__, f"must be one of "
+                             f"{', '.join(EXECUTORS)} or an executor (map, imap, as_completed)")
+        return _Borrowed(kind)
     if scheduler:
         return DaskExecutor(scheduler)
     if workers <= 1:

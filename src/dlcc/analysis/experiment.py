@@ -17,14 +17,24 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.analysis.compare import Comparison, JointLog, compare_logs, load_joint_log
+from dlcc.io.output import (
+    comparison_figures,
+    draw_figures,
+    simulation_figures,
+    staged_folder,
+    write_comparison,
+    write_joint_log,
+    write_simulation,
+)
+from dlcc.protocol import ResultView
 from dlcc.records import fields_equal
 from dlcc.simulation.runner import SimulationResult, simulate
 from dlcc.simulation.scenario import PlantSpec, Scenario, load_scenario
 from dlcc.simulation.sensors import Sensors
 
 
-@dataclass(frozen=True, eq=False)
-class ExperimentResult:
+@dataclass(frozen=True, eq=False, repr=False)
+class ExperimentResult(ResultView):
     """The ideal simulation, the realistic "experiment", its encoder log and the comparison."""
 
     simulation: SimulationResult
@@ -38,16 +48,6 @@ class ExperimentResult:
     def save(self, folder: str | Path, plots: bool = True) -> None:
         """simulation/, experiment/, measured.csv and compare/ under folder, as one unit;
         then (unless plots is False) the figures of each part, into its folder."""
-        from dlcc.io.output import (
-            comparison_figures,
-            draw_figures,
-            simulation_figures,
-            staged_folder,
-            write_comparison,
-            write_joint_log,
-            write_simulation,
-        )
-
         folder = Path(folder)
         with staged_folder(folder) as stage:
             write_simulation(self.simulation, stage / "simulation", plots=False)
@@ -58,6 +58,19 @@ class ExperimentResult:
             draw_figures(folder / "simulation", simulation_figures(self.simulation))
             draw_figures(folder / "experiment", simulation_figures(self.experiment))
             draw_figures(folder / "compare", comparison_figures(self.comparison))
+
+    def plot(self, kind: str = "path", ax=None):
+        """The comparison's figure: "path" or "joint_angles" (see Comparison.plot)."""
+        return self.comparison.plot(kind, ax=ax)
+
+    def headline(self) -> dict:
+        return {"scenario": self.simulation.scenario, **self.comparison.headline(),
+                "simulated_max_error_m": self.simulation.metrics.max_error_m,
+                "experiment_max_error_m": self.experiment.metrics.max_error_m}
+
+    def to_pandas(self):
+        """The comparison's arrays (see Comparison.to_pandas); needs pandas."""
+        return self.comparison.to_pandas()
 
     @classmethod
     def load(cls, folder: str | Path) -> ExperimentResult:

@@ -53,7 +53,11 @@ import numpy as np
 from dlcc.control.trajectory import TABLE_TOLERANCE_RAD, JointTable, PointToPoint, profile
 from dlcc.dynamics.symbolic import SymbolicDynamics, payload_parameters, symbolic_dynamics
 from dlcc.errors import InputError
+from dlcc.io.output import optimal_table, write_optimal
+from dlcc.io.rundir import read_result_json, read_table
 from dlcc.outcomes import OptimalStatus, RunStatus
+from dlcc.protocol import ResultView, plotted, reports_progress
+from dlcc.provenance import Provenance
 from dlcc.records import fields_equal, json_float
 from dlcc.simulation.runner import Prepared, prepare, run
 from dlcc.simulation.scenario import (
@@ -842,8 +846,8 @@ def replay(prepared: Prepared, solution: OptimalSolution) -> Replay:
 
 # --- the analysis: convergence, the inverse-dynamics bound, the replay -------------------------
 
-@dataclass(frozen=True, eq=False)
-class OptimalResult:
+@dataclass(frozen=True, eq=False, repr=False)
+class OptimalResult(ResultView):
     """The optimal-control DLCC of a scenario: solves at N, 2N, 4N intervals (the finest is the
     answer), the inverse-dynamics capacity of the scenario's own motion, and the replay of the
     finest solved motion through the closed loop (None if none solved)."""
@@ -860,6 +864,7 @@ class OptimalResult:
     reference_t: np.ndarray  # the scenario's own motion (s, rad), for comparison
     reference_q: np.ndarray
     replay_refused: str = ""  # why dlcc refused to simulate the optimal motion, if it did
+    provenance: Provenance = dataclasses.field(default_factory=Provenance)
 
     __eq__ = fields_equal
 
@@ -881,6 +886,32 @@ class OptimalResult:
             return None
         return self.payload_kg / own
 
+    def plot(self, kind: str = "convergence", ax=None):
+        """A figure of the result: "convergence" (payload against intervals), "joints" (the
+        optimal motion beside the scenario's) or "torques" (against their bounds); the last
+        two need a solved motion."""
+        from dlcc import plots
+
+        figures = {"convergence": plots.optimal_convergence, "joints": plots.optimal_joints,
+                   "torques": plots.optimal_torques}
+        if kind not in figures:
+            raise InputError("plot", "kind", kind, f"must be one of {', '.join(figures)}")
+        if kind != "convergence" and not self.best.solved:
+            raise InputError("plot", "kind", kind, "needs a solved motion; this result's "
+                             f"finest solve ended {self.best.status}")
+        return plotted(figures[kind], self, ax=ax)
+
+    def headline(self) -> dict:
+        return {"scenario": self.scenario, "objective": self.objective, "path": self.path,
+                "status": self.best.status, "payload_kg": self.payload_kg,
+                "duration_s": self.best.duration_s,
+                "inverse_dynamics_kg": self.inverse_dynamics.payload_kg,
+                "gain_over_motion": self.gain_over_motion}
+
+    def rows(self) -> list[dict]:
+        """One row per solve (convergence in the number of intervals)."""
+        return self.convergence()
+
     def convergence(self) -> list[dict]:
         """Per solve: intervals, status, payload (kg), duration (s), iterations, wall time."""
         return [{"intervals": s.intervals, "status": s.status, "solver_status": s.solver_status,
@@ -901,7 +932,8 @@ class OptimalResult:
                 "replay_refused": self.replay_refused,
                 "reference_t": self.reference_t.tolist(),
                 "reference_q": self.reference_q.tolist(),
-                "solutions": [s.as_dict(samples=False) for s in self.solutions]}
+                "solutions": [s.as_dict(samples=False) for s in self.solutions],
+                **self.provenance.as_dict()}
 
     @classmethod
     def from_dict(cls, data: dict) -> OptimalResult:
@@ -917,23 +949,20 @@ class OptimalResult:
                    replay_refused=data["replay_refused"],
                    reference_t=np.array(data["reference_t"], dtype=float),
                    reference_q=np.array(data["reference_q"], dtype=float).reshape(
-                       len(data["reference_t"]), -1))
+                       len(data["reference_t"]), -1), provenance=Provenance.from_dict(data))
 
     def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
         """optimal.json and optimal.csv (the finest motion) into folder as a unit, then the
         figures (unless plots is False)."""
-        from dlcc.io.output import write_optimal
-
         return write_optimal(self, Path(folder), plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> OptimalResult:
         """The result a `save` (or `dlcc optimal-capacity`) wrote into folder."""
-        from dlcc.io.rundir import load_optimal
-
         return load_optimal(folder)
 
 
+@reports_progress("solve")
 def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVALS, *,
                      refinements: int = DEFAULT_REFINEMENTS, objective: str = "payload",
                      path: str = "free", payload_kg: float | None = None, check_replay: bool = True,
@@ -979,4 +1008,27 @@ def optimal_capacity(scenario: Scenario | str, intervals: int = DEFAULT_INTERVAL
                          holding_goal=holding_capacity(prepared, problem.q_goal),
                          solutions=tuple(solutions), replay=checked, reference_t=shown,
                          reference_q=prepared.trajectory.sample(shown)[0],
-                         replay_refused=refused)
+                         replay_refused=refused, provenance=Provenance.of(scenario))
+
+
+OPTIMAL_SAMPLES = ("q", "qd", "qdd", "u", "u_min", "u_max")  # optimal.csv's column groups
+
+
+def load_optimal(folder: str | Path):
+    """optimal.json and optimal.csv (the finest solve's dense samples) back into an
+    OptimalResult."""
+    folder = Path(folder)
+    result = OptimalResult.from_dict(read_result_json(folder / "optimal.json"))
+    best = result.best
+    if not best.solved:
+        return result
+    table, header = read_table(folder / "optimal.csv")
+    expected, _ = optimal_table(best)
+    if header != expected:
+        raise InputError(folder / "optimal.csv", "line 1 (header)", ",".join(header),
+                         f"must be {','.join(expected)} (as dlcc optimal-capacity writes it)")
+    dof = best.q_nodes.shape[1]
+    groups = {name: table[:, 1 + i * dof:1 + (i + 1) * dof]
+              for i, name in enumerate(OPTIMAL_SAMPLES)}
+    return replace(result, solutions=(*result.solutions[:-1],
+                                      replace(best, t=table[:, 0], **groups)))

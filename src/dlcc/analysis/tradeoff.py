@@ -10,16 +10,20 @@ with the largest DLCC.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 
-from dlcc.analysis.capacity_search import scenario_capacity
+from dlcc.analysis.capacity_search import limited_by_names, scenario_capacity
 from dlcc.analysis.evaluation import evaluate
-from dlcc.analysis.executors import SerialExecutor, make_executor
+from dlcc.analysis.executors import ExecutorChoice, SerialExecutor, make_executor
 from dlcc.control.controller import Gains, first_unstable_pid_joint, pid_gains
 from dlcc.errors import InputError
-from dlcc.outcomes import RunStatus, SearchStatus
+from dlcc.io.output import write_tradeoff
+from dlcc.io.rundir import read_result_json
+from dlcc.outcomes import RunStatus, SearchStatus, SweepStatus
+from dlcc.protocol import ResultView, plotted, reports_progress
+from dlcc.provenance import Provenance
 from dlcc.records import json_float
 from dlcc.simulation.scenario import Scenario, load_scenario
 
@@ -35,42 +39,58 @@ class TradeoffPoint:
     saturated: bool
     status: RunStatus
     dlcc_kg: float | None
-    limited_by: str | None
+    limited_by: tuple[str, ...]  # the constraints that set dlcc_kg; () if none or not searched
     pareto: bool = False
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {**asdict(self), "limited_by": list(self.limited_by)}
 
     @classmethod
     def from_dict(cls, data: dict) -> TradeoffPoint:
         """The point back from its `as_dict` record."""
         return cls(**{**data, "status": RunStatus(data["status"]),
+                      "limited_by": limited_by_names(data["limited_by"]),
                       "max_error_m": json_float(data["max_error_m"]),
                       "max_torque_ratio": json_float(data["max_torque_ratio"])})
 
 
-@dataclass(frozen=True)
-class TradeoffResult:
+@dataclass(frozen=True, repr=False)
+class TradeoffResult(ResultView):
+    """The gain sweep: every (wn, zeta) point finished, its Pareto flag, the best DLCC."""
     scenario: str
     payload_kg: float
     error_bound_m: float
     points: list[TradeoffPoint]
     best_capacity: TradeoffPoint | None
-    status: SearchStatus = SearchStatus.FOUND  # INTERRUPTED: points holds those finished
+    status: SweepStatus = SweepStatus.COMPLETE  # INTERRUPTED: points holds those finished
+    provenance: Provenance = field(default_factory=Provenance)
 
     @property
     def interrupted(self) -> bool:
-        return self.status == SearchStatus.INTERRUPTED
+        return self.status == SweepStatus.INTERRUPTED
 
     @property
     def pareto_front(self) -> list[TradeoffPoint]:
         return sorted((p for p in self.points if p.pareto), key=lambda p: p.max_torque_ratio)
 
-    def plot(self):
+    def plot(self, ax=None):
         """Figure of max error against max torque ratio, Pareto front, best DLCC (dlcc.plots)."""
         from dlcc import plots
 
-        return plots.pareto(self)
+        return plotted(plots.pareto, self, ax=ax)
+
+    def headline(self) -> dict:
+        best = self.best_capacity
+        return {"scenario": self.scenario, "payload_kg": self.payload_kg,
+                "points": len(self.points), "pareto": len(self.pareto_front),
+                "best_dlcc_kg": None if best is None else best.dlcc_kg,
+                "best_natural_frequency": None if best is None else best.natural_frequency,
+                "best_damping_ratio": None if best is None else best.damping_ratio,
+                "status": self.status}
+
+    def rows(self) -> list[dict]:
+        """One row per gain point (TradeoffPoint fields)."""
+        return [p.as_dict() for p in self.points]
 
     def as_dict(self) -> dict:
         return {
@@ -81,6 +101,8 @@ class TradeoffResult:
             "best_capacity": self.best_capacity.as_dict() if self.best_capacity else None,
             "pareto_front": [p.as_dict() for p in self.pareto_front],
             "points": [p.as_dict() for p in self.points],
+            "status": self.status,
+            **self.provenance.as_dict(),
         }
 
     @classmethod
@@ -91,21 +113,17 @@ class TradeoffResult:
                    error_bound_m=data["error_bound_m"],
                    points=[TradeoffPoint.from_dict(p) for p in data["points"]],
                    best_capacity=None if best is None else TradeoffPoint.from_dict(best),
-                   status=SearchStatus.INTERRUPTED if data["interrupted"]
-                   else SearchStatus.FOUND)
+                   status=SweepStatus.INTERRUPTED if data["interrupted"]
+                   else SweepStatus.COMPLETE, provenance=Provenance.from_dict(data))
 
     def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
         """tradeoff.json (the whole result) and tradeoff.csv into folder, then the Pareto
         figure (unless plots is False)."""
-        from dlcc.io.output import write_tradeoff
-
         return write_tradeoff(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> TradeoffResult:
         """The result a `save` (or `dlcc tradeoff`) wrote into folder."""
-        from dlcc.io.rundir import read_result_json
-
         return cls.from_dict(read_result_json(Path(folder) / "tradeoff.json"))
 
 
@@ -123,7 +141,7 @@ def evaluate_gain_point(scenario: Scenario, with_capacity: bool,
         natural_frequency=wn, damping_ratio=zeta, kp=float(gains.kp[0]), kd=float(gains.kd[0]),
         max_error_m=run.max_error_m, max_torque_ratio=run.max_torque_ratio,
         saturated=run.saturated, status=run.status,
-        dlcc_kg=found.dlcc_kg if found else None, limited_by=found.limited_by if found else None)
+        dlcc_kg=found.dlcc_kg if found else None, limited_by=found.limited_by if found else ())
 
 
 def pareto_flags(errors: list[float], ratios: list[float]) -> list[bool]:
@@ -137,8 +155,10 @@ def pareto_flags(errors: list[float], ratios: list[float]) -> list[bool]:
     return flags
 
 
+@reports_progress("point")
 def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None = None,
-             progress: Callable | None = None, executor: str = "processes") -> TradeoffResult:
+             progress: Callable | None = None,
+             executor: ExecutorChoice = "processes") -> TradeoffResult:
     """Sweep the scenario's [tradeoff] gain grid; grid points run in parallel."""
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -155,7 +175,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
                                  f"{pid.ki[joint]:g} joint {joint + 1}'s PID loop is not "
                                  "Hurwitz (Kd Kp > Ki needed): give integral_pole instead")
     task = partial(evaluate_gain_point, scenario, spec.capacity)
-    points, status = [], SearchStatus.FOUND
+    points, status = [], SweepStatus.COMPLETE
     with make_executor(workers, scheduler, executor) as pool:
         try:
             for point in pool.imap(task, grid):
@@ -163,7 +183,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
                 if progress is not None:
                     progress(len(points), len(grid))
         except KeyboardInterrupt:
-            status = SearchStatus.INTERRUPTED
+            status = SweepStatus.INTERRUPTED
     ok = [p for p in points if p.status == RunStatus.OK]
     flags = dict(zip(map(id, ok), pareto_flags([p.max_error_m for p in ok],
                                                [p.max_torque_ratio for p in ok]), strict=True))
@@ -173,4 +193,5 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     best = max(capable, key=lambda p: p.dlcc_kg) if capable else None
     return TradeoffResult(scenario=scenario.name, payload_kg=scenario.payload_kg,
                           error_bound_m=scenario.error_bound_m, points=points,
-                          best_capacity=best, status=status)
+                          best_capacity=best, status=status,
+                          provenance=Provenance.of(scenario))

@@ -49,6 +49,7 @@ class ErrorBound:
 
     bound_m: float
     name: ClassVar[str] = "error"
+    where: ClassVar[str] = "largest joint-angle error on joint {joint}"  # where it binds
 
     @property
     def bound(self) -> float:
@@ -67,6 +68,7 @@ class TorqueBound:
 
     name: ClassVar[str] = "torque"
     bound: ClassVar[float] = 1.0
+    where: ClassVar[str] = "joint {joint} beyond its bound"
 
     def check(self, result: SimulationResult) -> Check:
         m = result.metrics
@@ -78,3 +80,14 @@ class TorqueBound:
 def paper_constraints(error_bound_m: float) -> tuple[ErrorBound, TorqueBound]:
     """The paper's two DLCC constraints with an error bound (m)."""
     return ErrorBound(error_bound_m), TorqueBound()
+
+
+PAPER_CONSTRAINTS = (ErrorBound.name, TorqueBound.name)  # their names, in the search's order
+
+
+def binding_place(name: str, joint: int | None) -> str:
+    """Where the constraint called `name` binds, for people ("joint 3 beyond its bound"): the
+    constraint class's own `where` text, or "binding on joint J" for one without."""
+    known = {c.name: c for c in (ErrorBound, TorqueBound)}
+    where = getattr(known.get(name), "where", "binding on joint {joint}")
+    return where.format(joint=joint)

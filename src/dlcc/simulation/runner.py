@@ -8,7 +8,7 @@ one payload and gain set; `simulate` is both in one call.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,11 @@ from dlcc.control.motors import MotorLimits
 from dlcc.control.trajectory import CartesianCircle, JointTable, PointToPoint
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError, UnreachableError
+from dlcc.io.output import LAW_STATE_PREFIX, timeseries_table, write_simulation
+from dlcc.io.rundir import read_result_json, read_table, robot_overrides_of
 from dlcc.outcomes import RunStatus
+from dlcc.protocol import ResultView, plotted, reports_progress, require_pandas
+from dlcc.provenance import Provenance
 from dlcc.records import fields_equal
 from dlcc.simulation.closedloop import RigidBodyPlant, Trace, run_adaptive, run_fixed_step
 from dlcc.simulation.constraints import ErrorBound, TorqueBound
@@ -61,8 +65,8 @@ class Prepared:
         return self.robot.description.q_min, self.robot.description.q_max
 
 
-@dataclass(frozen=True, eq=False)
-class SimulationResult:
+@dataclass(frozen=True, eq=False, repr=False)
+class SimulationResult(ResultView):
     """One closed-loop run: arrays on the time grid t (s) in SI units, and its metrics."""
 
     scenario: str
@@ -89,20 +93,22 @@ class SimulationResult:
     # (N, k): the law's own state behind each step's command, named by law_state_names
     law_state: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     law_state_names: tuple[str, ...] = ()
+    provenance: Provenance = field(default_factory=Provenance)  # its law is always `law`
 
     __eq__ = fields_equal
 
-    def save(self, folder: str | Path) -> list[Path]:
-        """summary.json, timeseries.csv (every array, exactly) and the figures into folder."""
-        from dlcc.io.output import write_simulation
+    def __post_init__(self) -> None:
+        if self.provenance.law != self.law:
+            object.__setattr__(self, "provenance", replace(self.provenance, law=self.law))
 
-        return write_simulation(self, Path(folder))
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """summary.json and timeseries.csv (every array, exactly) into folder as a unit, then
+        the four figures (unless plots is False)."""
+        return write_simulation(self, Path(folder), plots=plots)
 
     @classmethod
     def load(cls, folder: str | Path) -> SimulationResult:
         """The result a `save` (or `dlcc simulate`) wrote into folder."""
-        from dlcc.io.rundir import load_run
-
         return load_run(folder)
 
     def robot_model(self) -> Robot:
@@ -112,8 +118,6 @@ class SimulationResult:
 
     def columns(self) -> dict[str, np.ndarray]:
         """The time series as named columns (units in the names), as in timeseries.csv."""
-        from dlcc.io.output import timeseries_table
-
         header, table = timeseries_table(self)
         return {name: table[:, i] for i, name in enumerate(header)}
 
@@ -130,14 +134,28 @@ class SimulationResult:
     def within_torque_bound(self) -> bool:
         return TorqueBound().check(self).passes
 
-    def plot(self, kind: str = "tracking_error"):
+    def plot(self, kind: str = "tracking_error", ax=None):
         """A matplotlib Figure of the run: tracking_error, path_3d, joint_torques or
-        joint_angles (dlcc.plots; matplotlib is imported only here)."""
+        joint_angles (dlcc.plots; matplotlib is imported only here), into `ax` if given (the
+        single-axes figures)."""
         from dlcc import plots
 
         if kind not in RUN_FIGURES:
             raise InputError("plot", "kind", kind, f"must be one of {', '.join(RUN_FIGURES)}")
-        return getattr(plots, kind)(self)
+        return plotted(getattr(plots, kind), self, ax=ax)
+
+    def headline(self) -> dict:
+        m = self.metrics
+        return {"scenario": self.scenario, "law": self.law, "payload_kg": self.payload_kg,
+                "status": self.status, "max_error_m": m.max_error_m,
+                "error_bound_m": self.error_bound_m, "max_torque_ratio": m.max_torque_ratio,
+                "within_error_bound": self.within_error_bound,
+                "within_torque_bound": self.within_torque_bound, "duration_s": float(self.t[-1])}
+
+    def to_pandas(self):
+        """The time series as a DataFrame: the columns of timeseries.csv (units in the
+        names), one row per time step; needs pandas."""
+        return require_pandas().DataFrame(self.columns())
 
     def summary(self) -> dict:
         """The run's headline numbers (JSON-ready)."""
@@ -159,6 +177,7 @@ class SimulationResult:
             "duration_s": float(self.t[-1]),
             "left_position_limits": self.metrics.left_position_limits,
             **self.metrics.as_dict(),
+            **self.provenance.as_dict(),  # its "law" is the run's own
         }
 
 
@@ -329,7 +348,73 @@ def run(prepared: Prepared, payload_kg: float | None = None,
         law_state=trace.law_state, law_state_names=tuple(spec.law.state_names))
 
 
+@reports_progress("step")
 def simulate(scenario: Scenario | str,
              progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Load (if given a name or path), prepare and simulate a scenario."""
-    return run(prepare(scenario), progress=progress)
+    prepared = prepare(scenario)
+    result = run(prepared, progress=progress)
+    return replace(result, provenance=Provenance.of(prepared.scenario, result.law))
+
+
+_ARRAYS = (("q", "q{}_rad"), ("qd", "qd{}_rad_s"), ("q_d", "q_d{}_rad"), ("qd_d", "qd_d{}_rad_s"),
+           ("tau_command", "tau_cmd{}_nm"), ("tau_applied", "tau_applied{}_nm"),
+           ("tau_min", "tau_min{}_nm"), ("tau_max", "tau_max{}_nm"))
+
+
+def _number(value):
+    """JSON numbers as written by dlcc.io.output ("inf"/"-inf" strings); null stays None (a
+    field not computed; dlcc.io.output also writes NaN as null, which metrics never hold)."""
+    if isinstance(value, str) and value in ("inf", "-inf"):
+        return float(value)
+    if isinstance(value, list):
+        return [_number(v) for v in value]
+    return value
+
+
+def load_run(run_dir: str | Path) -> SimulationResult:
+    """Read summary.json and timeseries.csv of a simulate output folder."""
+    run_dir = Path(run_dir)
+    summary_path, series_path = run_dir / "summary.json", run_dir / "timeseries.csv"
+    summary = read_result_json(summary_path)
+    table, header = read_table(series_path)
+    column = {name: i for i, name in enumerate(header)}
+
+    def columns(*names: str) -> np.ndarray:
+        missing = [n for n in names if n not in column]
+        if missing:
+            raise InputError(series_path, "line 1 (header)", missing[0],
+                             "missing column: not a dlcc simulate timeseries")
+        return table[:, [column[n] for n in names]]
+
+    required = [f.name for f in fields(Metrics) if f.default is MISSING]
+    metric_names = [f.name for f in fields(Metrics) if f.name in summary]  # older runs: fewer
+    missing = [k for k in ("scenario", "robot", "payload_kg", "error_bound_m", "status",
+                           *required) if k not in summary]
+    if missing:
+        raise InputError(summary_path, missing[0], None, "missing: not a dlcc simulate summary")
+    if summary["status"] not in list(RunStatus):
+        raise InputError(summary_path, "status", summary["status"],
+                         f"must be one of {', '.join(RunStatus)}")
+    dof = sum(1 for name in header if name.startswith("q") and name.endswith("_rad")
+              and name[1:-4].isdigit())
+    arrays = {key: columns(*(pattern.format(j + 1) for j in range(dof)))
+              for key, pattern in _ARRAYS}
+    metrics = Metrics(**{k: _number(summary[k]) for k in metric_names})
+    state_names = tuple(summary.get("law_state_names", ()))  # older runs: FL, no state
+    if not all(isinstance(name, str) for name in state_names):
+        raise InputError(summary_path, "law_state_names", summary["law_state_names"],
+                         "must be a list of column names")
+    law_state = (columns(*(LAW_STATE_PREFIX + name for name in state_names)) if state_names
+                 else np.zeros((len(table), 0)))
+    return SimulationResult(
+        law=str(summary.get("law", "fl")), law_state=law_state, law_state_names=state_names,
+        scenario=summary["scenario"], robot=summary["robot"], payload_kg=summary["payload_kg"],
+        robot_overrides=robot_overrides_of(summary_path, summary),
+        error_bound_m=summary["error_bound_m"],
+        goal_position=np.asarray(summary.get("goal_position_m",
+                                             columns("x_d_m", "y_d_m", "z_d_m")[-1])),
+        status=RunStatus(summary["status"]), message=summary.get("message", ""),
+        t=columns("t_s")[:, 0], tool_position=columns("x_m", "y_m", "z_m"),
+        tool_position_desired=columns("x_d_m", "y_d_m", "z_d_m"), metrics=metrics,
+        provenance=Provenance.from_dict(summary), **arrays)

@@ -1,4 +1,5 @@
-"""Study folders: study.json, points.csv (one row per point) and the study's figure.
+"""A study's result and its folder: the outcome of every point (PointResult), the study's
+result (StudyResult) with its summary statistics, and the folder they are saved in.
 
 points.csv has one row per point, the nominal scenario first (index -1).
 
@@ -23,16 +24,15 @@ import io
 import json
 import os
 import shutil
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from dlcc.analysis.study import (
-    COMPUTED,
-    NOMINAL_INDEX,
-    PointResult,
-    StudyResult,
-    measure_columns,
-)
-from dlcc.analysis.study_spec import StudySpec, study_files
+import numpy as np
+
+from dlcc.analysis.capacity_search import limited_by_names, limited_by_text
+from dlcc.analysis.study_spec import StudySpec, monte_carlo_point, study_files, study_points
 from dlcc.errors import InputError
 from dlcc.io.output import (
     MANIFEST,
@@ -44,7 +44,208 @@ from dlcc.io.output import (
 )
 from dlcc.io.rundir import read_result_json
 from dlcc.outcomes import PointStatus, StudyStatus
+from dlcc.protocol import ResultView, plotted
+from dlcc.provenance import Provenance
+from dlcc.records import value_type
 from dlcc.schema import MAX_CSV_BYTES, MAX_URDF_BYTES, read_bytes, read_text
+from dlcc.simulation.constraints import PAPER_CONSTRAINTS
+from dlcc.simulation.scenario import load_scenario
+
+NOMINAL_INDEX = -1  # the base scenario itself, computed with the points
+QUANTILES = (0.05, 0.50, 0.95)
+# the outcomes that carry measures to summarise (a capacity, or a run that ended)
+COMPUTED = frozenset({PointStatus.FOUND, PointStatus.ZERO, PointStatus.ABOVE_CEILING,
+                      PointStatus.OK, PointStatus.DIVERGED})
+
+
+def measure_columns(compute: str, constraint_names: Sequence[str]) -> list[str]:
+    """The points.csv columns of a point's outcome, for a study's compute kind."""
+    if compute == "capacity":
+        return ["dlcc_kg", "limited_by", *(f"capacity_{c}_kg" for c in constraint_names),
+                "binding_joint", "binding_time_s", "non_monotonic", "ceiling_kg"]
+    return ["max_error_m", "max_error_time_s", "max_torque_ratio", "max_torque_ratio_joint",
+            "saturated", *(f"passes_{c}" for c in constraint_names)]
+
+
+@dataclass(frozen=True)
+@value_type
+class PointResult:
+    """The outcome of one study point: its numbers (StudySpec.columns() order), status,
+    measures (measure_columns), draws used (Monte Carlo) and why it failed, if it did."""
+
+    index: int
+    status: PointStatus
+    numbers: tuple[float, ...]
+    measures: dict[str, Any]
+    attempts: int = 1
+    varied: str = ""
+    reason: str = ""
+
+    @property
+    def computed(self) -> bool:
+        """Whether the point has a result to summarise (a capacity, or a finished run)."""
+        return self.status in COMPUTED
+
+
+@dataclass(frozen=True, repr=False)
+@value_type
+class StudyResult(ResultView):
+    """A study's spec, its nominal outcome, the outcome of every finished point (by index)
+    and whether it ran to the end."""
+
+    spec: StudySpec
+    status: StudyStatus
+    nominal: PointResult | None
+    points: tuple[PointResult, ...]
+    constraint_names: tuple[str, ...] = PAPER_CONSTRAINTS
+    provenance: Provenance = field(default_factory=Provenance)  # of the base scenario
+
+    @property
+    def measure(self) -> str:
+        """The headline measure: the DLCC (kg) or, for simulations, the largest error (m)."""
+        return "dlcc_kg" if self.spec.compute == "capacity" else "max_error_m"
+
+    def values(self, measure: str | None = None) -> np.ndarray:
+        """A measure over the computed points, in index order (NaN where a point has none)."""
+        key = measure or self.measure
+        return np.array([np.nan if not p.computed or p.measures.get(key) is None
+                         else float(p.measures[key]) for p in self.points])
+
+    def summary(self) -> dict:
+        """Summary statistics (see summarise)."""
+        return summarise(self)
+
+    def point_scenario(self, index: int):
+        """The scenario of point `index` (its redraws replayed), or the nominal for -1."""
+        if index == NOMINAL_INDEX:
+            return self.spec.base_scenario()
+        point = next(p for p in self.points if p.index == index)
+        if self.spec.kind == "monte-carlo":
+            drawn = monte_carlo_point(self.spec, index, point.attempts - 1)
+        else:
+            drawn = study_points(self.spec)[index]
+        return load_scenario(self.spec.scenario, {**self.spec.fixed, **drawn.overrides})
+
+    def plot(self, ax=None):
+        """The study's figure (dlcc.plots.study_figure), or None for a grid of 3+ parameters."""
+        from dlcc import plots
+
+        return plotted(plots.study_figure, self, ax=ax)
+
+    def headline(self) -> dict:
+        values = self.values()
+        finite = values[np.isfinite(values)]
+        return {"study": self.spec.name, "kind": self.spec.kind, "points": len(self.points),
+                "of": self.spec.point_count, "status": self.status,
+                "nominal": None if self.nominal is None or not self.nominal.computed
+                else self.nominal.measures.get(self.measure),
+                f"median_{self.measure}": float(np.median(finite)) if finite.size else None}
+
+    def rows(self) -> list[dict]:
+        """One row per point (the nominal first, index -1): index, status, the parameters'
+        numbers by column name, the measures, draws, the varied side and why it failed."""
+        points = ([] if self.nominal is None else [self.nominal]) + list(self.points)
+        return [{"index": p.index, "status": p.status,
+                 **self.spec.labelled(p.numbers),
+                 **{c: p.measures.get(c) for c in measure_columns(
+                     self.spec.compute, self.constraint_names)},
+                 "attempts": p.attempts, "varied": p.varied, "reason": p.reason}
+                for p in points]
+
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """study.json and points.csv into folder (written as a unit), then the figure (unless
+        plots is False)."""
+        return write_study(self, Path(folder), plots=plots)
+
+    @classmethod
+    def load(cls, folder: str | Path) -> StudyResult:
+        """The result a `save` (or `dlcc study`) wrote into folder."""
+        return read_study(Path(folder))
+
+
+def _stats(values: np.ndarray) -> dict:
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return {"count": 0}
+    quantiles = np.quantile(finite, QUANTILES)
+    # in units of the largest magnitude, so values near the float maximum (1e308) do not
+    # overflow the sums (a standard deviation beyond it is reported as inf)
+    scale = float(np.max(np.abs(finite))) or 1.0
+    with np.errstate(over="ignore"):
+        mean = float(np.mean(finite / scale) * scale)
+        std = float(np.std(finite / scale, ddof=1) * scale) if finite.size > 1 else 0.0
+    return {"count": int(finite.size), "mean": mean, "std": std,
+            "min": float(np.min(finite)), "max": float(np.max(finite)),
+            **{f"q{round(q * 100):02d}": float(v) for q, v in zip(QUANTILES, quantiles,
+                                                                  strict=True)}}
+
+
+def summarise(result: StudyResult) -> dict:
+    """Counts by status, statistics of the headline measure and of each constraint's
+    capacity (mean, std, min, max, 5/50/95 % quantiles; `at_ceiling` counts the points whose
+    value is the search ceiling, a lower bound only), and by kind: for Monte Carlo the
+    share of points limited by each constraint, for sensitivity the parameters ranked by
+    their effect, for a grid the best and worst points."""
+    spec, points = result.spec, result.points
+    statuses = {s.value: sum(p.status == s for p in points) for s in PointStatus}
+    summary: dict[str, Any] = {
+        "points": len(points), "of": spec.point_count,
+        "by_status": {k: v for k, v in statuses.items() if v},
+        result.measure: _stats(result.values())}
+    if spec.compute == "capacity":
+        ceiling = result.values("ceiling_kg")
+        for key in (result.measure, *(f"capacity_{c}_kg" for c in result.constraint_names)):
+            values = result.values(key)
+            summary[key] = {**_stats(values),  # a value at the ceiling is only a lower bound
+                            "at_ceiling": int(np.sum(values >= ceiling))}
+        limited = [limited_by_text(p.measures.get("limited_by") or ())
+                   or "none (above ceiling)" for p in points if p.computed]
+        summary["limited_by_share"] = {name: limited.count(name) / len(limited)
+                                       for name in sorted(set(limited))} if limited else {}
+    nominal = result.nominal
+    nominal_value = (None if nominal is None or not nominal.computed
+                     else nominal.measures.get(result.measure))
+    summary["nominal"] = nominal_value
+    if spec.kind == "sensitivity":
+        summary["ranking"] = _ranking(result, nominal_value)
+    elif spec.kind == "grid":
+        values = result.values()
+        if np.any(np.isfinite(values)):
+            best, worst = int(np.nanargmax(values)), int(np.nanargmin(values))
+            summary["best"] = {"index": points[best].index, result.measure: values[best],
+                               **spec.labelled(points[best].numbers)}
+            summary["worst"] = {"index": points[worst].index, result.measure: values[worst],
+                                **spec.labelled(points[worst].numbers)}
+    return summary
+
+
+def _ranking(result: StudyResult, nominal: float | None) -> list[dict]:
+    """Sensitivity: per parameter its low and high outcome, their change from the nominal and
+    the normalised sensitivity (relative change of the outcome per relative change of the
+    parameter, for factor spreads), largest effect first."""
+    by_side = {p.varied: p for p in result.points}
+    columns = result.spec.columns()
+    rows = []
+    for parameter in result.spec.parameters:
+        low, high = by_side.get(f"{parameter.name} low"), by_side.get(f"{parameter.name} high")
+        value = {}
+        for side, point in (("low", low), ("high", high)):
+            ok = point is not None and point.computed
+            value[side] = float(point.measures[result.measure]) if ok else None
+        changes = [abs(v - nominal) for v in value.values() if v is not None
+                   and nominal is not None]
+        row = {"parameter": parameter.name, "low": value["low"], "high": value["high"],
+               "effect": max(changes) if changes else None}
+        if (parameter.spread == "factor" and nominal and value["low"] is not None
+                and value["high"] is not None and low is not None and high is not None):
+            column = columns.index(parameter.name)  # this parameter's number, not the first's
+            span = high.numbers[column] - low.numbers[column]
+            if span:
+                row["elasticity"] = (value["high"] - value["low"]) / nominal / span
+        rows.append(row)
+    return sorted(rows, key=lambda r: -1.0 if r["effect"] is None else r["effect"],
+                  reverse=True)
+
 
 STUDY_JSON, POINTS_CSV, FIGURE = "study.json", "points.csv", "study.png"
 RUNNING = "running"  # study.json's status while the study runs (or was killed)
@@ -52,7 +253,7 @@ MAX_HASHED_BYTES = MAX_URDF_BYTES  # the largest input file a study reads
 MAX_POINTS_BYTES = MAX_CSV_BYTES  # points.csv: 100,000 points of a few hundred bytes
 MAX_FIELD_CHARS = 100_000  # a points.csv cell (a reason is a few hundred characters)
 _FIXED = ("index", "status", "attempts", "varied")
-_TEXT = {"limited_by"}
+_NAMES = {"limited_by"}  # a tuple of constraint names, written as "error and torque"
 _INTEGER = {"binding_joint", "max_torque_ratio_joint"}
 
 
@@ -65,6 +266,8 @@ def header(spec: StudySpec, constraint_names) -> list[str]:
 def _cell(value) -> str:
     if value is None:
         return ""
+    if isinstance(value, tuple):  # constraint names (limited_by)
+        return limited_by_text(value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
@@ -82,8 +285,8 @@ def point_row(point: PointResult, spec: StudySpec, constraint_names) -> list[str
 def _parse(column: str, text: str):
     if text == "":
         return None
-    if column in _TEXT:
-        return text
+    if column in _NAMES:
+        return limited_by_names(text)
     if text in ("true", "false"):
         return text == "true"
     if column in _INTEGER:
@@ -99,7 +302,7 @@ def point_from_row(row: dict[str, str], spec: StudySpec, constraint_names) -> Po
         if row[column] != "" or status in COMPUTED:
             measures[column] = _parse(column, row[column])
     if "limited_by" in measures and measures["limited_by"] is None:
-        measures["limited_by"] = ""
+        measures["limited_by"] = ()
     return PointResult(index=int(row["index"]), status=status,
                        numbers=tuple(float(row[c]) for c in spec.columns()), measures=measures,
                        attempts=int(row["attempts"]), varied=row["varied"], reason=row["reason"])
@@ -244,6 +447,7 @@ def _record(spec: StudySpec, constraint_names, status: str,
     if result is not None:
         record["nominal"] = None if result.nominal is None else _point_dict(result.nominal)
         record["summary"] = result.summary()
+        record.update(result.provenance.as_dict())
     return record
 
 
@@ -296,4 +500,5 @@ def read_study(folder: Path) -> StudyResult:
     points = _read_points(folder / POINTS_CSV, spec, names)
     nominal = points.pop(NOMINAL_INDEX, None)
     return StudyResult(spec=spec, status=status, nominal=nominal,
-                       points=tuple(points[i] for i in sorted(points)), constraint_names=names)
+                       points=tuple(points[i] for i in sorted(points)), constraint_names=names,
+                       provenance=Provenance.from_dict(record))

@@ -1,0 +1,287 @@
+"""Motor sizing: which motors carry a target payload.
+
+`motor_sizing` answers "which motors carry this load": the smallest common factor on every
+joint's stall torque Us (and no-load speed ws, with scale_speed), the factor each joint alone
+would need, the DLCC gained when one joint's motor is scaled by a factor, and a physically
+derived cross-check: in a run whose motors never saturate, joint j needs a factor of
+max over t of its commanded torque over its available torque (Eqs. 22-23).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field, fields
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from dlcc.analysis.capacity_search import CapacityResult, limited_by_text, scenario_capacity
+from dlcc.analysis.evaluation import prepared_for
+from dlcc.analysis.executors import ExecutorChoice, SerialExecutor, make_executor
+from dlcc.analysis.threshold_search import (
+    ThresholdResult,
+    _apply,
+    _cause,
+    _save,
+    nominal_values,
+    threshold,
+)
+from dlcc.control.motors import MotorLimits
+from dlcc.io.rundir import read_result_json
+from dlcc.outcomes import ThresholdStatus
+from dlcc.protocol import ResultView, plotted, reports_progress
+from dlcc.provenance import Provenance
+from dlcc.records import json_float
+from dlcc.schema import check_interval, check_number, check_tolerance
+from dlcc.simulation.runner import run
+from dlcc.simulation.scenario import Scenario, load_scenario
+
+STALL, SPEED = "robot.motors.stall_torque", "robot.motors.no_load_speed"
+MAX_MOTOR_FACTOR = 1e3  # a motor scaled by more (or less than its inverse) is another motor
+UNSATURATED_FACTOR = 1000.0  # Us x this: motors that never saturate (physical cross-check)
+
+
+def required_factors(tau: np.ndarray, qd: np.ndarray, motors, scale_speed: bool) -> np.ndarray:
+    """Per joint, the smallest factor on Us (and ws, with scale_speed) for which commanded
+    torques tau (N m, (N, dof)) at speeds qd (rad/s) stay within the motor bounds.
+
+    Us alone scaled by k scales both bounds by k: k >= the torque use of the nominal motors.
+    Us and ws both scaled: U_max = k Us - (Us/ws) w, U_min = -k Us - (Us/ws) w, so
+    k >= |tau + (Us/ws) w| / Us.
+    """
+    limits = MotorLimits.from_motors(motors)
+    if scale_speed:
+        need = np.abs(tau + limits.slope * qd) / limits.stall_torque
+    else:
+        need = limits.usage(tau, qd)
+    return np.max(need, axis=0)
+
+
+@dataclass(frozen=True)
+class UnsaturatedRun:
+    """The physical cross-check: a run at the target with motors scaled by `factor` (Us
+    only), and each joint's required factor from its commanded torques."""
+
+    factor: float
+    saturated: bool  # should be False: otherwise the commanded torques are not the free ones
+    max_error_m: float
+    required: tuple[float, ...]  # per joint (may be inf: speed at or beyond ws)
+
+
+def unsaturated_run(scenario: Scenario, payload_kg: float, scale_speed: bool,
+                    factor: float = UNSATURATED_FACTOR) -> UnsaturatedRun:
+    """Simulate at payload_kg (kg) with every Us times `factor` and read off each joint's
+    required factor on its nominal motor (see required_factors)."""
+    (stall,) = nominal_values(scenario, [STALL])
+    big = scenario.replace(STALL, (np.asarray(stall) * factor).tolist())
+    nominal_motors = prepared_for(scenario).robot.description.motors
+    result = run(prepared_for(big), payload_kg=payload_kg)
+    need = required_factors(result.tau_command, result.qd, nominal_motors, scale_speed)
+    return UnsaturatedRun(factor=factor, saturated=result.metrics.saturated,
+                          max_error_m=result.metrics.max_error_m,
+                          required=tuple(float(v) for v in need))
+
+
+def motor_paths(scale_speed: bool, joint: int | None = None) -> tuple[str, ...]:
+    """The motor paths a factor scales: Us (and ws), of every joint or of one (0-based)."""
+    index = "" if joint is None else f"[{joint}]"
+    return (STALL + index, *((SPEED + index,) if scale_speed else ()))
+
+
+@dataclass(frozen=True, repr=False)
+class MotorSizing(ResultView):
+    """Which motors carry a target payload: the common factor, per-joint factors, the DLCC
+    gained per joint by gain_factor, and the physical cross-check."""
+
+    scenario: str
+    target_kg: float
+    scale_speed: bool
+    gain_factor: float
+    common: ThresholdResult  # one factor on every joint's motor
+    per_joint: tuple[ThresholdResult, ...]  # joint j's motor alone, the others nominal
+    nominal: CapacityResult  # the DLCC with the nominal motors
+    gained: tuple[CapacityResult, ...]  # joint j's motor times gain_factor
+    physical: UnsaturatedRun
+    provenance: Provenance = field(default_factory=Provenance)
+
+    @property
+    def factor(self) -> float | None:
+        """The smallest common factor that carries the target (None: not up to the maximum)."""
+        return self.common.threshold
+
+    @property
+    def joint_factors(self) -> tuple[float | None, ...]:
+        """Per joint, its factor alone (None: not reachable by this joint alone)."""
+        return tuple(r.threshold for r in self.per_joint)
+
+    @property
+    def neediest_joint(self) -> int | None:
+        """The 1-based joint that needs the largest factor: where the torque bound binds just
+        below the common factor (else the largest physically derived factor)."""
+        limit = self.common.limit
+        if limit is not None and limit.binding == "torque":
+            return limit.joint
+        finite = np.nan_to_num(np.array(self.physical.required), posinf=np.finfo(float).max)
+        return int(np.argmax(finite)) + 1
+
+    @property
+    def dlcc_gain_kg(self) -> tuple[float | None, ...]:
+        """Per joint, the DLCC gained (kg) by scaling its motor alone by gain_factor."""
+        base = self.nominal.dlcc_kg
+        return tuple(None if g.dlcc_kg is None or base is None else g.dlcc_kg - base
+                     for g in self.gained)
+
+    def describe(self) -> str:
+        """The findings in one paragraph."""
+        what = "Us and ws" if self.scale_speed else "Us (ws fixed)"
+        common = self.common
+        if common.status == ThresholdStatus.PASSES_AT_LOW:
+            head = (f"the nominal motors already carry it; even {common.low:g} x {what} "
+                    "does")
+        elif self.factor is None:
+            head = (f"no common factor on {what} up to {common.high:g} carries it "
+                    f"({_cause(common.limit)})")
+        else:
+            head = (f"every joint's {what} times {self.factor:.3f} carries it (at "
+                    f"{common.below:.3f}: {_cause(common.limit)}); joint {self.neediest_joint} "
+                    "needs it most")
+        alone = []
+        for j, result in enumerate(self.per_joint, start=1):
+            if result.threshold is None:
+                alone.append(f"{j}: not alone ({_cause(result.limit)})")
+            elif result.status == ThresholdStatus.PASSES_AT_LOW:
+                alone.append(f"{j}: <= {result.low:g}")
+            else:
+                alone.append(f"{j}: {result.threshold:.3f}")
+        physical = ", ".join(f"{v:.3f}" for v in self.physical.required)
+        gains = ", ".join("?" if g is None else f"{g:+.3f}" for g in self.dlcc_gain_kg)
+        base = self.nominal
+        searches = [("nominal motors", base), *((f"joint {j}'s motor x {self.gain_factor:g}", g)
+                                               for j, g in enumerate(self.gained, start=1))]
+        notes = "".join(f" Warning: with the {what} the capacity is not monotone in the "
+                        "payload, so a passing target need not mean a DLCC above it."
+                        for what, search in searches if search.non_monotonic)
+        notes += "".join(f" Warning: {n}." for r in (self.common, *self.per_joint)
+                         for n in r.non_monotonic_notes)
+        binds = limited_by_text(base.limited_by) or "above the ceiling"
+        return (f"{self.scenario}, target {self.target_kg:g} kg (nominal DLCC "
+                f"{base.dlcc_kg:.3f} kg, {binds}): {head}. "
+                f"Factor per joint alone (others nominal): {'; '.join(alone)}. Physically "
+                f"derived per joint (commanded over available torque, unsaturated run"
+                f"{', SATURATED' if self.physical.saturated else ''}): {physical}. DLCC "
+                f"gained per joint with its motor x {self.gain_factor:g}: {gains} kg.{notes}")
+
+    def plot(self, ax=None):
+        """Bar chart per joint: required factors and the DLCC gained (dlcc.plots)."""
+        from dlcc import plots
+
+        return plotted(plots.motor_sizing_figure, self, ax=ax)
+
+    def headline(self) -> dict:
+        return {"scenario": self.scenario, "target_kg": self.target_kg,
+                "nominal_dlcc_kg": self.nominal.dlcc_kg, "factor": self.factor,
+                "neediest_joint": self.neediest_joint}
+
+    def rows(self) -> list[dict]:
+        """One row per joint (1-based): the factor its motor alone needs, the physically
+        derived one, and the DLCC gained with its motor times gain_factor."""
+        return [{"joint": j, "factor_alone": alone, "factor_physical": physical,
+                 "dlcc_gain_kg": gain}
+                for j, (alone, physical, gain) in enumerate(zip(
+                    self.joint_factors, self.physical.required, self.dlcc_gain_kg,
+                    strict=True), start=1)]
+
+    def as_dict(self) -> dict:
+        return {"scenario": self.scenario, "target_kg": self.target_kg,
+                "scale_speed": self.scale_speed, "gain_factor": self.gain_factor,
+                "factor": self.factor, "neediest_joint": self.neediest_joint,
+                "joint_factors": list(self.joint_factors),
+                "dlcc_gain_kg": list(self.dlcc_gain_kg),
+                "physical": {f.name: getattr(self.physical, f.name)
+                             for f in fields(self.physical)},
+                "common": self.common.as_dict(),
+                "per_joint": [r.as_dict() for r in self.per_joint],
+                "nominal": self.nominal.as_dict(),
+                "gained": [g.as_dict() for g in self.gained],
+                **self.provenance.as_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> MotorSizing:
+        physical = data["physical"]
+        return cls(
+            scenario=data["scenario"], target_kg=data["target_kg"],
+            scale_speed=data["scale_speed"], gain_factor=data["gain_factor"],
+            common=ThresholdResult.from_dict(data["common"]),
+            per_joint=tuple(ThresholdResult.from_dict(r) for r in data["per_joint"]),
+            nominal=CapacityResult.from_dict(data["nominal"]),
+            gained=tuple(CapacityResult.from_dict(g) for g in data["gained"]),
+            physical=UnsaturatedRun(
+                factor=physical["factor"], saturated=physical["saturated"],
+                max_error_m=json_float(physical["max_error_m"]),
+                required=tuple(json_float(v) for v in physical["required"])),
+            provenance=Provenance.from_dict(data))
+
+    def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
+        """motor_sizing.json into folder (written as a unit), then motor_sizing.png (unless
+        plots is False)."""
+        return _save(folder, "motor_sizing", self.as_dict(), self.plot, plots)
+
+    @classmethod
+    def load(cls, folder: str | Path) -> MotorSizing:
+        """The result a `save` (or `dlcc motor-sizing`) wrote into folder."""
+        return cls.from_dict(read_result_json(Path(folder) / "motor_sizing.json"))
+
+
+def _call(job: Callable):
+    return job()
+
+
+@reports_progress("search")
+def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool = False,
+                 gain_factor: float = 1.25, workers: int = 1, scheduler: str | None = None,
+                 executor: ExecutorChoice = "processes", low: float = 0.1, high: float = 10.0,
+                 tolerance: float = 0.005,
+                 progress: Callable[[int, int], None] | None = None) -> MotorSizing:
+    """Motor sizing for a target payload (kg): factors in [low, high] on Us (and ws, with
+    scale_speed) to `tolerance`, common and per joint, and the DLCC gained per joint by
+    gain_factor. The searches run in parallel (each serially in one worker)."""
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    # checked here, not in the workers (whose errors would reach us as other exceptions)
+    target_kg = check_number("motor_sizing", "target_kg", target_kg, exclusive_minimum=0.0)
+    gain_factor = check_number("motor_sizing", "gain_factor", gain_factor,
+                               minimum=1.0 / MAX_MOTOR_FACTOR, maximum=MAX_MOTOR_FACTOR)
+    low = check_number("motor_sizing", "low", low, exclusive_minimum=0.0)
+    low, high = check_interval("motor_sizing", "low", low, "high", high)
+    tolerance = check_tolerance("motor_sizing", "tolerance", tolerance, low, high)
+    dof = len(nominal_values(scenario, [STALL])[0])
+    search = partial(threshold, scenario, low=low, high=high, payload_kg=target_kg,
+                     spread="factor", tolerance=tolerance)
+    jobs = [partial(search, motor_paths(scale_speed)),
+            *(partial(search, motor_paths(scale_speed, j)) for j in range(dof)),
+            partial(scenario_capacity, scenario, None, SerialExecutor()),
+            *(partial(_gained_capacity, scenario, scale_speed, gain_factor, j)
+              for j in range(dof)),
+            partial(unsaturated_run, scenario, target_kg, scale_speed)]
+    done: dict[int, object] = {}
+    with make_executor(workers, scheduler, executor) as pool:
+        for index, outcome in pool.as_completed(_call, jobs):
+            done[index] = outcome
+            if progress is not None:
+                progress(len(done), len(jobs))
+    return MotorSizing(
+        scenario=scenario.name, target_kg=target_kg, scale_speed=scale_speed,
+        gain_factor=gain_factor, common=done[0],
+        per_joint=tuple(done[1 + j] for j in range(dof)), nominal=done[1 + dof],
+        gained=tuple(done[2 + dof + j] for j in range(dof)), physical=done[2 + 2 * dof],
+        provenance=Provenance.of(scenario))
+
+
+def _gained_capacity(scenario: Scenario, scale_speed: bool, factor: float,
+                     joint: int) -> CapacityResult:
+    paths = motor_paths(scale_speed, joint)
+    values = [_apply("factor", v, factor) for v in nominal_values(scenario, paths)]
+    changed = load_scenario(scenario.file, {**scenario.overrides, **dict(zip(paths, values,
+                                                                            strict=True))})
+    return scenario_capacity(changed, None, SerialExecutor())
