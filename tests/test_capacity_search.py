@@ -81,7 +81,7 @@ def test_monotonic_fake_gives_the_exact_grid_capacity():
     assert result.error.capacity_kg == 0.456 and result.error.first_failure_kg == 0.457
     assert result.torque.capacity_kg == 1.234 and result.torque.first_failure_kg == 1.235
     assert result.error.status == result.torque.status == "found"
-    assert result.dlcc_kg == 0.456 and result.limited_by == "error" and result.status == "found"
+    assert result.dlcc_kg == 0.456 and result.limited_by == ("error",) and result.status == "found"
     assert result.non_monotonic is False and result.non_monotonic_notes == []
     # Where each bound binds comes from the first failing evaluation of that constraint.
     assert result.error.joint == 3 and result.torque.joint == 2
@@ -97,14 +97,14 @@ def test_monotonic_fake_gives_the_exact_grid_capacity():
 
 
 @pytest.mark.parametrize(("error_kg", "torque_kg", "limited_by", "dlcc"), [
-    (1.2345, 0.4567, "torque", 0.456),
-    (0.4567, 0.4567, "error and torque", 0.456),
+    (1.2345, 0.4567, ("torque",), 0.456),
+    (0.4567, 0.4567, ("error", "torque"), 0.456),
 ])
 def test_limited_by_names_the_smaller_capacity(error_kg, torque_kg, limited_by, dlcc):
     result = search_capacity(Fake(lambda p: p <= error_kg, lambda p: p <= torque_kg), SPEC, PAPER)
     assert result.dlcc_kg == dlcc and result.limited_by == limited_by
     assert result.dlcc_kg == min(result.error.capacity_kg, result.torque.capacity_kg)
-    assert result.binding is (result.error if limited_by.startswith("error") else result.torque)
+    assert result.binding is (result.error if limited_by[0] == "error" else result.torque)
 
 
 @pytest.mark.parametrize("constraint", ["error", "torque"])
@@ -124,7 +124,7 @@ def test_non_monotonic_pass_fail_is_flagged(constraint):
     # The capacity reported is the first crossing: 0.299 passes, 0.3 fails.
     bound = getattr(result, constraint)
     assert bound.capacity_kg == 0.299 and bound.first_failure_kg == 0.3
-    assert result.dlcc_kg == 0.299 and result.limited_by == constraint
+    assert result.dlcc_kg == 0.299 and result.limited_by == (constraint,)
     # A larger payload that passes again is among the recorded evaluations.
     assert any(e.payload_kg > 0.3 and e.passes(constraint) for e in result.evaluations)
 
@@ -132,7 +132,7 @@ def test_non_monotonic_pass_fail_is_flagged(constraint):
 def test_zero_capacity_when_even_the_unloaded_arm_fails():
     fake = Fake(lambda p: False, lambda p: True)
     result = search_capacity(fake, SPEC, PAPER)
-    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "error"
+    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == ("error",)
     assert result.error.status == "zero" and result.error.capacity_kg == 0.0
     assert result.error.first_failure_kg == 0.0
     assert payloads(result)[0] == 0.1 and 0.0 in payloads(result)
@@ -159,7 +159,7 @@ def test_start_at_zero():
     assert payloads(result)[0] == 0.0
     assert result.error.capacity_kg == 0.456 and result.torque.capacity_kg == 1.234
     zero = search_capacity(Fake(lambda p: True, lambda p: False), spec, PAPER)
-    assert zero.status == "zero" and zero.dlcc_kg == 0.0 and zero.limited_by == "torque"
+    assert zero.status == "zero" and zero.dlcc_kg == 0.0 and zero.limited_by == ("torque",)
     assert payloads(zero).count(0.0) == 1
 
 
@@ -173,7 +173,7 @@ def test_passing_unloaded_but_failing_one_step_up_is_found_not_zero():
 def test_above_the_ceiling(ceiling):
     spec = replace(SPEC, ceiling_kg=ceiling)
     result = search_capacity(Fake(lambda p: True, lambda p: True), spec, PAPER)
-    assert result.status == "above-ceiling" and result.limited_by is None
+    assert result.status == "above-ceiling" and result.limited_by == ()
     assert result.dlcc_kg == ceiling == result.ceiling_kg
     assert result.error.status == result.torque.status == "above-ceiling"
     assert result.error.first_failure_kg is None and result.binding is None
@@ -183,7 +183,7 @@ def test_above_the_ceiling(ceiling):
 
 def test_one_constraint_above_the_ceiling():
     result = search_capacity(Fake(lambda p: p <= 0.4567, lambda p: True), SPEC, PAPER)
-    assert result.status == "found" and result.limited_by == "error"
+    assert result.status == "found" and result.limited_by == ("error",)
     assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
     assert result.dlcc_kg == 0.456
     # After the error bound failed at 0.5 kg the steps double up to the ceiling.
@@ -194,14 +194,14 @@ def test_divergence_fails_both_constraints():
     fake = Fake(lambda p: True, lambda p: True, status=lambda p: "diverged" if p >= 0.8 else "ok")
     result = search_capacity(fake, SPEC, PAPER)
     assert result.error.capacity_kg == result.torque.capacity_kg == 0.799
-    assert result.limited_by == "error and torque" and result.dlcc_kg == 0.799
+    assert result.limited_by == ("error", "torque") and result.dlcc_kg == 0.799
     diverged = [e for e in result.as_dict()["evaluations"] if e["status"] == "diverged"]
     assert diverged and all(e["payload_kg"] >= 0.8 for e in diverged)
     assert all(not e["passes_error"] and not e["passes_torque"] for e in diverged)
     unloaded = search_capacity(Fake(lambda p: True, lambda p: True, status=lambda p: "diverged"),
                                SPEC, PAPER)
     assert unloaded.status == "zero" and unloaded.dlcc_kg == 0.0
-    assert unloaded.limited_by == "error and torque"
+    assert unloaded.limited_by == ("error", "torque")
 
 
 def test_interrupted_search_keeps_finished_evaluations():
@@ -210,7 +210,7 @@ def test_interrupted_search_keeps_finished_evaluations():
     assert result.status == "interrupted" and result.dlcc_kg is None
     assert payloads(result) == [0.1, 0.2, 0.3]
     assert result.error.status == result.torque.status == "interrupted"
-    assert result.error.capacity_kg is None and result.limited_by is None
+    assert result.error.capacity_kg is None and result.limited_by == ()
     assert [e["payload_kg"] for e in result.as_dict()["evaluations"]] == [0.1, 0.2, 0.3]
 
 
@@ -532,7 +532,7 @@ def test_paper_ptp_dlcc_holds_and_one_step_more_fails(ptp):
     assert at.passes("error") and at.passes("torque")
     above = evaluate(scenario, None, round(result.dlcc_kg + 0.005, 12))
     assert not (above.passes("error") and above.passes("torque"))
-    assert result.limited_by == "error"
+    assert result.limited_by == ("error",)
     assert_constraint_consistent(scenario, result, "error")
     # The torque bound holds up to the ceiling on the paper's motors.
     assert result.torque.status == "above-ceiling" and result.torque.capacity_kg == 5.0
@@ -559,7 +559,7 @@ def test_every_evaluation_is_recorded(ptp):
 
 def test_torque_bound_binds_on_weakened_motors(ptp, weak_ptp):
     scenario, result = weak_ptp
-    assert result.status == "found" and result.limited_by == "torque"
+    assert result.status == "found" and result.limited_by == ("torque",)
     assert result.torque.capacity_kg < result.error.capacity_kg
     assert result.dlcc_kg == result.torque.capacity_kg
     at = evaluate(scenario, None, result.dlcc_kg)
@@ -619,7 +619,7 @@ def test_zero_capacity_under_a_tiny_error_bound():
                        initial_joint_offset=np.full(6, 0.01),
                        capacity=replace(scenario.capacity, ceiling_kg=1.0, resolution_kg=0.01))
     result = capacity(scenario)
-    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "error"
+    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == ("error",)
     assert result.error.status == "zero"
     unloaded = recorded(result, 0.0)
     assert not unloaded.passes("error") and unloaded.max_error_m > 1e-9
@@ -633,7 +633,7 @@ def test_zero_capacity_when_the_motors_saturate_unloaded():
     scenario = replace(scenario, duration=0.25,
                        capacity=replace(scenario.capacity, resolution_kg=0.01))
     result = capacity(scenario)
-    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == "torque"
+    assert result.status == "zero" and result.dlcc_kg == 0.0 and result.limited_by == ("torque",)
     assert result.torque.status == "zero" and result.torque.first_failure_kg == 0.0
     assert result.as_dict()["binding_joint"] == 2
     unloaded = recorded(result, 0.0)
@@ -674,7 +674,7 @@ def gravity_capacity(robot, q: np.ndarray, stall_torque: np.ndarray,
 
 def assert_static_capacity(found, expected_kg: float, joint: int) -> None:
     """Torque-bound on the grid at the gravity limit; the exact model keeps the error at 0."""
-    assert found.status == "found" and found.limited_by == "torque"
+    assert found.status == "found" and found.limited_by == ("torque",)
     assert found.dlcc_kg - 1e-9 <= expected_kg < found.dlcc_kg + HOLD_RESOLUTION_KG + 1e-9
     assert found.torque.joint == joint
     held = [e for e in found.evaluations if e.payload_kg <= found.dlcc_kg]

@@ -77,7 +77,7 @@ def test_capacity_command_writes_json_and_figure(capacity_run):
                 "error_bound_m", "resolution_kg", "evaluations"):
         assert key in data
     assert data["resolution_kg"] == 0.02 and data["error_bound_m"] == 0.010
-    assert data["status"] == "found" and data["limited_by"] == "error"
+    assert data["status"] == "found" and data["limited_by"] == ["error"]
     assert data["dlcc_kg"] == min(data["capacity_error_kg"], data["capacity_torque_kg"])
     assert data["capacity_torque_status"] == "above-ceiling"
     assert data["evaluations"]
@@ -231,4 +231,4 @@ def test_demo_prints_the_ik_table_and_the_dlcc(tmp_path, capsys):
     assert "P_i paper" in printed and "P_f paper" in printed
     data = json.loads((tmp_path / "demo" / "capacity.json").read_text())
     assert data["scenario"] == "paper-ptp" and data["status"] == "found"
-    assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the {data['limited_by']} bound" in printed
+    assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the {' and '.join(data['limited_by'])} bound" in printed

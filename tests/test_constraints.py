@@ -70,7 +70,7 @@ def test_a_third_constraint_changes_the_capacity_as_expected(coarse_ptp):
     assert final.status == SearchStatus.FOUND
     assert found.error == paper.error and found.torque == paper.torque
     assert final.capacity_kg < paper.dlcc_kg
-    assert found.dlcc_kg == final.capacity_kg and found.limited_by == "final_error"
+    assert found.dlcc_kg == final.capacity_kg and found.limited_by == ("final_error",)
     assert found.binding == final
     # Independently: the final error at the capacity holds, one resolution more breaks it.
     prepared = prepare(coarse_ptp)

@@ -39,7 +39,7 @@ def test_each_law_gets_the_capacity_its_own_search_finds(hold_scenario, compared
 def test_integral_action_carries_more_than_plain_fl(compared):
     """FL's DLCC on twolink-ptp is set by the unknown load's steady error; PID-FL removes it."""
     fl, pid = compared.capacity_of("fl"), compared.capacity_of("pid-fl")
-    assert fl.limited_by == "error"
+    assert fl.limited_by == ("error",)
     assert pid.dlcc_kg > fl.dlcc_kg
     assert compared.best in compared.laws
     assert compared.capacity_of(compared.best).dlcc_kg == max(

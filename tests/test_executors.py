@@ -82,7 +82,7 @@ def assert_identical(result, reference):
 
 def test_serial_reference_binds_both_bounds(serial):
     # Both constraints are bisected, so the speculative bisection of two intervals is exercised.
-    assert serial.status == "found" and serial.limited_by == "torque"
+    assert serial.status == "found" and serial.limited_by == ("torque",)
     assert serial.error.status == serial.torque.status == "found"
     assert serial.torque.capacity_kg < serial.error.capacity_kg
 

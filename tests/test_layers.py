@@ -2,9 +2,9 @@
 module level and inside functions alike (a lazy import is still a dependency), and the import
 graph of the package's modules has no cycle.
 
-The stages, lowest first: the foundations (errors, outcomes, records, schema, provenance); the
-figures (dlcc.plots: drawing functions that take arrays and results by their attributes, and
-import no result class); io (atomic folders, JSON records, CSV tables: it knows no result
+The stages, lowest first: the foundations (errors, outcomes, records, schema, provenance,
+protocol); the figures (dlcc.plots: drawing functions that take arrays and results by their
+attributes, and import no result class); io (atomic folders, JSON records, CSV tables: it knows no result
 class); then the pipeline (model, dynamics, control, simulation, analysis), whose result types
 save and load themselves through io; the CLI on top.
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 STAGES = ("foundations", "figures", "io", "model", "dynamics", "control", "simulation",
           "analysis", "cli")
-FOUNDATIONS = {"errors", "outcomes", "records", "schema", "provenance"}
+FOUNDATIONS = {"errors", "outcomes", "records", "schema", "provenance", "protocol"}
 FIGURES = {"plots"}
 DATA = {"robots", "scenarios", "studies"}  # packages of data files, found with importlib.resources
 COMPILED = {"_kernel", "_symbolic", "_generated"}  # nanobind extensions (no Python source)

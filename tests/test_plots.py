@@ -87,7 +87,7 @@ def test_tracking_error_overlay_marks_each_maximum(circle_runs, closing):
 def _point(wn, zeta, error, ratio, dlcc, pareto=False):
     return TradeoffPoint(natural_frequency=wn, damping_ratio=zeta, kp=wn**2, kd=2 * zeta * wn,
                          max_error_m=error, max_torque_ratio=ratio, saturated=ratio > 1,
-                         status="ok", dlcc_kg=dlcc, limited_by="error", pareto=pareto)
+                         status="ok", dlcc_kg=dlcc, limited_by=("error",), pareto=pareto)
 
 
 def test_pareto_figure_plain_ticks_separate_labels_best_point(closing):

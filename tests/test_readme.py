@@ -41,6 +41,6 @@ def test_readme_controllers_table_is_what_the_bundled_study_computes():
     for (law, dlcc, binds, joint, error, _, torque), found in zip(rows, compared.capacities,
                                                                    strict=True):
         assert found.dlcc_kg == pytest.approx(float(dlcc), abs=5e-4), law
-        assert found.limited_by == binds and found.binding.joint == int(joint), law
+        assert " and ".join(found.limited_by) == binds and found.binding.joint == int(joint), law
         assert found.error.capacity_kg == pytest.approx(float(error), abs=5e-4), law
         assert found.torque.capacity_kg == pytest.approx(float(torque), abs=5e-4), law

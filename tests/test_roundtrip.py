@@ -140,6 +140,7 @@ def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command,
     """`dlcc COMMAND --set ...` and `compute(load_scenario(..., overrides)).save()` write the
     same files with the same contents (no field left out: the runs are deterministic)."""
     from dlcc.cli import main
+    from dlcc.io.output import MANIFEST
 
     arguments = [f"{key}={value}" for key, value in overrides.items()]
     cli_out, api_out = tmp_path / "cli", tmp_path / "api"
@@ -152,7 +153,7 @@ def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command,
     cli, api = _folder_records(cli_out), _folder_records(api_out)
     assert sorted(cli) == sorted(api)
     assert cli == api
-    record = next(v for k, v in api.items() if k != "manifest.json" and k.endswith(".json"))
+    record = next(v for k, v in api.items() if k != MANIFEST and k.endswith(".json"))
     assert record["overrides"] == overrides
     assert record["scenario_file"].endswith("twolink-ptp.toml")
     import hashlib

@@ -125,7 +125,7 @@ def test_motor_sizing_a_joint_that_does_not_bind_needs_no_scaling(tmp_path):
     # 0.6 kg on twolink: joint 1's motor binds; joint 2's would carry it as it is.
     base = known_load(**{"capacity.resolution_kg": 0.05, "capacity.step_kg": 0.2})
     sizing = motor_sizing(base, 0.6, low=0.5, high=2.0, tolerance=0.05, workers=2)
-    assert sizing.nominal.dlcc_kg < 0.6 and sizing.nominal.limited_by == "torque"
+    assert sizing.nominal.dlcc_kg < 0.6 and sizing.nominal.limited_by == ("torque",)
     assert sizing.neediest_joint == 1 and sizing.factor > 1.0
     assert sizing.physical.required[1] <= 1.0 < sizing.physical.required[0]
     # joint 1 alone: the same factor as all together (the same bisection: joint 2's motor

@@ -90,7 +90,7 @@ def test_ptp_error_falls_as_gains_rise(ptp_sweep):
         assert p.kp == pytest.approx(p.natural_frequency**2)
         assert p.kd == pytest.approx(2 * p.damping_ratio * p.natural_frequency)
     # No DLCC asked for: none reported.
-    assert all(p.dlcc_kg is None and p.limited_by is None for p in points)
+    assert all(p.dlcc_kg is None and p.limited_by == () for p in points)
     assert ptp_sweep.best_capacity is None
 
 
@@ -114,8 +114,8 @@ def test_circle_best_capacity_balances_the_bounds(circle_sweep):
     assert best in points and best.dlcc_kg > 0.0
     soft, stiff = points[0], points[-1]
     # Soft gains: the error bound limits; the stiffest gains saturate the motors.
-    assert soft.limited_by == "error" and not soft.saturated
-    assert stiff.saturated and stiff.limited_by == "torque"
+    assert soft.limited_by == ("error",) and not soft.saturated
+    assert stiff.saturated and stiff.limited_by == ("torque",)
     # So the largest DLCC lies strictly inside the gain range.
     assert soft.dlcc_kg < best.dlcc_kg and stiff.dlcc_kg < best.dlcc_kg
 
@@ -135,7 +135,7 @@ def test_grid_order_and_damping_axis(circle, monkeypatch):
         return TradeoffPoint(natural_frequency=wn, damping_ratio=zeta, kp=wn**2,
                              kd=2 * zeta * wn, max_error_m=1.0 / (wn * zeta),
                              max_torque_ratio=wn, saturated=False, status="ok", dlcc_kg=wn * zeta,
-                             limited_by="error")
+                             limited_by=("error",))
 
     monkeypatch.setattr(tradeoff_module, "evaluate_gain_point", fake_point)
     scenario = replace(circle, tradeoff=TradeoffSpec(natural_frequency=(4.0, 8.0),
@@ -162,7 +162,7 @@ def test_failed_points_are_not_on_the_front_and_interrupt_keeps_finished(circle,
                              kd=2 * zeta * wn, max_error_m=1e-6 if diverged else 1.0 / wn,
                              max_torque_ratio=0.1 if diverged else wn, saturated=False,
                              status="diverged" if diverged else "ok",
-                             dlcc_kg=None if diverged else wn / 100, limited_by=None)
+                             dlcc_kg=None if diverged else wn / 100, limited_by=())
 
     monkeypatch.setattr(tradeoff_module, "evaluate_gain_point", fake_point)
     result = tradeoff(circle)

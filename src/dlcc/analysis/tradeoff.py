@@ -187,8 +187,7 @@ def tradeoff(scenario: Scenario | str, workers: int = 1, scheduler: str | None =
     ok = [p for p in points if p.status == RunStatus.OK]
     flags = dict(zip(map(id, ok), pareto_flags([p.max_error_m for p in ok],
                                                [p.max_torque_ratio for p in ok]), strict=True))
-    points = [TradeoffPoint(**{**p.as_dict(), "pareto": flags.get(id(p), False)})
-              for p in points]
+    points = [replace(p, pareto=flags.get(id(p), False)) for p in points]
     capable = [p for p in points if p.dlcc_kg is not None]
     best = max(capable, key=lambda p: p.dlcc_kg) if capable else None
     return TradeoffResult(scenario=scenario.name, payload_kg=scenario.payload_kg,
