@@ -231,4 +231,5 @@ def test_demo_prints_the_ik_table_and_the_dlcc(tmp_path, capsys):
     assert "P_i paper" in printed and "P_f paper" in printed
     data = json.loads((tmp_path / "demo" / "capacity.json").read_text())
     assert data["scenario"] == "paper-ptp" and data["status"] == "found"
-    assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the {' and '.join(data['limited_by'])} bound" in printed
+    binds = " and ".join(data["limited_by"])
+    assert f"DLCC = {data['dlcc_kg']:.3f} kg, limited by the {binds} bound" in printed

@@ -4,9 +4,9 @@ graph of the package's modules has no cycle.
 
 The stages, lowest first: the foundations (errors, outcomes, records, schema, provenance,
 protocol); the figures (dlcc.plots: drawing functions that take arrays and results by their
-attributes, and import no result class); io (atomic folders, JSON records, CSV tables: it knows no result
-class); then the pipeline (model, dynamics, control, simulation, analysis), whose result types
-save and load themselves through io; the CLI on top.
+attributes, and import no result class); io (atomic folders, JSON records, CSV tables: it
+knows no result class); then the pipeline (model, dynamics, control, simulation, analysis),
+whose result types save and load themselves through io; the CLI on top.
 """
 
 from __future__ import annotations

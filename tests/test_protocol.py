@@ -124,3 +124,19 @@ def test_progress_true_is_a_bar_a_callable_is_called_and_junk_is_refused():
     assert dlcc.simulate("twolink-ptp", progress=True) == result
     with pytest.raises(dlcc.InputError, match="progress"), progress_callback(3, "test"):
         pass
+
+
+def test_every_api_takes_an_executor_object_or_a_kind(twolink_capacity):
+    """`executor` is one type across the APIs: a local kind or an executor the caller made,
+    which dlcc borrows and leaves open."""
+    from dlcc.analysis.executors import ThreadExecutor
+
+    scenario = dlcc.load_scenario("twolink-ptp", {"capacity.ceiling_kg": 0.1,
+                                                  "capacity.start_kg": 0.1})
+    with ThreadExecutor(2) as pool:
+        assert dlcc.capacity(scenario, executor=pool) == twolink_capacity
+        assert dlcc.controllers(scenario, ["fl"], executor=pool).capacities[0] \
+            == twolink_capacity
+        assert pool.map(abs, [-1, 2]) == [1, 2]  # still open after both
+    with pytest.raises(dlcc.InputError, match="executor"):
+        dlcc.capacity(scenario, workers=2, executor=object())

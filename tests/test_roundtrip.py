@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+import dlcc
 from dlcc.analysis.capacity_search import CapacityResult, capacity
 from dlcc.analysis.compare import Comparison, JointLog, compare_logs
 from dlcc.analysis.experiment import ExperimentResult, run_experiment
@@ -163,15 +164,14 @@ def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command,
         Path(record["scenario_file"]).read_bytes()).hexdigest()
     import pinocchio
 
-    import dlcc
     assert record["dlcc_version"] == dlcc.__version__
     assert record["pinocchio_version"] == pinocchio.__version__
     assert record["law"] == "fl"
 
 
 def test_provenance_travels_with_every_result_and_back(short_ptp, tmp_path):
-    """Provenance is part of the result: it round-trips, and two results differing only in
-    it are not equal."""
+    """Provenance travels with the result and round-trips; like a scenario's overrides it is
+    where the result came from, not what it is, so equality leaves it out."""
     from dlcc.provenance import Provenance
 
     scenario = load_scenario("twolink-ptp", {"capacity.ceiling_kg": 0.1,
@@ -182,8 +182,10 @@ def test_provenance_travels_with_every_result_and_back(short_ptp, tmp_path):
     found.save(tmp_path / "c", plots=False)
     back = CapacityResult.load(tmp_path / "c")
     assert back == found and back.provenance == found.provenance
-    assert back != dataclasses.replace(found, provenance=dataclasses.replace(
+    other = dataclasses.replace(found, provenance=dataclasses.replace(
         found.provenance, scenario_sha256="0" * 64))
+    assert other == found and other.provenance != found.provenance
+    assert other.as_dict() != found.as_dict()  # but the records differ
 
 
 def test_a_capacity_record_of_dlcc_0_1_still_loads(tmp_path):
@@ -208,3 +210,68 @@ def test_a_capacity_record_of_dlcc_0_1_still_loads(tmp_path):
                                         overrides=found.provenance.overrides)
     assert limited_by_names("error and torque") == ("error", "torque")
     assert limited_by_names(None) == () and limited_by_names(["torque"]) == ("torque",)
+
+
+def _tiny_study(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text('name = "tiny"\nscenario = "twolink-ptp"\ntype = "grid"\n'
+                    'compute = "capacity"\n[set]\n"capacity.ceiling_kg" = 0.1\n'
+                    '"capacity.start_kg" = 0.1\n[[parameters]]\npath = "payload_kg"\n'
+                    'values = [0.0, 0.5]\n')
+    return dlcc.study(path)
+
+
+def _tiny_comparison(tmp_path):
+    run = simulate("twolink-ptp")
+    measured = JointLog(t=run.t[::5], q=run.q[::5] + 1e-3)
+    return compare_logs(run.robot_model(), JointLog(t=run.t, q=run.q), measured,
+                        run.goal_position)
+
+
+def _tiny_optimal(tmp_path):
+    from dlcc.analysis.optimal import SolverSettings, optimal_capacity
+
+    return optimal_capacity("twolink-ptp", 6, refinements=0,
+                            settings=SolverSettings(transcription="shooting"))
+
+
+TINY = {  # every result type but MotorSizing (dozens of searches: tests/test_sizing.py)
+    "simulation": lambda tmp: simulate("twolink-ptp"),
+    "capacity": lambda tmp: capacity(load_scenario("twolink-ptp", {
+        "capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1})),
+    "tradeoff": lambda tmp: tradeoff(load_scenario("twolink-ptp", {
+        "tradeoff.natural_frequency": [8.0, 16.0], "tradeoff.damping_ratio": [1.0],
+        "tradeoff.capacity": False})),
+    "controllers": lambda tmp: dlcc.controllers(load_scenario("twolink-ptp", {
+        "capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1}), ["fl", "pd-gravity"]),
+    "threshold": lambda tmp: dlcc.threshold(
+        "twolink-ptp", ["duration", "trajectory.duration"], 0.5, 3.0, 0.02, tolerance=0.2),
+    "study": _tiny_study,
+    "comparison": _tiny_comparison,
+    "optimal": _tiny_optimal,
+}
+
+
+@pytest.mark.parametrize("kind", sorted(TINY))
+def test_every_result_type_round_trips_through_its_folder_and_its_record(kind, tmp_path):
+    """load(save(x)) == x for every type, and from_dict(as_dict(x)) == x through JSON text
+    (the optimal result's record leaves the finest motion's dense samples to optimal.csv)."""
+    import json
+
+    from dlcc.io.output import _jsonable
+
+    result = TINY[kind](tmp_path)
+    result.save(tmp_path / "out", plots=False)
+    back = type(result).load(tmp_path / "out")
+    assert back == result
+    if kind != "comparison":  # a comparison has no scenario: its summary names its inputs
+        assert back.provenance == result.provenance
+        assert result.provenance.scenario_sha256  # computed from a scenario file
+    record = json.loads(json.dumps(_jsonable(result.as_dict())))
+    again = type(result).from_dict(record)
+    if kind == "optimal":
+        assert again.as_dict() == result.as_dict() and again.best.t.size == 0
+    else:
+        assert again == result and getattr(again, "provenance", None) == getattr(
+            result, "provenance", None)
+    assert repr(result).startswith(type(result).__name__ + "(")

@@ -77,7 +77,7 @@ class CapacityResult(ResultView):
     non_monotonic: bool
     non_monotonic_notes: list[str]
     evaluations: list[Evaluation] = field(default_factory=list)
-    provenance: Provenance = field(default_factory=Provenance)
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     def capacity_under(self, name: str) -> ConstraintCapacity:
         """The capacity under the constraint called `name` ("error", "torque", ...)."""

@@ -57,6 +57,20 @@ class Comparison(ResultView):
         """The comparison a `save` (or `dlcc compare`) wrote into folder."""
         return load_comparison(folder)
 
+    def as_dict(self) -> dict:
+        """The comparison as JSON-ready data: its summary (compare.json) and its arrays by
+        compare.csv column name."""
+        header, table = comparison_table(self)
+        return {"summary": dict(self.summary),
+                "table": {name: table[:, i].tolist() for i, name in enumerate(header)}}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Comparison:
+        """The comparison back from its `as_dict` record."""
+        header = list(data["table"])
+        table = np.column_stack([np.asarray(data["table"][n], dtype=float) for n in header])
+        return _from_records(dict(data["summary"]), table, header)
+
     @property
     def cartesian_difference(self) -> np.ndarray:
         """Eq. 24 between the measured and the simulated tool point, (N,) m."""
@@ -178,8 +192,12 @@ def compare_run(run_dir: str | Path, measured_path: str | Path) -> Comparison:
 def load_comparison(folder: str | Path):
     """compare.json and compare.csv of a comparison folder back into a Comparison."""
     folder = Path(folder)
-    summary = read_result_json(folder / "compare.json")
     table, header = read_table(folder / "compare.csv")
+    return _from_records(read_result_json(folder / "compare.json"), table, header)
+
+
+def _from_records(summary: dict, table: np.ndarray, header: list[str]) -> Comparison:
+    """A comparison from its summary record and its table (header: compare.csv's names)."""
     dof = sum(1 for name in header if name.startswith("q_sim"))
     column = {name: i for i, name in enumerate(header)}
 

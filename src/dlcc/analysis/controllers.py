@@ -22,6 +22,7 @@ from dlcc.io.output import write_controllers
 from dlcc.io.rundir import read_result_json
 from dlcc.outcomes import SearchStatus, SweepStatus
 from dlcc.protocol import ResultView, plotted, reports_progress
+from dlcc.provenance import KEYS as PROVENANCE_KEYS
 from dlcc.provenance import Provenance
 from dlcc.simulation.scenario import CONTROL_LAWS, ControllerSpec, Scenario, load_scenario
 
@@ -40,7 +41,8 @@ class ControllersResult(ResultView):
     laws: tuple[str, ...]
     capacities: tuple[CapacityResult, ...]  # one per law
     status: SweepStatus  # interrupted if Ctrl-C stopped the comparison early
-    provenance: Provenance = field(default_factory=Provenance)  # law: the scenario's own
+    # where it came from (not compared: not what it is); law: the scenario's own
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     def capacity_of(self, law: str) -> CapacityResult:
         """The search under the law called `law`."""
@@ -85,7 +87,8 @@ class ControllersResult(ResultView):
     def __eq__(self, other) -> bool:
         if not isinstance(other, ControllersResult):
             return NotImplemented
-        return self.as_dict() == other.as_dict()
+        # the records, provenance left out (where a result came from, not what it is)
+        return _content(self.as_dict()) == _content(other.as_dict())
 
     __hash__ = None
 
@@ -123,6 +126,15 @@ class ControllersResult(ResultView):
             lines.append(f"  {law:<{width}}  DLCC {_kg(found.dlcc_kg, found.status):>10}  "
                          f"{limited:<24} ({parts})")
         return "\n".join(lines)
+
+
+def _content(record):
+    """A record without its provenance keys, at every level."""
+    if isinstance(record, dict):
+        return {k: _content(v) for k, v in record.items() if k not in PROVENANCE_KEYS}
+    if isinstance(record, list):
+        return [_content(v) for v in record]
+    return record
 
 
 def _kg(value: float | None, status: SearchStatus) -> str:

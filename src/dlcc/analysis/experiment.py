@@ -59,6 +59,23 @@ class ExperimentResult(ResultView):
             draw_figures(folder / "experiment", simulation_figures(self.experiment))
             draw_figures(folder / "compare", comparison_figures(self.comparison))
 
+    def as_dict(self) -> dict:
+        """The four parts as JSON-ready data (see SimulationResult.as_dict and
+        Comparison.as_dict); `out` is where it was written, not part of it."""
+        return {"simulation": self.simulation.as_dict(), "experiment": self.experiment.as_dict(),
+                "measured": {"t_s": self.measured.t.tolist(), "q_rad": self.measured.q.tolist()},
+                "comparison": self.comparison.as_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ExperimentResult:
+        """The workflow's results back from their `as_dict` record."""
+        measured = data["measured"]
+        return cls(simulation=SimulationResult.from_dict(data["simulation"]),
+                   experiment=SimulationResult.from_dict(data["experiment"]),
+                   measured=JointLog(t=np.asarray(measured["t_s"], dtype=float),
+                                     q=np.asarray(measured["q_rad"], dtype=float)),
+                   comparison=Comparison.from_dict(data["comparison"]))
+
     def plot(self, kind: str = "path", ax=None):
         """The comparison's figure: "path" or "joint_angles" (see Comparison.plot)."""
         return self.comparison.plot(kind, ax=ax)

@@ -103,7 +103,7 @@ class MotorSizing(ResultView):
     nominal: CapacityResult  # the DLCC with the nominal motors
     gained: tuple[CapacityResult, ...]  # joint j's motor times gain_factor
     physical: UnsaturatedRun
-    provenance: Provenance = field(default_factory=Provenance)
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     @property
     def factor(self) -> float | None:

@@ -864,7 +864,7 @@ class OptimalResult(ResultView):
     reference_t: np.ndarray  # the scenario's own motion (s, rad), for comparison
     reference_q: np.ndarray
     replay_refused: str = ""  # why dlcc refused to simulate the optimal motion, if it did
-    provenance: Provenance = dataclasses.field(default_factory=Provenance)
+    provenance: Provenance = dataclasses.field(default_factory=Provenance, compare=False)
 
     __eq__ = fields_equal
 

@@ -98,7 +98,8 @@ class StudyResult(ResultView):
     nominal: PointResult | None
     points: tuple[PointResult, ...]
     constraint_names: tuple[str, ...] = PAPER_CONSTRAINTS
-    provenance: Provenance = field(default_factory=Provenance)  # of the base scenario
+    # of the base scenario (not compared: where it came from, not what it is)
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     @property
     def measure(self) -> str:
@@ -125,6 +126,23 @@ class StudyResult(ResultView):
         else:
             drawn = study_points(self.spec)[index]
         return load_scenario(self.spec.scenario, {**self.spec.fixed, **drawn.overrides})
+
+    def as_dict(self) -> dict:
+        """The study as JSON-ready data: study.json's record (spec, status, constraints, input
+        hashes, summary, provenance) and every point (the nominal first, as in points.csv)."""
+        points = ([] if self.nominal is None else [self.nominal]) + list(self.points)
+        return {**_record(self.spec, self.constraint_names, self.status, self),
+                "points": [_point_dict(p) for p in points]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> StudyResult:
+        """The study back from its `as_dict` record."""
+        points = {p["index"]: _point_from_dict(p) for p in data["points"]}
+        nominal = points.pop(NOMINAL_INDEX, None)
+        return cls(spec=StudySpec.from_dict(data["spec"]), status=StudyStatus(data["status"]),
+                   nominal=nominal, points=tuple(points[i] for i in sorted(points)),
+                   constraint_names=tuple(data["constraints"]),
+                   provenance=Provenance.from_dict(data))
 
     def plot(self, ax=None):
         """The study's figure (dlcc.plots.study_figure), or None for a grid of 3+ parameters."""
@@ -462,6 +480,15 @@ def _point_dict(point: PointResult) -> dict:
     return {"index": point.index, "status": point.status.value, "numbers": list(point.numbers),
             "measures": dict(point.measures), "attempts": point.attempts,
             "varied": point.varied, "reason": point.reason}
+
+
+def _point_from_dict(data: dict) -> PointResult:
+    measures = dict(data["measures"])
+    if "limited_by" in measures:
+        measures["limited_by"] = limited_by_names(measures["limited_by"])
+    return PointResult(index=data["index"], status=PointStatus(data["status"]),
+                       numbers=tuple(float(v) for v in data["numbers"]), measures=measures,
+                       attempts=data["attempts"], varied=data["varied"], reason=data["reason"])
 
 
 def study_figures(result: StudyResult):

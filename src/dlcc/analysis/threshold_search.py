@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass, field, fields
 from functools import partial
 from pathlib import Path
@@ -23,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from dlcc.analysis.evaluation import Evaluation, evaluate
-from dlcc.analysis.executors import SerialExecutor
+from dlcc.analysis.executors import ExecutorChoice, SerialExecutor, make_executor
 from dlcc.analysis.study_spec import ParameterTables, apply_spread
 from dlcc.errors import InputError, UnreachableError
 from dlcc.io.output import draw_figures, staged_folder, write_json
@@ -105,7 +106,7 @@ class ThresholdResult(ResultView):
     below: float | None  # the largest failing value under it (FOUND: within tolerance)
     evaluations: tuple[ThresholdPoint, ...]  # in the order they were computed
     non_monotonic_notes: tuple[str, ...] = ()
-    provenance: Provenance = field(default_factory=Provenance)
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     @property
     def non_monotonic(self) -> bool:
@@ -279,15 +280,17 @@ def _non_monotonic(points: Sequence[ThresholdPoint]) -> tuple[str, ...]:
 def threshold(scenario: Scenario | str, path: str | Sequence[str], low: float, high: float,
               payload_kg: float, spread: str = "value", tolerance: float | None = None,
               constraints: Sequence[Constraint] | None = None, scan: int = 0,
-              executor=None, progress: Callable[[int, int], None] | None = None
-              ) -> ThresholdResult:
+              executor: ExecutorChoice | None = None, workers: int = 1,
+              scheduler: str | None = None,
+              progress: Callable[[int, int], None] | None = None) -> ThresholdResult:
     """The smallest value in [low, high] of the parameter at `path` (linked paths: all set
     alike; spread "factor": times each path's nominal value) at which payload_kg (kg) passes
     every constraint, by bisection to `tolerance` (default (high - low) / 1000).
 
-    `scan` evenly spaced interior values are evaluated first (with low and high, on
-    `executor` if given); the bisection then narrows the gap between the smallest passing one
-    and the failing one below it.
+    `scan` evenly spaced interior values are evaluated first (with low and high, in parallel
+    when an executor, workers > 1 or a Dask scheduler is given; `executor` as in every API:
+    "processes", "threads" or an executor object); the bisection then narrows the gap between
+    the smallest passing one and the failing one below it.
     """
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -304,33 +307,36 @@ def threshold(scenario: Scenario | str, path: str | Sequence[str], low: float, h
     scan = int(check_number("threshold", "scan", scan, minimum=0, maximum=1000))
     nominal = nominal_values(scenario, paths)
     task = partial(_evaluate_number, scenario, paths, nominal, spread, payload_kg, constraints)
-    pool = executor or SerialExecutor()
-    points: dict[float, ThresholdPoint] = {}
-    steps = bisection_steps(low, high, tolerance)
-    estimate = scan + steps
+    parallel = executor is not None or workers > 1 or bool(scheduler)
+    pool_context = (make_executor(workers, scheduler, executor or "processes") if parallel
+                    else nullcontext(SerialExecutor()))
+    with pool_context as pool:
+        points: dict[float, ThresholdPoint] = {}
+        steps = bisection_steps(low, high, tolerance)
+        estimate = scan + steps
 
-    def compute(numbers: list[float]) -> None:
-        todo = [n for n in dict.fromkeys(numbers) if n not in points]
-        for number, point in zip(todo, pool.map(task, todo), strict=True):
-            points[number] = point
-            if progress is not None:
-                progress(len(points), max(estimate, len(points)))
+        def compute(numbers: list[float]) -> None:
+            todo = [n for n in dict.fromkeys(numbers) if n not in points]
+            for number, point in zip(todo, pool.map(task, todo), strict=True):
+                points[number] = point
+                if progress is not None:
+                    progress(len(points), max(estimate, len(points)))
 
-    first = [high, low, *np.linspace(low, high, scan + 2)[1:-1].tolist()]
-    compute(first if executor is not None else [high])  # serially: low only if high passes
-    status, found, below = _bracket(points, low, high, tolerance)
-    if status is None:
-        compute(first)
+        first = [high, low, *np.linspace(low, high, scan + 2)[1:-1].tolist()]
+        compute(first if parallel else [high])  # serially: low only if high passes
         status, found, below = _bracket(points, low, high, tolerance)
-    for _ in range(steps):  # the tolerance resolves [low, high], so this many suffice
-        if status is not None:
-            break
-        middle = 0.5 * (below + found)
-        if not below < middle < found:  # the float spacing reached: the bracket is final
-            status = ThresholdStatus.FOUND
-            break
-        compute([middle])
-        status, found, below = _bracket(points, low, high, tolerance)
+        if status is None:
+            compute(first)
+            status, found, below = _bracket(points, low, high, tolerance)
+        for _ in range(steps):  # the tolerance resolves [low, high], so this many suffice
+            if status is not None:
+                break
+            middle = 0.5 * (below + found)
+            if not below < middle < found:  # the float spacing reached: the bracket is final
+                status = ThresholdStatus.FOUND
+                break
+            compute([middle])
+            status, found, below = _bracket(points, low, high, tolerance)
     if status is None:
         status = ThresholdStatus.FOUND  # narrowed as far as the bound allows
     return ThresholdResult(

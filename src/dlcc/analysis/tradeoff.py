@@ -63,7 +63,7 @@ class TradeoffResult(ResultView):
     points: list[TradeoffPoint]
     best_capacity: TradeoffPoint | None
     status: SweepStatus = SweepStatus.COMPLETE  # INTERRUPTED: points holds those finished
-    provenance: Provenance = field(default_factory=Provenance)
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     @property
     def interrupted(self) -> bool:

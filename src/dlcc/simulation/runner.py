@@ -93,7 +93,8 @@ class SimulationResult(ResultView):
     # (N, k): the law's own state behind each step's command, named by law_state_names
     law_state: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     law_state_names: tuple[str, ...] = ()
-    provenance: Provenance = field(default_factory=Provenance)  # its law is always `law`
+    # where it came from (not compared: not what it is); its law is always `law`
+    provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     __eq__ = fields_equal
 
@@ -110,6 +111,22 @@ class SimulationResult(ResultView):
     def load(cls, folder: str | Path) -> SimulationResult:
         """The result a `save` (or `dlcc simulate`) wrote into folder."""
         return load_run(folder)
+
+    def as_dict(self) -> dict:
+        """The whole run as JSON-ready data: the summary record (summary.json) and every time
+        series by its timeseries.csv column name."""
+        return {**self.summary(), "timeseries": {k: v.tolist() for k, v in self.columns().items()}}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SimulationResult:
+        """The run back from its `as_dict` record."""
+        series = data.get("timeseries")
+        if not isinstance(series, dict) or not series:
+            raise InputError("record", "timeseries", type(series).__name__,
+                             "must map timeseries.csv column names to lists of numbers")
+        header = list(series)
+        table = np.column_stack([np.asarray(series[name], dtype=float) for name in header])
+        return _from_records(data, table, header, "record", "record")
 
     def robot_model(self) -> Robot:
         """The simulated robot with this run's payload (for FK, dynamics, animations)."""
@@ -376,8 +393,14 @@ def load_run(run_dir: str | Path) -> SimulationResult:
     """Read summary.json and timeseries.csv of a simulate output folder."""
     run_dir = Path(run_dir)
     summary_path, series_path = run_dir / "summary.json", run_dir / "timeseries.csv"
-    summary = read_result_json(summary_path)
     table, header = read_table(series_path)
+    return _from_records(read_result_json(summary_path), table, header, summary_path,
+                         series_path)
+
+
+def _from_records(summary: dict, table: np.ndarray, header: list[str], summary_path,
+                  series_path) -> SimulationResult:
+    """A result from its summary record and its time-series table (header: column names)."""
     column = {name: i for i, name in enumerate(header)}
 
     def columns(*names: str) -> np.ndarray:
