@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+import dlcc
 from dlcc.analysis.capacity_search import CapacityResult, capacity
 from dlcc.analysis.compare import Comparison, JointLog, compare_logs
 from dlcc.analysis.experiment import ExperimentResult, run_experiment
@@ -114,3 +115,163 @@ def test_robot_overrides_travel_with_the_result(short_ptp, tmp_path):
     result.save(tmp_path / "run")
     back = SimulationResult.load(tmp_path / "run")
     assert back == result and back.robot_model().model.armature[4] == 0.05
+
+
+# --- one protocol: provenance inside the result, API save() and CLI write the same folder ---
+
+def _folder_records(folder) -> dict:
+    """Every file of a result folder: JSON as data, others as bytes (the manifest's order
+    of names too)."""
+    import json
+
+    records = {}
+    for path in sorted(folder.iterdir()):
+        records[path.name] = (json.loads(path.read_text()) if path.suffix == ".json"
+                              else path.read_bytes())
+    return records
+
+
+@pytest.mark.parametrize(("command", "overrides", "compute"), [
+    ("simulate", {"payload_kg": 0.7}, lambda s: simulate(s)),
+    ("capacity", {"capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1},
+     lambda s: capacity(s)),
+])
+def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command, overrides,
+                                                      compute):
+    """`dlcc COMMAND --set ...` and `compute(load_scenario(..., overrides)).save()` write the
+    same files with the same contents (no field left out: the runs are deterministic)."""
+    from dlcc.cli import main
+    from dlcc.io.output import MANIFEST
+
+    arguments = [f"{key}={value}" for key, value in overrides.items()]
+    cli_out, api_out = tmp_path / "cli", tmp_path / "api"
+    status = main([command, "twolink-ptp", *(a for pair in (("--set", x) for x in arguments)
+                                             for a in pair), "--out", str(cli_out),
+                   "--no-plots"])
+    assert status == 0
+    result = compute(load_scenario("twolink-ptp", overrides))
+    result.save(api_out, plots=False)
+    cli, api = _folder_records(cli_out), _folder_records(api_out)
+    assert sorted(cli) == sorted(api)
+    assert cli == api
+    record = next(v for k, v in api.items() if k != MANIFEST and k.endswith(".json"))
+    assert record["overrides"] == overrides
+    assert record["scenario_file"].endswith("twolink-ptp.toml")
+    import hashlib
+    from pathlib import Path
+
+    assert record["scenario_sha256"] == hashlib.sha256(
+        Path(record["scenario_file"]).read_bytes()).hexdigest()
+    import pinocchio
+
+    assert record["dlcc_version"] == dlcc.__version__
+    assert record["pinocchio_version"] == pinocchio.__version__
+    assert record["law"] == "fl"
+
+
+def test_provenance_travels_with_every_result_and_back(short_ptp, tmp_path):
+    """Provenance travels with the result and round-trips; like a scenario's overrides it is
+    where the result came from, not what it is, so equality leaves it out."""
+    from dlcc.provenance import Provenance
+
+    scenario = load_scenario("twolink-ptp", {"capacity.ceiling_kg": 0.1,
+                                             "capacity.start_kg": 0.1})
+    found = capacity(scenario)
+    assert found.provenance == Provenance.of(scenario)
+    assert found.provenance.overrides == {"capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1}
+    found.save(tmp_path / "c", plots=False)
+    back = CapacityResult.load(tmp_path / "c")
+    assert back == found and back.provenance == found.provenance
+    other = dataclasses.replace(found, provenance=dataclasses.replace(
+        found.provenance, scenario_sha256="0" * 64))
+    assert other == found and other.provenance != found.provenance
+    assert other.as_dict() != found.as_dict()  # but the records differ
+
+
+def test_a_capacity_record_of_dlcc_0_1_still_loads(tmp_path):
+    """limited_by as one string ("error and torque") or null, and no provenance keys, as the
+    earlier dlcc wrote capacity.json: read back as a tuple of names and an empty
+    provenance."""
+    import json
+
+    from dlcc.analysis.capacity_search import limited_by_names
+    from dlcc.provenance import Provenance
+
+    found = capacity(load_scenario("twolink-ptp", {"capacity.ceiling_kg": 0.1,
+                                                   "capacity.start_kg": 0.1}))
+    record = found.as_dict()
+    for key in ("scenario_sha256", "law", "dlcc_version", "pinocchio_version"):
+        del record[key]
+    record["limited_by"] = " and ".join(found.limited_by) or None
+    (tmp_path / "capacity.json").write_text(json.dumps(record))
+    old = CapacityResult.load(tmp_path)
+    assert old.limited_by == found.limited_by
+    assert old.provenance == Provenance(scenario_file=found.provenance.scenario_file,
+                                        overrides=found.provenance.overrides)
+    assert limited_by_names("error and torque") == ("error", "torque")
+    assert limited_by_names(None) == () and limited_by_names(["torque"]) == ("torque",)
+
+
+def _tiny_study(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text('name = "tiny"\nscenario = "twolink-ptp"\ntype = "grid"\n'
+                    'compute = "capacity"\n[set]\n"capacity.ceiling_kg" = 0.1\n'
+                    '"capacity.start_kg" = 0.1\n[[parameters]]\npath = "payload_kg"\n'
+                    'values = [0.0, 0.5]\n')
+    return dlcc.study(path)
+
+
+def _tiny_comparison(tmp_path):
+    run = simulate("twolink-ptp")
+    measured = JointLog(t=run.t[::5], q=run.q[::5] + 1e-3)
+    return compare_logs(run.robot_model(), JointLog(t=run.t, q=run.q), measured,
+                        run.goal_position)
+
+
+def _tiny_optimal(tmp_path):
+    from dlcc.analysis.optimal import SolverSettings, optimal_capacity
+
+    return optimal_capacity("twolink-ptp", 6, refinements=0,
+                            settings=SolverSettings(transcription="shooting"))
+
+
+TINY = {  # every result type but MotorSizing (dozens of searches: tests/test_sizing.py)
+    "simulation": lambda tmp: simulate("twolink-ptp"),
+    "capacity": lambda tmp: capacity(load_scenario("twolink-ptp", {
+        "capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1})),
+    "tradeoff": lambda tmp: tradeoff(load_scenario("twolink-ptp", {
+        "tradeoff.natural_frequency": [8.0, 16.0], "tradeoff.damping_ratio": [1.0],
+        "tradeoff.capacity": False})),
+    "controllers": lambda tmp: dlcc.controllers(load_scenario("twolink-ptp", {
+        "capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1}), ["fl", "pd-gravity"]),
+    "threshold": lambda tmp: dlcc.threshold(
+        "twolink-ptp", ["duration", "trajectory.duration"], 0.5, 3.0, 0.02, tolerance=0.2),
+    "study": _tiny_study,
+    "comparison": _tiny_comparison,
+    "optimal": _tiny_optimal,
+}
+
+
+@pytest.mark.parametrize("kind", sorted(TINY))
+def test_every_result_type_round_trips_through_its_folder_and_its_record(kind, tmp_path):
+    """load(save(x)) == x for every type, and from_dict(as_dict(x)) == x through JSON text
+    (the optimal result's record leaves the finest motion's dense samples to optimal.csv)."""
+    import json
+
+    from dlcc.io.output import _jsonable
+
+    result = TINY[kind](tmp_path)
+    result.save(tmp_path / "out", plots=False)
+    back = type(result).load(tmp_path / "out")
+    assert back == result
+    if kind != "comparison":  # a comparison has no scenario: its summary names its inputs
+        assert back.provenance == result.provenance
+        assert result.provenance.scenario_sha256  # computed from a scenario file
+    record = json.loads(json.dumps(_jsonable(result.as_dict())))
+    again = type(result).from_dict(record)
+    if kind == "optimal":
+        assert again.as_dict() == result.as_dict() and again.best.t.size == 0
+    else:
+        assert again == result and getattr(again, "provenance", None) == getattr(
+            result, "provenance", None)
+    assert repr(result).startswith(type(result).__name__ + "(")
