@@ -444,22 +444,24 @@ def _run_sizing(args: argparse.Namespace, suffix: str, label: str, unit: str, co
 def motor_sizing_table(sizing) -> str:
     """A motor sizing's findings as lines: the nominal DLCC, the common factor, then a table
     with a row per joint (1-based) and the warnings."""
-    from dlcc.analysis.sizing import _cause
+    from dlcc.analysis.capacity_search import limited_by_text
+    from dlcc.analysis.threshold_search import failure_cause
     from dlcc.outcomes import ThresholdStatus
 
     what = "Us and ws" if sizing.scale_speed else "Us (ws fixed)"
     base, common = sizing.nominal, sizing.common
+    binds = limited_by_text(base.limited_by) or "above the ceiling"
     lines = [f"{sizing.scenario}: motor sizing for a {sizing.target_kg:g} kg target (nominal "
-             f"DLCC {base.dlcc_kg:.3f} kg, {base.limited_by or 'above the ceiling'})"]
+             f"DLCC {base.dlcc_kg:.3f} kg, {binds})"]
     if common.status == ThresholdStatus.PASSES_AT_LOW:
         lines.append(f"  the nominal motors already carry it; even {common.low:g} x {what} does")
     elif sizing.factor is None:
         lines.append(f"  no common factor on {what} up to {common.high:g} carries it "
-                     f"({_cause(common.limit)})")
+                     f"({failure_cause(common.limit)})")
     else:
         lines.append(f"  common factor on every joint's {what}: {sizing.factor:.3f}; joint "
                      f"{sizing.neediest_joint} needs it most")
-        lines.append(f"    at {common.below:.3f}: {_cause(common.limit)}")
+        lines.append(f"    at {common.below:.3f}: {failure_cause(common.limit)}")
     header = ("joint", "factor alone", "physical factor",
               f"DLCC gained, motor x {sizing.gain_factor:g}")
     rows, causes = [], []
@@ -467,7 +469,7 @@ def motor_sizing_table(sizing) -> str:
                                                     sizing.dlcc_gain_kg, strict=True), start=1):
         if alone.threshold is None:
             text = "not alone *"
-            causes.append(f"  * joint {j} alone: {_cause(alone.limit)}")
+            causes.append(f"  * joint {j} alone: {failure_cause(alone.limit)}")
         elif alone.status == ThresholdStatus.PASSES_AT_LOW:
             text = f"<= {alone.low:g}"
         else:

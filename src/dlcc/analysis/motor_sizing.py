@@ -22,8 +22,8 @@ from dlcc.analysis.executors import ExecutorChoice, SerialExecutor, make_executo
 from dlcc.analysis.threshold_search import (
     ThresholdResult,
     _apply,
-    _cause,
     _save,
+    failure_cause,
     nominal_values,
     threshold,
 )
@@ -141,15 +141,15 @@ class MotorSizing(ResultView):
                     "does")
         elif self.factor is None:
             head = (f"no common factor on {what} up to {common.high:g} carries it "
-                    f"({_cause(common.limit)})")
+                    f"({failure_cause(common.limit)})")
         else:
             head = (f"every joint's {what} times {self.factor:.3f} carries it (at "
-                    f"{common.below:.3f}: {_cause(common.limit)}); joint {self.neediest_joint} "
-                    "needs it most")
+                    f"{common.below:.3f}: {failure_cause(common.limit)}); joint "
+                    f"{self.neediest_joint} needs it most")
         alone = []
         for j, result in enumerate(self.per_joint, start=1):
             if result.threshold is None:
-                alone.append(f"{j}: not alone ({_cause(result.limit)})")
+                alone.append(f"{j}: not alone ({failure_cause(result.limit)})")
             elif result.status == ThresholdStatus.PASSES_AT_LOW:
                 alone.append(f"{j}: <= {result.low:g}")
             else:

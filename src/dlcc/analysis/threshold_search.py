@@ -133,7 +133,7 @@ class ThresholdResult(ResultView):
                 f"{self.payload_kg:g} kg passes every constraint (tolerance {self.tolerance:g}, "
                 f"{len(self.evaluations)} simulations): ")
         limit = self.limit
-        cause = "" if limit is None else _cause(limit)
+        cause = "" if limit is None else failure_cause(limit)
         if self.status == ThresholdStatus.FOUND:
             text = f"{self.threshold:.6g}; at {self.below:.6g} it fails: {cause}"
         elif self.status == ThresholdStatus.PASSES_AT_LOW:
@@ -204,7 +204,7 @@ class ThresholdResult(ResultView):
         return cls.from_dict(read_result_json(Path(folder) / "threshold.json"))
 
 
-def _cause(point: ThresholdPoint) -> str:
+def failure_cause(point: ThresholdPoint) -> str:
     """What fails at a point: each failing constraint with its joint, or why it was refused."""
     if point.evaluation is None:
         return f"refused ({point.reason})"
