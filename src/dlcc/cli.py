@@ -108,7 +108,17 @@ def _scenario(args: argparse.Namespace):
     """The scenario of a command with its --set overrides applied (validated as the file)."""
     from dlcc.simulation.scenario import load_scenario, parse_override
 
-    return load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
+    scenario = load_scenario(args.scenario, dict(parse_override(text) for text in args.set))
+    _note_assumptions(scenario)
+    return scenario
+
+
+def _note_assumptions(scenario) -> None:
+    """What dlcc assumed about the scenario's robot (motors from URDF limits, ...), on stderr."""
+    from dlcc.model.description import robot_assumptions
+
+    for note in robot_assumptions(scenario.robot, scenario.robot_overrides):
+        print(f"note: robot {scenario.robot}: {note}", file=sys.stderr)
 
 
 def _record_overrides(path: Path, scenario) -> None:
@@ -116,7 +126,11 @@ def _record_overrides(path: Path, scenario) -> None:
     from dlcc.io.output import write_json
 
     data = json.loads(path.read_text())
-    data.update(scenario_file=scenario.file, overrides=scenario.overrides)
+    from dlcc.model.description import robot_assumptions
+
+    data.update(scenario_file=scenario.file, overrides=scenario.overrides,
+                robot_assumptions=list(robot_assumptions(scenario.robot,
+                                                         scenario.robot_overrides)))
     write_json(path, data)
 
 
@@ -348,6 +362,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     _check_workers(args)
     spec = load_study(args.study)
+    from dlcc.simulation.scenario import load_scenario
+
+    _note_assumptions(load_scenario(spec.scenario, spec.fixed))
     folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(spec.name)
     _check_out(folder, study_files(spec))
     progress = _Progress(f"study {spec.name}",

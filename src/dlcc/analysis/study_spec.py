@@ -27,7 +27,8 @@ from __future__ import annotations
 import difflib
 import itertools
 import math
-from collections.abc import Mapping
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.model.description import resolve_robot_path
+from dlcc.model.description import robot_record
 from dlcc.records import value_type
 from dlcc.schema import (
     Table,
@@ -379,13 +380,11 @@ class ParameterTables:
 
     def __init__(self, scenario: str, fixed: Mapping[str, Any], source: str):
         own = {k: v for k, v in fixed.items() if not k.startswith(ROBOT_PREFIX)}
-        robot = {k[len(ROBOT_PREFIX):]: v for k, v in fixed.items() if k.startswith(ROBOT_PREFIX)}
         self.source = source
         self.scenario_name = scenario
         self.scenario = apply_overrides(read_toml(resolve_scenario_path(scenario)), own, source)
-        robot_path = resolve_robot_path(load_scenario(scenario, fixed).robot)
-        self.robot = (apply_overrides(read_toml(robot_path), robot, source)
-                      if robot_path.suffix == ".toml" else None)
+        loaded = load_scenario(scenario, fixed)  # a URDF arm has a record like a TOML robot's
+        self.robot = robot_record(loaded.robot, loaded.robot_overrides)
 
     def paths(self) -> list[str]:
         """Every numeric leaf path of the two tables (arrays whole)."""
@@ -421,7 +420,25 @@ class ParameterTables:
     def nearest(self, path: str) -> str:
         """The valid paths most like a misspelled one, as text."""
         close = difflib.get_close_matches(path, self.paths(), n=MAX_NEAREST, cutoff=0.5)
-        return ", ".join(close) if close else "see the scenario and robot files"
+        return ", ".join(close) if close else summarized_paths(self.paths())
+
+
+def summarized_paths(paths: Sequence[str]) -> str:
+    """Every path, rows of one array of tables shown once with their index range
+    (robot.links[0..5].mass)."""
+    groups: dict[str, list[int]] = {}
+    for path in paths:
+        match = re.search(r"\[(\d+)\]", path)
+        key = path if match is None else path[:match.start()] + "[#]" + path[match.end():]
+        groups.setdefault(key, []).append(-1 if match is None else int(match.group(1)))
+    shown = []
+    for key, rows in groups.items():
+        if rows == [-1]:
+            shown.append(key)
+        else:
+            span = f"{min(rows)}" if len(rows) == 1 else f"{min(rows)}..{max(rows)}"
+            shown.append(key.replace("[#]", f"[{span}]", 1))
+    return ", ".join(shown)
 
 
 def _leaf_paths(value: Any, prefix: str):

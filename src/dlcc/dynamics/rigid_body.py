@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from dlcc.errors import InputError
-from dlcc.model.description import Link, RobotDescription, build_urdf_model
+from dlcc.model.description import Link, RobotDescription, build_urdf_model, tip_frame_id
 
 TOOL_FRAME = "dlcc_tool"
 
@@ -67,7 +67,7 @@ def build_pinocchio_model(robot: RobotDescription) -> tuple[pin.Model, int]:
     """The Pinocchio model of `robot` with its payload, and the id of the tool frame."""
     if robot.urdf_path is not None:
         model = build_urdf_model(robot)
-        parent_frame = model.frames[model.getFrameId(robot.tool_parent)]
+        parent_frame = model.frames[tip_frame_id(model, robot.tool_parent)]
         last_joint = parent_frame.parentJoint
         last_frame = parent_frame.placement
     else:

@@ -31,6 +31,7 @@ from dlcc.model.description import (
     check_inertia,
     load_description,
     resolve_robot_path,
+    robot_entry,
     robot_files,
 )
 from dlcc.records import value_type
@@ -359,7 +360,7 @@ def scenario_files(scenario: Scenario) -> tuple[Path, ...]:
     own = () if scenario.file == "<memory>" else (Path(scenario.file),)
     table = ((Path(scenario.trajectory.file),)
              if isinstance(scenario.trajectory, JointTableSpec) else ())
-    return own + robot_files(scenario.robot) + table
+    return own + robot_files(scenario.robot, scenario.robot_overrides) + table
 
 
 def load_scenario(name_or_path: str | Path,
@@ -386,15 +387,17 @@ def load_scenario(name_or_path: str | Path,
         shown = ", ".join(f"{k} = {overrides[k]!r}" for k in named)
         raise InputError(f"{exc.source} with override {shown}", exc.field, exc.value,
                          exc.rule) from None
-    return replace(scenario, overrides=overrides, robot_overrides=robot)
+    return replace(scenario, overrides=overrides)  # robot_overrides: parse_scenario's
 
 
 def parse_scenario(data: dict, source: str | Path,
                    robot_overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Validate a scenario table (as read from TOML); robot_overrides are dotted paths into
-    the robot file (e.g. {"links[4].armature": 0.1}), validated with it."""
+    the robot file (e.g. {"links[4].armature": 0.1}), validated with it. A [robot] table's
+    choices (tip, locked_joints, motors) join them, in Scenario.robot_overrides."""
     root = Table(data, source)
-    robot = root.string("robot", "seed6r")
+    robot, choices = robot_entry(root.raw("robot", "seed6r"), source)
+    robot_overrides = {**choices, **dict(robot_overrides or {})}
     if not robot:
         raise root.error("robot", robot, "must name a bundled robot or a .toml/.urdf file")
     local = Path(source).parent / robot
@@ -445,6 +448,7 @@ def parse_scenario(data: dict, source: str | Path,
         engine=root.string("engine", _default(Scenario, "engine"), ENGINES),
         payload=_payload_shape(root.sub("payload", required=False)),
         file=str(source),
+        robot_overrides=robot_overrides,
     )
     scenario.loop_engine  # noqa: B018 (validates the engine against integrator and plant)
     root.finish()
