@@ -243,3 +243,73 @@ def test_a_robot_table_key_that_is_no_choice_is_refused():
     with pytest.raises(InputError) as info:
         load_scenario("panda-reach", {"robot.tpi": "x"})
     assert info.value.field == "tpi" and "tip" in info.value.rule
+
+
+# -- the workflow on both bundled arms, no file edits (coarse: plumbing, not physics) -----------
+COARSE = {"engine": "compiled", "step": 0.004, "capacity.resolution_kg": 0.05}
+
+
+@pytest.mark.parametrize("name", ["ur5-pick", "panda-reach"])
+def test_capacity_on_a_real_arm(name):
+    from dlcc.analysis.capacity_search import capacity
+
+    result = capacity(load_scenario(name, COARSE))
+    assert result.status == "found" and 0.0 < result.dlcc_kg < result.ceiling_kg
+    assert result.limited_by == "error"  # the payload is unknown to the controller
+    passing = [e for e in result.evaluations if e.payload_kg == result.dlcc_kg]
+    assert passing and all(check.passes for _, check in passing[0].checks)
+    failing = [e for e in result.evaluations
+               if abs(e.payload_kg - result.dlcc_kg - result.resolution_kg) < 1e-9]
+    assert failing and not all(check.passes for _, check in failing[0].checks)
+
+
+@pytest.mark.parametrize(("name", "target_kg"), [("ur5-pick", 20.0), ("panda-reach", 12.0)])
+def test_motor_sizing_on_a_real_arm(name, target_kg):
+    from dlcc.analysis.sizing import motor_sizing
+
+    scenario = load_scenario(name, {**COARSE, "controller.model_payload": "true", "step": 0.01,
+                                    "capacity.resolution_kg": 1.0, "capacity.start_kg": 8.0,
+                                    "capacity.step_kg": 4.0, "capacity.ceiling_kg": 30.0})
+    sizing = motor_sizing(scenario, target_kg, low=0.8, high=1.6, tolerance=0.1)
+    assert sizing.nominal.limited_by == "torque" and sizing.nominal.dlcc_kg < target_kg
+    assert sizing.factor is not None and 1.0 < sizing.factor < 2.0
+    # the factor is found on the motors' stall torques: the same path takes it by hand
+    stronger = load_scenario(name, {**dict(scenario.overrides), "robot.motors.stall_torque": (
+        sizing.factor * np.asarray(robot_record(scenario.robot, scenario.robot_overrides)
+                                   ["motors"]["stall_torque"])).tolist()})
+    from dlcc.analysis.evaluation import evaluate
+
+    assert all(check.passes for _, check in evaluate(stronger, None, target_kg).checks)
+
+
+@pytest.mark.parametrize(("name", "joints"), [("ur5-pick", 6), ("panda-reach", 7)])
+def test_a_small_study_over_urdf_parameters(name, joints, tmp_path):
+    from dlcc.analysis.study import run_study
+    from dlcc.analysis.study_spec import load_study
+
+    study = tmp_path / "study.toml"
+    study.write_text(
+        f'name = "masses"\nscenario = "{name}"\ntype = "grid"\ncompute = "capacity"\n'
+        '[set]\n"engine" = "compiled"\n"step" = 0.004\n"capacity.resolution_kg" = 0.1\n'
+        '[[parameters]]\npath = "robot.links[2].mass"\nspread = "factor"\n'
+        'values = [0.5, 1.5]\n')
+    spec = load_study(study)
+    loaded = load_scenario(name)
+    nominal = robot_record(loaded.robot, loaded.robot_overrides)["links"][2]["mass"]
+    assert spec.parameters[0].nominal == pytest.approx(nominal)
+    result = run_study(spec, plots=False)
+    assert len(result.points) == 2 and all(p.computed for p in result.points)
+    assert all(p.measures["dlcc_kg"] > 0.0 for p in result.points)
+
+
+def test_an_unknown_study_path_lists_the_valid_ones(tmp_path):
+    from dlcc.analysis.study_spec import load_study
+
+    study = tmp_path / "study.toml"
+    study.write_text('name = "x"\nscenario = "ur5-pick"\ntype = "grid"\ncompute = "capacity"\n'
+                     '[[parameters]]\npath = "robot.frobnicate"\nvalues = [1.0, 2.0]\n'
+                     'spread = "factor"\n')
+    with pytest.raises(InputError) as info:
+        load_study(study)
+    assert "robot.links[0..5].mass" in info.value.rule
+    assert "robot.motors.stall_torque" in info.value.rule

@@ -419,8 +419,10 @@ class ParameterTables:
 
     def nearest(self, path: str) -> str:
         """The valid paths most like a misspelled one, as text."""
-        close = difflib.get_close_matches(path, self.paths(), n=MAX_NEAREST, cutoff=0.5)
-        return ", ".join(close) if close else summarized_paths(self.paths())
+        paths = self.paths()
+        close = difflib.get_close_matches(path, paths, n=MAX_NEAREST, cutoff=0.5)
+        every = summarized_paths(paths)
+        return f"{', '.join(close)} (all of them: {every})" if close else every
 
 
 def summarized_paths(paths: Sequence[str]) -> str:
