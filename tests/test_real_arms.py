@@ -313,3 +313,33 @@ def test_an_unknown_study_path_lists_the_valid_ones(tmp_path):
         load_study(study)
     assert "robot.links[0..5].mass" in info.value.rule
     assert "robot.motors.stall_torque" in info.value.rule
+
+
+def test_a_urdf_file_takes_urdf_limit_motors_and_the_robot_table(tmp_path):
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    (tmp_path / "arm.urdf").write_text((data / "twolink.urdf").read_text())  # no motors file
+    limits = load_description(tmp_path / "arm.urdf", {"motors": "urdf-limits"})
+    np.testing.assert_array_equal(limits.motors.no_load_speed, limits.qd_max)
+    assert any("URDF's limits" in note for note in limits.assumptions)
+    (tmp_path / "motors").mkdir()
+    (tmp_path / "motors" / "arm.toml").write_text((data / "twolink.motors.toml").read_text())
+    scenario = (tmp_path / "arm-hold.toml")
+    text = (resolve_robot_path("seed6r").parents[1] / "scenarios" / "twolink-ptp.toml").read_text()
+    assert 'robot = "twolink"' in text
+    scenario.write_text(text.replace('robot = "twolink"', "").replace(
+        "[controller]", '[robot]\nname = "arm.urdf"\nmotors = "motors/arm.toml"\n\n[controller]',
+        1))
+    loaded = load_scenario(scenario)
+    assert loaded.robot == str(tmp_path / "arm.urdf")
+    assert loaded.robot_overrides == {"motors": str(tmp_path / "motors" / "arm.toml")}
+    assert tmp_path / "motors" / "arm.toml" in scenario_files(loaded)
+    from dlcc.model.description import robot_entry
+
+    with pytest.raises(InputError) as info:  # a DH robot has no such choices
+        robot_entry({"name": "seed6r", "tip": "link6"}, scenario)
+    assert info.value.field == "robot.tip" and "URDF" in info.value.rule
+    with pytest.raises(InputError) as info:
+        robot_entry({"name": "example-robot-data:ur5", "tpi": "tool0"}, scenario)
+    assert info.value.field == "robot.tpi" and "did you mean tip" in info.value.rule
