@@ -343,3 +343,9 @@ def test_a_urdf_file_takes_urdf_limit_motors_and_the_robot_table(tmp_path):
     with pytest.raises(InputError) as info:
         robot_entry({"name": "example-robot-data:ur5", "tpi": "tool0"}, scenario)
     assert info.value.field == "robot.tpi" and "did you mean tip" in info.value.rule
+
+
+def test_the_arm_is_chosen_by_robot_not_by_its_record_name():
+    with pytest.raises(InputError) as info:
+        load_scenario("ur5-pick", {"robot.name": "example-robot-data:ur10"})
+    assert info.value.field == "name" and "set robot" in info.value.rule

@@ -73,6 +73,7 @@ class UrdfArm:
 class _Built:
     """A URDF arm's checked document and reduced model, with what its record came from."""
 
+    name: str  # the catalog name or the file's stem
     document: str
     path: Path
     model: Any  # pinocchio.Model, reduced
@@ -164,7 +165,7 @@ def urdf_record(arm: UrdfArm, overrides: Mapping[str, Any] | None = None
     }
     if motor_file is not None and motor_file.tool is not None:
         record["tool"] = motor_file.tool
-    built = _Built(document=document, path=path, model=model, tip=tip, locked=locked,
+    built = _Built(name=arm.name, document=document, path=path, model=model, tip=tip, locked=locked,
                    unbounded=tuple(unbounded), limit_motors=None if motor_file else
                    (effort, velocity), armature_given=bool(motor_file and motor_file.has_armature))
     return record, built
@@ -189,6 +190,9 @@ def parse_urdf_record(record: dict, built: _Built, source: str) -> RobotDescript
     """Validate a URDF arm's record (with overrides applied) into a RobotDescription."""
     root = Table(record, source)
     name = root.string("name")
+    if name != built.name:
+        raise root.error("name", name, f"names the arm loaded ({built.name}); to load "
+                         "another arm set robot (or [robot] name) to it")
     description = root.string("description")
     origin = root.string("source")
     for key, fixed in (("urdf", str(built.path)), ("tip", built.tip),
