@@ -349,3 +349,15 @@ def test_the_arm_is_chosen_by_robot_not_by_its_record_name():
     with pytest.raises(InputError) as info:
         load_scenario("ur5-pick", {"robot.name": "example-robot-data:ur10"})
     assert info.value.field == "name" and "set robot" in info.value.rule
+
+
+def test_mujoco_plant_agrees_on_the_locked_panda():
+    """MuJoCo, built from the reduced model's export, runs the same motion as dlcc's plant
+    (an independent integrator of the same arm, fingers merged into the hand)."""
+    from dlcc.simulation.runner import simulate
+
+    runs = [simulate(load_scenario("panda-reach", {"step": 0.004, "payload_kg": 0.6,
+                                                   "plant.type": plant}))
+            for plant in ("dlcc", "mujoco")]
+    assert runs[0].metrics.max_error_m > 0.005  # the payload pulls the tool off its path
+    np.testing.assert_allclose(runs[1].tool_position, runs[0].tool_position, rtol=0, atol=1e-9)
