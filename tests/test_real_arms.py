@@ -361,3 +361,16 @@ def test_mujoco_plant_agrees_on_the_locked_panda():
             for plant in ("dlcc", "mujoco")]
     assert runs[0].metrics.max_error_m > 0.005  # the payload pulls the tool off its path
     np.testing.assert_allclose(runs[1].tool_position, runs[0].tool_position, rtol=0, atol=1e-9)
+
+
+def test_own_urdf_with_a_motors_file_for_the_joints_the_tip_leaves_moving(tmp_path, panda):
+    (tmp_path / "arm.urdf").write_text(resolve_robot_path(PANDA).read_text())
+    (tmp_path / "arm.motors.toml").write_text(
+        'tool_frame = "panda_hand_tcp"\n[motors]\n'
+        "stall_torque = [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0]\n"
+        "no_load_speed = [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61]\n")
+    arm = load_robot(tmp_path / "arm.urdf")
+    assert arm.dof == 7 and arm.description.tool_parent == "panda_hand_tcp"
+    assert not any("URDF's limits" in note for note in arm.description.assumptions)
+    q = random_q(panda, 1)[0]
+    np.testing.assert_array_equal(arm.mass_matrix(q), panda.mass_matrix(q))

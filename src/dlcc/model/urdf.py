@@ -104,17 +104,19 @@ def urdf_record(arm: UrdfArm, overrides: Mapping[str, Any] | None = None
     choices = apply_overrides(choices, choice_overrides, arm.name)
     table = Table(choices, f"robot {arm.name}")
     motors_choice = table.string("motors", str(path.with_name(path.stem + ".motors.toml")))
-    motor_file = None
-    if motors_choice != URDF_LIMITS:
-        motor_file = _motor_file(Path(motors_choice), path, full, arm)
-    tip = table.string("tip", motor_file.tip if motor_file and motor_file.tip else
-                       full.frames[len(full.frames) - 1].name)
+    motor_path = None if motors_choice == URDF_LIMITS else Path(motors_choice)
+    # the motors file may name the tip (tool_frame); it is validated in full once the joints
+    # it gives values for (those the tip leaves moving) are known
+    file_tip = (read_toml(motor_path).get("tool_frame")
+                if motor_path is not None and path_exists(motor_path) else None)
+    file_tip = file_tip if isinstance(file_tip, str) else None
+    tip = table.string("tip", file_tip or full.frames[len(full.frames) - 1].name)
     if not full.existFrame(tip):
         names = sorted({frame.name for frame in full.frames})
-        field_name = "tool_frame" if motor_file and tip == motor_file.tip else "tip"
-        where = motor_file.path if field_name == "tool_frame" else f"robot {arm.name}"
-        raise InputError(where, field_name, tip, f"no frame of that name in the URDF; its "
-                         f"frames: {', '.join(names)}")
+        from_file = file_tip is not None and "tip" not in choice_overrides and arm.tip is None
+        raise InputError(motor_path if from_file else f"robot {arm.name}",
+                         "tool_frame" if from_file else "tip", tip,
+                         f"no frame of that name in the URDF; its frames: {', '.join(names)}")
     requested = table.raw("locked_joints", {})
     if not isinstance(requested, dict):
         raise table.error("locked_joints", requested, "must be a table of joint name = value "
@@ -127,8 +129,7 @@ def urdf_record(arm: UrdfArm, overrides: Mapping[str, Any] | None = None
         raise InputError(f"robot {arm.name}", "locked_joints", dict(requested),
                          f"no joint moves between the base and tip {tip}")
     check_joint_count(path, "joints", len(joints))
-    if motor_file is not None and motor_file.dof != len(joints):
-        motor_file = _motor_file(motor_file.path, path, model, arm)  # re-read: its errors
+    motor_file = None if motor_path is None else _motor_file(motor_path, path, model)
     effort = np.array(model.effortLimit, dtype=float)
     velocity = np.array(model.velocityLimit, dtype=float)
     links = []
@@ -273,7 +274,7 @@ class _MotorFile:
     has_armature: bool
 
 
-def _motor_file(motor_path: Path, urdf: Path, model, arm: UrdfArm) -> _MotorFile:
+def _motor_file(motor_path: Path, urdf: Path, model) -> _MotorFile:
     joints = [str(name) for name in model.names[1:]]
     if not path_exists(motor_path):
         raise InputError(motor_path, "<file>", str(motor_path),
