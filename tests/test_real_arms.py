@@ -374,3 +374,21 @@ def test_own_urdf_with_a_motors_file_for_the_joints_the_tip_leaves_moving(tmp_pa
     assert not any("URDF's limits" in note for note in arm.description.assumptions)
     q = random_q(panda, 1)[0]
     np.testing.assert_array_equal(arm.mass_matrix(q), panda.mass_matrix(q))
+
+
+def test_a_missing_example_robot_data_is_a_clear_input_error(monkeypatch):
+    from importlib import metadata
+
+    def missing(name):
+        raise metadata.PackageNotFoundError(name)
+
+    catalog.data_folder.cache_clear()
+    monkeypatch.setattr(metadata, "distribution", missing)
+    try:
+        with pytest.raises(InputError) as info:
+            load_description(UR5)
+        assert "pip install example-robot-data" in info.value.rule
+    finally:
+        monkeypatch.undo()
+        catalog.data_folder.cache_clear()
+    assert catalog.data_folder().is_dir()
