@@ -110,7 +110,17 @@ def _scenario(args: argparse.Namespace):
     overrides = dict(parse_override(text) for text in args.set)
     if getattr(args, "until", None) is not None:
         overrides["until_s"] = args.until
-    return load_scenario(args.scenario, overrides)
+    scenario = load_scenario(args.scenario, overrides)
+    _note_assumptions(scenario)
+    return scenario
+
+
+def _note_assumptions(scenario) -> None:
+    """What dlcc assumed about the scenario's robot (motors from URDF limits, ...), on stderr."""
+    from dlcc.model.description import robot_assumptions
+
+    for note in robot_assumptions(scenario.robot, scenario.robot_overrides):
+        print(f"note: robot {scenario.robot}: {note}", file=sys.stderr)
 
 
 def _draw(args: argparse.Namespace, folder: Path, figures) -> None:
@@ -402,6 +412,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     _check_workers(args)
     spec = load_study(args.study)
+    from dlcc.simulation.scenario import load_scenario
+
+    _note_assumptions(load_scenario(spec.scenario, spec.fixed))
     folder = Path(args.out) if args.out else Path("dlcc-out") / result_folder_name(spec.name)
     _check_out(folder, study_files(spec), args.command)
     progress = _Progress(f"study {spec.name}",

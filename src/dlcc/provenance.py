@@ -12,8 +12,8 @@ from typing import Any
 
 from dlcc.records import value_type
 
-KEYS = ("scenario_file", "scenario_sha256", "overrides", "law", "dlcc_version",
-        "pinocchio_version")
+KEYS = ("scenario_file", "scenario_sha256", "overrides", "law", "robot_assumptions",
+        "dlcc_version", "pinocchio_version")
 MAX_HASHED_BYTES = 100_000_000  # a scenario file is a few kB; a larger one is not hashed
 
 
@@ -26,6 +26,8 @@ class Provenance:
     scenario_sha256: str = ""  # of that file's bytes when the result was computed
     overrides: dict[str, Any] = field(default_factory=dict)  # dotted paths set on top of it
     law: str = ""  # the control law (dlcc.control.laws)
+    # what dlcc assumed rather than read about the robot (e.g. motors from URDF limits)
+    robot_assumptions: tuple[str, ...] = ()
     dlcc_version: str = ""
     pinocchio_version: str = ""
 
@@ -36,17 +38,31 @@ class Provenance:
         file = str(getattr(scenario, "file", "") or "")
         return cls(scenario_file=file, scenario_sha256=file_sha256(file),
                    overrides=dict(getattr(scenario, "overrides", {}) or {}),
-                   law=law or scenario.controller.law, **versions())
+                   law=law or scenario.controller.law,
+                   robot_assumptions=_robot_assumptions(scenario), **versions())
 
     def as_dict(self) -> dict:
         """The record's provenance keys (flat: they sit beside the result's own)."""
-        return {key: dict(self.overrides) if key == "overrides" else getattr(self, key)
-                for key in KEYS}
+        return {**{key: getattr(self, key) for key in KEYS}, "overrides": dict(self.overrides),
+                "robot_assumptions": list(self.robot_assumptions)}
 
     @classmethod
     def from_dict(cls, data: dict) -> Provenance:
         """The provenance keys of a record (those missing in older records stay "")."""
-        return cls(**{key: data[key] for key in KEYS if data.get(key) is not None})
+        found = {key: data[key] for key in KEYS if data.get(key) is not None}
+        if "robot_assumptions" in found:
+            found["robot_assumptions"] = tuple(found["robot_assumptions"])
+        return cls(**found)
+
+
+def _robot_assumptions(scenario) -> tuple[str, ...]:
+    """What dlcc assumed about a scenario's robot (() for a robot given in code)."""
+    robot = getattr(scenario, "robot", None)
+    if not isinstance(robot, str | Path):
+        return ()
+    from dlcc.model.description import robot_assumptions
+
+    return tuple(robot_assumptions(robot, getattr(scenario, "robot_overrides", None)))
 
 
 def file_sha256(file: str) -> str:
