@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import numpy as np
 import pytest
 
@@ -46,33 +48,164 @@ def test_overlaid_path_has_one_line_per_run_and_one_reference(circle_runs, closi
     assert plots.run_labels(circle_runs)[0] in labels and plots.run_labels(circle_runs)[1] in labels
 
 
-def test_torque_panels_are_scaled_to_the_data_and_clipping_is_marked(circle_runs, closing):
+def share_of_available(tau: np.ndarray, tau_min: np.ndarray, tau_max: np.ndarray) -> np.ndarray:
+    """|tau| over the bound on its side, sample by sample (a loop, not the figure's code)."""
+    share = np.empty_like(tau)
+    for index, value in np.ndenumerate(tau):
+        bound = tau_max[index] if value >= 0.0 else -tau_min[index]
+        share[index] = abs(value) / bound
+    return share
+
+
+def test_torque_panels_are_the_share_of_the_available_torque(circle_runs, closing):
     accuracy = circle_runs[1]
     figure = plots.joint_torques(accuracy)
     closing(figure)
+    commanded = share_of_available(accuracy.tau_command, accuracy.tau_min, accuracy.tau_max)
+    applied = share_of_available(accuracy.tau_applied, accuracy.tau_min, accuracy.tau_max)
     clipped = (accuracy.tau_command > accuracy.tau_max) | (accuracy.tau_command < accuracy.tau_min)
     assert clipped[:, 1].any() and not clipped[:, 3].any()
-    for j, ax in enumerate(figure.axes[:6]):
+    assert commanded[:, 1].max() > 1.0 > commanded[:, 3].max()
+    panels = figure.axes[:6]
+    for j, ax in enumerate(panels):
+        lines = [line for line in ax.get_lines() if len(line.get_xdata()) == len(accuracy.t)]
+        command_line, applied_line = lines[0], lines[1]
+        peak = np.abs(np.asarray(command_line.get_ydata())).max()
+        # the panel's largest use is max |U| / available, computed from the run's arrays,
+        # and the one the metrics report (from the motor model at the joint speed)
+        np.testing.assert_allclose(peak, commanded[:, j].max(), rtol=1e-12)
+        np.testing.assert_allclose(peak, accuracy.metrics.max_torque_ratio_per_joint[j],
+                                   rtol=1e-9)
+        np.testing.assert_allclose(np.abs(applied_line.get_ydata()).max(), applied[:, j].max(),
+                                   rtol=1e-12)
+        assert applied[:, j].max() <= 1.0 + 1e-12  # the motor delivers at most its bound
+        signs = np.sign(np.asarray(command_line.get_ydata()))
+        np.testing.assert_array_equal(signs, np.sign(accuracy.tau_command[:, j]))
+        bounds = sorted(line.get_ydata()[0] for line in ax.get_lines()
+                        if line.get_linestyle() in (":", "-."))
+        assert bounds == [-1.0, 1.0]
         low, high = ax.get_ylim()
-        data = np.r_[accuracy.tau_command[:, j], accuracy.tau_applied[:, j]]
-        assert low <= data.min() and data.max() <= high
-        bounds = np.r_[accuracy.tau_min[:, j], accuracy.tau_max[:, j]]
-        drawn = [line for line in ax.get_lines() if line.get_linestyle() in (":", "-.")]
-        texts = " ".join(t.get_text() for t in ax.texts)
-        # Every bound is either drawn inside the view or named as off scale in the panel.
-        for line in drawn:
-            values = np.asarray(line.get_ydata())
-            assert low <= values.min() and values.max() <= high
-        assert len(drawn) == 2 or "off scale" in texts
-        if len(drawn) == 0:  # a bound far away must not flatten the data
-            assert high - low < 0.5 * (bounds.max() - bounds.min())
+        assert low < -1.0 and high > max(1.0, peak)
+        assert ax.get_ylabel().startswith(f"joint {j + 1}:")
+        assert f"{peak:.3g}" in " ".join(t.get_text() for t in ax.texts)
     # Joint 2's clipped samples are marked (x) and shaded; joint 4 has none.
-    marks = [line for line in figure.axes[1].get_lines() if line.get_marker() == "x"]
+    marks = [line for line in panels[1].get_lines() if line.get_marker() == "x"]
     assert len(marks) == 1 and len(marks[0].get_xdata()) == clipped[:, 1].sum()
-    assert figure.axes[1].collections and not figure.axes[3].collections
+    assert panels[1].collections and not panels[3].collections
     legend = figure.legends[0]
-    assert {"commanded", "U_max(w)", "U_min(w)", "clipped (shaded)"} <= {
+    assert {"commanded", "applied", "U_max(w): +1", "U_min(w): -1", "clipped (shaded)"} <= {
         t.get_text() for t in legend.get_texts()}
+
+
+def test_joint_labels_count_from_one_in_every_run_figure(circle_runs, closing):
+    run = circle_runs[0]
+    dof = run.q.shape[1]
+    for make in (plots.joint_angles, plots.joint_torques):
+        figure = make(run)
+        closing(figure)
+        labels = [ax.get_ylabel() for ax in figure.axes if ax.get_visible()]
+        assert [label.split(":")[0] for label in labels] == [f"joint {j}"
+                                                            for j in range(1, dof + 1)]
+        assert not any("joint 0" in text for text in all_texts(figure))
+
+
+def all_texts(figure) -> list[str]:
+    """Every text a figure draws (titles, labels, tick labels, legends, annotations)."""
+    figure.canvas.draw()
+    return [t.get_text() for t in figure.findobj(lambda a: hasattr(a, "get_text")
+                                                 and callable(a.get_text))]
+
+
+def test_path_3d_colours_the_path_by_its_error(circle_runs, closing):
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+    run = circle_runs[1]
+    figure = plots.path_3d(run)
+    closing(figure)
+    ax = figure.axes[0]
+    path, = [c for c in ax.collections if isinstance(c, Line3DCollection)]
+    error_mm = 1e3 * np.linalg.norm(run.tool_position - run.tool_position_desired, axis=1)
+    colours = np.asarray(path.get_array())
+    assert len(colours) == len(run.t) - 1
+    np.testing.assert_allclose(colours, np.maximum(error_mm[:-1], error_mm[1:]), rtol=1e-12)
+    np.testing.assert_allclose(colours.max(), 1e3 * run.metrics.max_error_m, rtol=1e-9)
+    bar = figure.axes[1]
+    assert bar.get_ylabel() == "Cartesian error e(t) (mm)"
+    labels = ax.get_legend_handles_labels()[1]
+    assert f"max error {error_mm.max():.3g} mm at t = {run.t[np.argmax(error_mm)]:.2f} s" in labels
+    assert any(label.startswith(f"error bound {1e3 * run.error_bound_m:g} mm") for label in labels)
+
+
+def test_tracking_error_draws_into_a_given_axes(circle_runs, closing):
+    import matplotlib.pyplot as plt
+
+    figure, (left, right) = plt.subplots(1, 2)
+    closing(figure)
+    assert plots.tracking_error(circle_runs[0], ax=right) is figure
+    assert not left.lines and len(right.lines) >= 2
+
+
+def texts_inside(figure) -> None:
+    """Every legend and its texts lie inside the figure's area (nothing cut at the edge)."""
+    figure.canvas.draw()
+    renderer = figure.canvas.get_renderer()
+    area = figure.bbox
+    legends = figure.legends + [ax.get_legend() for ax in figure.axes if ax.get_legend()]
+    assert legends
+    for legend in legends:
+        for artist in [legend, *legend.get_texts()]:
+            box = artist.get_window_extent(renderer)
+            assert (box.x0 >= area.x0 - 0.5 and box.x1 <= area.x1 + 0.5
+                    and box.y0 >= area.y0 - 0.5 and box.y1 <= area.y1 + 0.5), (
+                artist, box, area)
+
+
+@pytest.fixture(scope="module")
+def refused_threshold():
+    """A threshold over the motion time on twolink-ptp whose shortest times are refused."""
+    from dlcc.analysis.sizing import threshold
+
+    return threshold("twolink-ptp", ("duration", "trajectory.duration"), 0.05, 3.0,
+                     payload_kg=0.02, tolerance=0.2, scan=4)
+
+
+def test_threshold_figure_has_units_and_whole_legends(refused_threshold, closing):
+    result = refused_threshold
+    refused = [p for p in result.evaluations if p.evaluation is None]
+    assert refused and result.threshold is not None
+    figure = plots.threshold_figure(result)
+    closing(figure)
+    texts_inside(figure)
+    top, bottom = figure.axes[:2]
+    assert bottom.get_xlabel() == "duration = trajectory.duration (s)"
+    legend = " ".join(t.get_text() for t in top.get_legend().get_texts())
+    reason = refused[0].reason.rsplit(": ", 1)[-1]
+    assert " ".join(reason.split()) in " ".join(legend.split())  # whole, only wrapped
+    assert "..." not in legend
+    labels = [t.get_text() for t in bottom.get_legend().get_texts()]
+    assert f"threshold {result.threshold:.4g} s" in labels
+
+
+def test_capacity_figure_marks_bounds_dlcc_and_ceiling_zoomed(closing):
+    from dlcc.analysis.capacity_search import capacity
+    from dlcc.simulation.scenario import load_scenario
+
+    result = capacity(load_scenario("twolink-ptp", {"capacity.resolution_kg": 0.01,
+                                                    "capacity.step_kg": 0.2}))
+    assert result.dlcc_kg is not None
+    figure = plots.capacity_curve(result)
+    closing(figure)
+    top, bottom = figure.axes[:2]
+    labels = [t.get_text() for ax in (top, bottom) for t in ax.get_legend().get_texts()]
+    assert f"error bound {1e3 * result.error_bound_m:g} mm" in labels
+    assert any(label.startswith("motor bound 1") for label in labels)
+    assert any(label.startswith(f"DLCC {result.dlcc_kg:.4g} kg") for label in labels)
+    low, high = top.get_xlim()
+    first_failing = min(e.payload_kg for e in result.evaluations if e.payload_kg > result.dlcc_kg)
+    assert low <= 0.0 and first_failing < high < 1.5 * first_failing  # zoomed on the decision
+    ceiling = f"search ceiling {result.ceiling_kg:g} kg"
+    assert any(ceiling in text for text in all_texts(figure))
+    texts_inside(figure)
 
 
 def test_tracking_error_overlay_marks_each_maximum(circle_runs, closing):
@@ -128,3 +261,88 @@ def test_compare_path_shows_the_distance_against_time(seed6r, closing):
     np.testing.assert_allclose(line.get_ydata(), 1e3 * np.linalg.norm(
         comparison.tool_measured - comparison.tool_simulated, axis=1))
     assert line.get_ydata()[-1] > line.get_ydata()[1] > 0.0
+
+
+def cheap_study(folder, kind: str):
+    """A capacity study on twolink-ptp: a 2 x 2 grid or a two-parameter sensitivity."""
+    path = folder / f"{kind}.toml"
+    body = {"grid": """
+        [[parameters]]
+        name = "motion duration"
+        path = ["duration", "trajectory.duration"]
+        values = [1.2, 2.5]
+        [[parameters]]
+        path = "controller.natural_frequency"
+        values = [6.0, 20.0]
+        """, "sensitivity": """
+        [sensitivity]
+        change = 0.2
+        [[parameters]]
+        path = "robot.links[*].mass"
+        spread = "factor"
+        [[parameters]]
+        path = "controller.natural_frequency"
+        low = 8.0
+        high = 20.0
+        """}[kind]
+    path.write_text(textwrap.dedent(f"""
+        name = "{kind}"
+        scenario = "twolink-ptp"
+        type = "{kind}"
+        compute = "capacity"
+        [set]
+        "capacity.resolution_kg" = 0.01
+        "capacity.step_kg" = 0.2
+        """) + textwrap.dedent(body))
+    return path
+
+
+@pytest.fixture(scope="module")
+def studies(tmp_path_factory):
+    from dlcc.analysis.study import run_study
+
+    folder = tmp_path_factory.mktemp("studies")
+    return {kind: run_study(cheap_study(folder, kind), executor="threads")
+            for kind in ("grid", "sensitivity")}
+
+
+def test_study_map_marks_the_binding_constraint_of_every_cell(studies, closing):
+    result = studies["grid"]
+    figure = plots.study_map(result)
+    closing(figure)
+    ax = figure.axes[0]
+    by_label = {}
+    for collection in ax.collections:
+        label = collection.get_label()
+        if label.startswith(("limited by", "above the search ceiling")):
+            by_label[label] = {tuple(xy) for xy in np.asarray(collection.get_offsets())}
+    expected = {}
+    for point in result.points:
+        if point.computed:
+            name = point.measures.get("limited_by") or ""
+            name = " and ".join(name) if isinstance(name, list | tuple) else name
+            label = f"limited by {name}" if name else "above the search ceiling"
+            expected.setdefault(label, set()).add(tuple(point.numbers[:2]))
+    assert by_label == expected and sum(map(len, expected.values())) == 4
+    texts_inside(figure)
+    assert ax.get_xlabel() == "motion duration (s)"
+
+
+def test_tornado_rows_say_their_low_and_high_settings(studies, closing):
+    result = studies["sensitivity"]
+    figure = plots.study_tornado(result)
+    closing(figure)
+    ax = figure.axes[0]
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    masses = next(label for label in labels if label.startswith("robot.links[1].mass"))
+    assert masses.endswith("low x0.8, high x1.2")
+    gains = next(label for label in labels if label.startswith("controller.natural_frequency"))
+    assert gains.endswith("low 8 rad/s, high 20 rad/s")
+    ranking = {row["parameter"]: row for row in result.summary()["ranking"]}
+    annotations = [t.get_text() for t in ax.texts]
+    for row in ranking.values():
+        for side in ("low", "high"):
+            if row[side] is not None:
+                assert any(text.startswith(f"{row[side]:.4g} ({side} ") for text in annotations)
+    texts_inside(figure)
+
