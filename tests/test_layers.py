@@ -11,7 +11,7 @@ from pathlib import Path
 # stage is a subpackage; the views (plots, cli) are top-level modules above everything.
 STAGES = ("foundations", "model", "dynamics", "control", "simulation", "analysis", "io", "views")
 FOUNDATIONS = {"errors", "outcomes", "records", "schema"}
-VIEWS = {"plots", "cli"}
+VIEWS = {"plots", "cli", "report"}
 DATA = {"robots", "scenarios", "studies"}  # packages of data files, found with importlib.resources
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "dlcc"
 

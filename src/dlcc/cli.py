@@ -508,6 +508,10 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("command line", "--frames", args.frames, "must be >= 2")
     if args.fps < 1:
         raise InputError("command line", "--fps", args.fps, "must be >= 1")
+    if not 1.0 <= args.size <= 40.0:
+        raise InputError("command line", "--size", args.size, "must be 1 to 40 (inches)")
+    if not 20 <= args.dpi <= 600:
+        raise InputError("command line", "--dpi", args.dpi, "must be 20 to 600")
     run = load_run(args.run_dir)
     robot = load_robot(run.robot, payload_kg=run.payload_kg)
     index = np.linspace(0, len(run.t) - 1, min(args.frames, len(run.t))).round().astype(int)
@@ -515,8 +519,19 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     out = Path(args.out or Path(args.run_dir) / "animation.gif")
     if out.suffix.lower() != ".gif":
         raise InputError("command line", "--out", str(out), "must be a .gif file")
-    atomic_write(out, lambda temp: plots.animate_run(run, frames, temp, fps=args.fps))
-    print(f"wrote {out} ({len(frames)} frames over {run.t[-1]:.2f} s at {args.fps} frame/s)")
+    atomic_write(out, lambda temp: plots.animate_run(run, frames, temp, fps=args.fps,
+                                                     size_in=args.size, dpi=args.dpi))
+    pixels = round(args.size * args.dpi)
+    print(f"wrote {out} ({len(frames)} frames over {run.t[-1]:.2f} s at {args.fps} frame/s, "
+          f"{pixels} x {pixels} pixels)")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from dlcc.report import write_report
+
+    path = write_report(args.dir, args.out)
+    print(f"wrote {path} (self-contained: opens offline)")
     return 0
 
 
@@ -812,7 +827,16 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--frames", type=int, default=60,
                          help="frames, evenly spread over the run (default 60)")
     animate.add_argument("--fps", type=int, default=15, help="frames per second (default 15)")
+    animate.add_argument("--size", type=float, default=8.0,
+                         help="width and height of the frames in inches (default 8)")
+    animate.add_argument("--dpi", type=int, default=100,
+                         help="pixels per inch (default 100: 800 x 800 pixels)")
     animate.set_defaults(run=_cmd_animate)
+    report = commands.add_parser("report", help="one-page self-contained HTML report of an "
+                                 "output folder (verdict, numbers, assumptions, figures)")
+    report.add_argument("dir", metavar="DIR", help="output folder of any dlcc command")
+    report.add_argument("--out", help="output .html file (default DIR/report.html)")
+    report.set_defaults(run=_cmd_report)
     demo = commands.add_parser("demo", help="the main job on the bundled default: the paper's "
                                "IK table and the DLCC of paper-ptp")
     demo.add_argument("--out", help="output folder (default dlcc-out/paper-ptp)")

@@ -31,7 +31,7 @@ def _capped(ax, x: np.ndarray, y: np.ndarray, cap: float, colour: str, marker: s
     """Draw y against x, values above cap drawn at it as upward triangles (off scale)."""
     shown = np.minimum(y, cap)
     ax.plot(x, shown, marker=marker, ms=4, color=colour, lw=1.2)
-    over = ~(y <= cap)  # NaN counts as over: a run that diverged
+    over = ~(y <= cap) & (x <= ax.get_xlim()[1])  # NaN counts as over: a run that diverged
     if over.any():
         ax.plot(x[over], np.full(int(over.sum()), cap), "^", color=colour, ms=7, mec="k",
                 mew=0.5, label=f"beyond {cap:.3g} (drawn at the top)")
@@ -48,6 +48,8 @@ def capacity_curve(result) -> Figure:
                                          layout="constrained")
     low, high = capacity_view(result)
     inside = payload <= high
+    for ax in (top, bottom):
+        ax.set_xlim(low, high)
     bound_mm = None if result.error_bound_m is None else 1e3 * result.error_bound_m
     seen = 1e3 * error[inside & np.isfinite(error)]
     cap = VIEW_OVER_BOUND * bound_mm if bound_mm else max(seen.max(initial=1.0), 1e-6)
@@ -74,10 +76,9 @@ def capacity_curve(result) -> Figure:
         if result.ceiling_kg <= high:
             ax.axvline(result.ceiling_kg, color="0.4", ls="-.", lw=1.2,
                        label=f"search ceiling {result.ceiling_kg:g} kg")
-        else:
-            ax.annotate(f"search ceiling {result.ceiling_kg:g} kg \u2192", (1.0, 0.5),
-                        xycoords="axes fraction", ha="right", va="center", fontsize=8,
-                        color="0.3", rotation=90)
+        else:  # an arrow on the right edge: the ceiling lies further right
+            ax.plot(1.0, 0.5, ">", ms=9, color="0.4", transform=ax.transAxes, clip_on=False,
+                    label=f"search ceiling {result.ceiling_kg:g} kg (beyond the view)")
         ax.set_xlim(low, high)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
