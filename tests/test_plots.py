@@ -346,3 +346,22 @@ def test_tornado_rows_say_their_low_and_high_settings(studies, closing):
                 assert any(text.startswith(f"{row[side]:.4g} ({side} ") for text in annotations)
     texts_inside(figure)
 
+
+
+def test_animate_frames_have_the_requested_size_and_dpi(tmp_path, capsys):
+    from PIL import Image
+
+    from dlcc.cli import main
+
+    run = tmp_path / "run"
+    assert main(["simulate", "twolink-ptp", "--no-plots", "--out", str(run)]) == 0
+    for argv, pixels in (([], 800), (["--size", "4", "--dpi", "50"], 200)):
+        out = tmp_path / "arm.gif"
+        assert main(["animate", str(run), "--out", str(out), "--frames", "3", *argv]) == 0
+        assert f"{pixels} x {pixels} pixels" in capsys.readouterr().out
+        with Image.open(out) as image:
+            assert image.size == (pixels, pixels) and image.n_frames == 3
+    for argv in (["--dpi", "5"], ["--size", "0"], ["--size", "nan"]):
+        assert main(["animate", str(run), "--out", str(tmp_path / "x.gif"), *argv]) == 2
+        err = capsys.readouterr().err
+        assert argv[0] in err and "Traceback" not in err

@@ -261,6 +261,25 @@ def test_motor_sizing_figure_names_joints_from_one(folders):
         plots.close(figure)
 
 
+def test_optimal_torque_panels_are_the_share_of_the_bounds(folders):
+    from dlcc import plots
+    from dlcc.analysis.optimal import OptimalResult
+
+    best = OptimalResult.load(folders["optimal-capacity"]).best
+    figure = plots.optimal_torques(OptimalResult.load(folders["optimal-capacity"]))
+    try:
+        for j, ax in enumerate(figure.axes[:best.u.shape[1]]):
+            line = ax.get_lines()[0]
+            u, lo, hi = best.u[:, j], best.u_min[:, j], best.u_max[:, j]
+            expected = max(abs(v) / (h if v >= 0 else -lo_)
+                           for v, lo_, h in zip(u, lo, hi, strict=True))
+            np.testing.assert_allclose(np.abs(line.get_ydata()).max(), expected, rtol=1e-12)
+            assert expected <= 1.0 + 1e-6  # the optimum respects its bounds
+            assert ax.get_ylabel() == f"joint {j + 1}: U / available"
+    finally:
+        plots.close(figure)
+
+
 def test_flags_an_approximation_the_result_records(folders, tmp_path):
     folder = tmp_path / "capacity"
     shutil.copytree(folders["capacity"], folder)

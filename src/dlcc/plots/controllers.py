@@ -69,17 +69,21 @@ BINDING_SHARE = 0.01  # a torque within this share of Us of its bound is drawn a
 
 
 def optimal_torques(result) -> Figure:
-    """The optimal torques (N m) against their speed-dependent bounds; shaded over every
-    interval in which a torque reaches its bound (within BINDING_SHARE of the stall torque)."""
+    """The optimal torques as a share of their speed-dependent bounds, U / U_max(w) (and
+    U / |U_min(w)| below zero), so the bounds lie at +1 and -1; shaded over every interval in
+    which a torque reaches its bound (within BINDING_SHARE of the stall torque)."""
+    from dlcc.plots.simulation import torque_use
+
     best = result.best
     dof = best.u.shape[1]
     interval = np.clip(np.searchsorted(best.t_nodes, best.t, side="right") - 1, 0,
                        best.intervals - 1)
-    figure, axes = _grid(_optimal_title(result, "torques and motor bounds"), dof)
+    figure, axes = _grid(_optimal_title(result, "torque / available torque"), dof)
+    use = torque_use(best.u, best.u_min, best.u_max)
     for j, ax in enumerate(axes):
-        ax.plot(best.t, best.u[:, j], color=COLOURS[0], lw=1.2, label="optimal U")
-        ax.plot(best.t, best.u_max[:, j], color="r", ls=":", lw=1.0, label="U_max(w)")
-        ax.plot(best.t, best.u_min[:, j], color="r", ls="-.", lw=1.0, label="U_min(w)")
+        ax.plot(best.t, use[:, j], color=COLOURS[0], lw=1.2, label="optimal U / available")
+        ax.axhline(1.0, color="r", ls=":", lw=1.0, label="U_max(w): +1")
+        ax.axhline(-1.0, color="r", ls="-.", lw=1.0, label="U_min(w): -1")
         stall = 0.5 * (best.u_max[0, j] - best.u_min[0, j])  # Us: the band is 2 Us wide
         close = ((best.u_max[:, j] - best.u[:, j] < BINDING_SHARE * stall)
                  | (best.u[:, j] - best.u_min[:, j] < BINDING_SHARE * stall))
@@ -87,7 +91,10 @@ def optimal_torques(result) -> Figure:
         if riding.any():
             ax.fill_between(best.t, 0.0, 1.0, where=riding, transform=ax.get_xaxis_transform(),
                             color="r", alpha=0.15, lw=0, step="mid", label="at its bound")
-        ax.set_ylabel(f"joint {j + 1}: U (N m)")
+        finite = use[np.isfinite(use[:, j]), j]
+        low, high = min(-1.0, finite.min(initial=0.0)), max(1.0, finite.max(initial=0.0))
+        ax.set_ylim(low - 0.08 * (high - low), high + 0.08 * (high - low))
+        ax.set_ylabel(f"joint {j + 1}: U / available")
         ax.grid(alpha=0.3)
     _finish_grid(figure, axes)
     return figure

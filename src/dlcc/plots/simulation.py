@@ -100,7 +100,8 @@ def joint_torques(results) -> Figure:
         beyond = any(np.abs(c[:, j]).max() > USE_CAP for c, _ in uses)
         ax.text(0.01, 0.03, "max |U| / available: " + ", ".join(peaks)
                 + (f" (drawn at {USE_CAP:g})" if beyond else ""),
-                transform=ax.transAxes, fontsize=7, color="0.25")
+                transform=ax.transAxes, fontsize=7, color="0.25",
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.75, "pad": 1.0})
         ax.set_ylabel(f"joint {j + 1}: U / available")
         ax.grid(alpha=0.3)
     for ax in axes[-2:]:
