@@ -212,12 +212,22 @@ def _study(folder: Path):
     return result, spec.scenario, passed, verdict, numbers, None
 
 
+def _unit(result) -> str:
+    """The unit after a threshold's value (" s"): its paths' unit, none for a factor."""
+    from dlcc.plots.common import unit_of
+
+    unit = None if result.spread == "factor" else unit_of(result.paths[0])
+    return f" {unit}" if unit and unit != "1" else ""
+
+
 def _threshold_rows(result) -> list[tuple[str, str]]:
+    unit = _unit(result)
     return [("parameter", " = ".join(result.paths) + (" (factor on nominal)"
                                                       if result.spread == "factor" else "")),
-            ("threshold", "none" if result.threshold is None else f"{result.threshold:.6g}"),
+            ("threshold", "none" if result.threshold is None
+             else f"{result.threshold:.6g}{unit}"),
             ("largest failing value below", "none" if result.below is None
-             else f"{result.below:.6g}"),
+             else f"{result.below:.6g}{unit}"),
             ("interval", f"{result.low:g} to {result.high:g} (tolerance {result.tolerance:g})"),
             ("payload", _kg(result.payload_kg)), ("status", str(result.status)),
             ("evaluations", str(len(result.evaluations)))]
@@ -230,7 +240,8 @@ def _threshold(folder: Path):
     status = str(result.status)
     passed = status in ("found", "passes-at-low")
     verdict = {"found": f"{result.payload_kg:g} kg passes from {' = '.join(result.paths)} = "
-                        f"{result.threshold:.6g}" if result.threshold is not None else "",
+                        f"{result.threshold:.6g}{_unit(result)}"
+                        if result.threshold is not None else "",
                "passes-at-low": f"passes over the whole interval: threshold <= {result.low:g}",
                "fails-at-high": f"fails even at {result.high:g}",
                "invalid": f"the scenario is refused at {result.high:g}"}.get(status, status)
@@ -398,6 +409,19 @@ def _flags(value: Any, where: str = "") -> Iterable[tuple[str, str]]:
         yield value, where
 
 
+def _fields(value: Any, depth: int = 0) -> Any:
+    """A dataclass (a robot description and its parts) as nested dicts of its fields, to
+    look for recorded approximations in; arrays and other values as they are."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(value) and not isinstance(value, type) and depth < 4:
+        return {f.name: _fields(getattr(value, f.name), depth + 1)
+                for f in dataclasses.fields(value)}
+    if isinstance(value, list | tuple) and depth < 4:
+        return [_fields(v, depth + 1) for v in value]
+    return value
+
+
 def _robot_assumptions(robot: str | None, robot_overrides: dict) -> list[tuple[str, str]]:
     """The robot file's source note (what is from the literature, what dlcc assumed)."""
     if not robot:
@@ -410,6 +434,7 @@ def _robot_assumptions(robot: str | None, robot_overrides: dict) -> list[tuple[s
         return [(f"robot {robot}: not loaded ({type(exc).__name__}: {exc})", "robot file")]
     rows = [(description.source or "(no source note)",
              f"robot file {description.file}, its 'source' note")]
+    rows += [(text, f"robot {robot}: {where}") for text, where in _flags(_fields(description))]
     rows += [(f"{key} = {value!r}", "robot override (--set robot.... or the scenario)")
              for key, value in robot_overrides.items()]
     return rows
@@ -454,6 +479,8 @@ def read_part(folder: Path, kind: Kind) -> Part:
         robot, robot_overrides = _scenario_robot(record)
     assumptions = _robot_assumptions(robot, robot_overrides)
     assumptions += [(text, f"{kind.record}: {where}") for text, where in _flags(record)]
+    seen: set[str] = set()  # a note found twice (source and a flag) is shown once
+    assumptions = [row for row in assumptions if not (row[0] in seen or seen.add(row[0]))]
     figures, notes = _figures(folder, kind, result)
     return Part(folder=folder, kind=kind, scenario=str(scenario), passed=passed,
                 verdict=verdict, numbers=tuple(numbers), assumptions=tuple(assumptions),
@@ -500,23 +527,25 @@ def _table(rows: Iterable[tuple[str, str]], header: tuple[str, str] | None = Non
     return f"<table>{head}{body}</table>"
 
 
-def _part_html(part: Part, level: int) -> str:
+def _part_html(part: Part, level: int, suffix: str = "") -> str:
+    """One result folder's sections; `suffix` keeps element ids unique on a page of several."""
     h = f"h{level}"
     mark, css = {True: ("PASS", "pass"), False: ("FAIL", "fail"), None: ("RESULT", "info")}[
         part.passed]
-    out = [f'<section class="part" id="{html.escape(part.kind.command)}">',
+    out = [f'<section class="part" id="part{suffix}" data-kind="'
+           f'{html.escape(part.kind.command)}">',
            f"<{h}>{html.escape(part.kind.title)}: {html.escape(part.scenario)}</{h}>",
-           f'<p class="verdict {css}" id="verdict"><strong>{mark}</strong> '
+           f'<p class="verdict {css}" id="verdict{suffix}"><strong>{mark}</strong> '
            f"{html.escape(part.verdict)}</p>",
            f'<p>Folder <code>{html.escape(str(part.folder))}</code>, written by '
            f"<code>dlcc {html.escape(part.kind.command)}</code>.</p>",
-           f'<section id="numbers"><h{level + 1}>Headline numbers</h{level + 1}>',
+           f'<section id="numbers{suffix}"><h{level + 1}>Headline numbers</h{level + 1}>',
            _table(part.numbers, ("quantity", "value")), "</section>",
-           f'<section id="assumptions"><h{level + 1}>Assumptions and their provenance'
+           f'<section id="assumptions{suffix}"><h{level + 1}>Assumptions and their provenance'
            f"</h{level + 1}>",
            _table(part.assumptions, ("assumption", "from")) if part.assumptions
            else "<p>No robot file or recorded approximation to show.</p>", "</section>",
-           f'<section id="scenario"><h{level + 1}>Scenario and overrides</h{level + 1}>',
+           f'<section id="scenario{suffix}"><h{level + 1}>Scenario and overrides</h{level + 1}>',
            f"<p>Scenario file: <code>{html.escape(part.scenario_file or 'not recorded')}"
            "</code></p>",
            _table(((k, json.dumps(v)) for k, v in part.overrides.items()),
@@ -525,7 +554,7 @@ def _part_html(part: Part, level: int) -> str:
     if part.scenario_text is not None:
         out.append(f"<pre>{html.escape(part.scenario_text)}</pre>")
     out.append("</section>")
-    out.append(f'<section id="figures"><h{level + 1}>Figures</h{level + 1}>')
+    out.append(f'<section id="figures{suffix}"><h{level + 1}>Figures</h{level + 1}>')
     if not part.figures:
         out.append("<p>This result has no figure.</p>")
     for name, data, drawn in part.figures:
@@ -552,7 +581,7 @@ def report_html(folder: str | Path) -> str:
     else:
         body.append("<p>" + ", ".join(f"{html.escape(p.folder.name)}: "
                                       f"{html.escape(p.verdict)}" for p in parts) + "</p>")
-        body += [_part_html(p, 2) for p in parts]
+        body += [_part_html(p, 2, f"-{i}") for i, p in enumerate(parts, start=1)]
     body.append(f"<footer><p>Written by dlcc {html.escape(__version__)} "
                 "(<code>dlcc report</code>).</p></footer>")
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
