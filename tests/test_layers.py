@@ -6,7 +6,8 @@ The stages, lowest first: the foundations (errors, outcomes, records, schema, pr
 protocol); the figures (dlcc.plots: drawing functions that take arrays and results by their
 attributes, and import no result class); io (atomic folders, JSON records, CSV tables: it
 knows no result class); then the pipeline (model, dynamics, control, simulation, analysis),
-whose result types save and load themselves through io; the CLI on top.
+whose result types save and load themselves through io; the CLI and the report
+(dlcc.report, which reads result folders through their classes) on top.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ STAGES = ("foundations", "figures", "io", "model", "dynamics", "control", "simul
           "analysis", "cli")
 FOUNDATIONS = {"errors", "outcomes", "records", "schema", "provenance", "protocol"}
 FIGURES = {"plots"}
+VIEWS = {"cli", "report"}  # on top: the command line, and the report of a result folder
 DATA = {"robots", "scenarios", "studies"}  # packages of data files, found with importlib.resources
 COMPILED = {"_kernel", "_symbolic", "_generated"}  # nanobind extensions (no Python source)
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "dlcc"
@@ -30,6 +32,8 @@ def stage_of(module: str) -> str:
         return "foundations"
     if head in FIGURES:
         return "figures"
+    if head in VIEWS:
+        return "cli"
     return head
 
 

@@ -56,13 +56,8 @@ class Provenance:
 
 
 def _robot_assumptions(scenario) -> tuple[str, ...]:
-    """What dlcc assumed about a scenario's robot (() for a robot given in code)."""
-    robot = getattr(scenario, "robot", None)
-    if not isinstance(robot, str | Path):
-        return ()
-    from dlcc.model.description import robot_assumptions
-
-    return tuple(robot_assumptions(robot, getattr(scenario, "robot_overrides", None)))
+    """What dlcc assumed about a scenario's robot (() for a scenario that cannot say)."""
+    return tuple(getattr(scenario, "robot_assumptions", ()))
 
 
 def file_sha256(file: str) -> str:

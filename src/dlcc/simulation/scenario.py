@@ -298,6 +298,14 @@ class Scenario:
                              "until_s (or shorten the motion itself, e.g. trajectory.duration)")
 
     @property
+    def robot_assumptions(self) -> tuple[str, ...]:
+        """What dlcc assumed rather than read about this scenario's robot (e.g. motors from a
+        URDF's limits), as sentences; () for a robot file that gives everything."""
+        from dlcc.model.description import robot_assumptions
+
+        return tuple(robot_assumptions(self.robot, self.robot_overrides))
+
+    @property
     def compiled_allowed(self) -> bool:
         """The compiled loop covers fixed-step RK4 on dlcc's own plant."""
         return self.integrator == "rk4" and self.plant.kind == "dlcc"
