@@ -390,7 +390,7 @@ def test_misspelled_second_linked_path_refuses_the_study(tmp_path, capsys):
 
 
 def test_summary_statistics_of_values_near_the_float_maximum_stay_finite():
-    from dlcc.analysis.study import _stats
+    from dlcc.analysis.study_result import _stats
 
     stats = _stats(np.array([1.7e308, 1.7e308, 1.6e308]))
     assert stats["mean"] == pytest.approx(1.6666666666666667e308)

@@ -393,9 +393,9 @@ def load_run(run_dir: str | Path) -> SimulationResult:
     """Read summary.json and timeseries.csv of a simulate output folder."""
     run_dir = Path(run_dir)
     summary_path, series_path = run_dir / "summary.json", run_dir / "timeseries.csv"
+    summary = read_result_json(summary_path)  # first: a folder without it is no run
     table, header = read_table(series_path)
-    return _from_records(read_result_json(summary_path), table, header, summary_path,
-                         series_path)
+    return _from_records(summary, table, header, summary_path, series_path)
 
 
 def _from_records(summary: dict, table: np.ndarray, header: list[str], summary_path,
