@@ -284,9 +284,12 @@ def test_flags_an_approximation_the_result_records(folders, tmp_path):
     shutil.copytree(folders["capacity"], folder)
     record = json.loads((folder / "capacity.json").read_text())
     record["motors_approximated"] = "motors from the URDF's effort and velocity limits"
+    record["robot_notes"] = {"motors_approximated_from_limits": True, "tip_approximated": False}
     (folder / "capacity.json").write_text(json.dumps(record))
     assumptions = Page(report_html(folder)).text_by_id["assumptions"]
     assert "motors from the URDF's effort and velocity limits" in assumptions
+    assert "motors approximated from limits" in assumptions  # a flag: its name
+    assert "tip approximated" not in assumptions  # a flag that is not set
 
 
 def test_an_experiment_folder_reports_each_of_its_parts(tmp_path):
@@ -347,3 +350,9 @@ def test_a_headless_browser_draws_the_report(folders, tmp_path):
     assert white < 0.97
     # the verdict's green box is drawn (CSS #dff3df), so the page's styles applied
     assert np.any(np.all(np.abs(pixels.astype(int) - [0xdf, 0xf3, 0xdf]) <= 3, axis=1))
+
+
+def test_report_out_must_be_html(folders, tmp_path, capsys):
+    assert main(["report", str(folders["capacity"]), "--out", str(tmp_path / "r.pdf")]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert not (tmp_path / "r.pdf").exists()

@@ -498,6 +498,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_animate(args: argparse.Namespace) -> int:
     import numpy as np
+    from PIL import Image
 
     from dlcc import plots
     from dlcc.dynamics.robot import load_robot
@@ -508,9 +509,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("command line", "--frames", args.frames, "must be >= 2")
     if args.fps < 1:
         raise InputError("command line", "--fps", args.fps, "must be >= 1")
-    if not 1.0 <= args.size <= 40.0:
+    if args.size is not None and not 1.0 <= args.size <= 40.0:
         raise InputError("command line", "--size", args.size, "must be 1 to 40 (inches)")
-    if not 20 <= args.dpi <= 600:
+    if args.dpi is not None and not 20 <= args.dpi <= 600:
         raise InputError("command line", "--dpi", args.dpi, "must be 20 to 600")
     run = load_run(args.run_dir)
     robot = load_robot(run.robot, payload_kg=run.payload_kg)
@@ -519,17 +520,21 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     out = Path(args.out or Path(args.run_dir) / "animation.gif")
     if out.suffix.lower() != ".gif":
         raise InputError("command line", "--out", str(out), "must be a .gif file")
-    atomic_write(out, lambda temp: plots.animate_run(run, frames, temp, fps=args.fps,
-                                                     size_in=args.size, dpi=args.dpi))
-    pixels = round(args.size * args.dpi)
+    sizes = {key: value for key, value in (("size_in", args.size), ("dpi", args.dpi))
+             if value is not None}  # else animate_run's defaults
+    atomic_write(out, lambda temp: plots.animate_run(run, frames, temp, fps=args.fps, **sizes))
+    with Image.open(out) as gif:
+        width, height = gif.size
     print(f"wrote {out} ({len(frames)} frames over {run.t[-1]:.2f} s at {args.fps} frame/s, "
-          f"{pixels} x {pixels} pixels)")
+          f"{width} x {height} pixels)")
     return 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from dlcc.report import write_report
 
+    if args.out is not None and Path(args.out).suffix.lower() not in (".html", ".htm"):
+        raise InputError("command line", "--out", args.out, "must be an .html file")
     path = write_report(args.dir, args.out)
     print(f"wrote {path} (self-contained: opens offline)")
     return 0
@@ -827,9 +832,9 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--frames", type=int, default=60,
                          help="frames, evenly spread over the run (default 60)")
     animate.add_argument("--fps", type=int, default=15, help="frames per second (default 15)")
-    animate.add_argument("--size", type=float, default=8.0,
+    animate.add_argument("--size", type=float,
                          help="width and height of the frames in inches (default 8)")
-    animate.add_argument("--dpi", type=int, default=100,
+    animate.add_argument("--dpi", type=int,
                          help="pixels per inch (default 100: 800 x 800 pixels)")
     animate.set_defaults(run=_cmd_animate)
     report = commands.add_parser("report", help="one-page self-contained HTML report of an "

@@ -393,12 +393,15 @@ def _record(folder: Path, kind: Kind) -> dict:
 
 
 def _flags(value: Any, where: str = "") -> Iterable[tuple[str, str]]:
-    """Approximations and assumptions a result records about itself, anywhere in its record:
-    keys or texts that say "approximat" or "assumed"."""
+    """Approximations a result (or robot description) records about itself, anywhere in it:
+    a set key that says "approximat..." (its text, or its name for a flag), or a text that
+    does; yields (text, where)."""
     if isinstance(value, dict):
         for key, inner in value.items():
             path = f"{where}.{key}" if where else str(key)
-            if "approximat" in str(key).lower() and inner not in (None, False, "", [], {}):
+            empty = inner is None or inner is False or (
+                isinstance(inner, str | list | tuple | dict) and len(inner) == 0)
+            if "approximat" in str(key).lower() and not empty:
                 yield str(inner) if not isinstance(inner, bool) else key.replace("_", " "), path
             else:
                 yield from _flags(inner, path)
