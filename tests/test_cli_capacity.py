@@ -263,3 +263,17 @@ def test_a_partial_run_is_refused_by_the_capacity_command(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "until_s" in err and "capacity search" in err and "2 s" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_capacity_study_on_a_partial_run_is_refused_at_load(tmp_path, capsys):
+    study = tmp_path / "partial.toml"
+    study.write_text('name = "partial"\nscenario = "twolink-ptp"\ntype = "grid"\n'
+                     '[set]\nuntil_s = 1.0\n'
+                     '[[parameters]]\npath = "payload_kg"\nvalues = [0.0, 0.1]\n')
+    assert main(["study", str(study), "--no-plots", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "until_s = 1 s" in err and "whole motion" in err and str(study) in err
+    # a study of simulations may stop early: it reports what it simulated
+    study.write_text(study.read_text().replace('type = "grid"\n',
+                                               'type = "grid"\ncompute = "simulation"\n'))
+    assert main(["study", str(study), "--no-plots", "--out", str(tmp_path / "out")]) == 0

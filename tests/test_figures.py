@@ -147,7 +147,7 @@ def test_figures_are_drawn_after_the_results_are_in_place(tmp_path, monkeypatch)
     monkeypatch.setattr(plots, "capacity_curve", checking)
     assert main(["capacity", "twolink-ptp", *FAST_CAPACITY, "--out", str(out)]) == 0
     (record, capacity), = seen
-    assert record == {"complete": True, "files": ["capacity.json"]}
+    assert record == {"complete": True, "files": ["capacity.json"], "command": "capacity"}
     assert capacity["scenario_file"].endswith("twolink-ptp.toml")  # overrides recorded first
     assert json.loads((out / MANIFEST).read_text())["files"] == ["capacity.json",
                                                                  "capacity.png"]

@@ -62,8 +62,8 @@ def short_ptp_strong(tmp_path, strong_seed6r):
     return dataclasses.replace(scenario, robot=str(strong_seed6r(tmp_path)), control_every=200)
 
 
-def test_capacity_round_trips_with_any_constraints(short_ptp, tmp_path):
-    coarse = dataclasses.replace(short_ptp, capacity=CapacitySpec(
+def test_capacity_round_trips_with_any_constraints(tmp_path):
+    coarse = dataclasses.replace(load_scenario("twolink-ptp"), capacity=CapacitySpec(
         start_kg=0.2, step_kg=0.4, ceiling_kg=3.0, resolution_kg=0.05))
     for name, constraints in (("paper", None), ("third", (
             *paper_constraints(coarse.error_bound_m), FinalErrorBound(0.002)))):

@@ -255,7 +255,7 @@ def test_a_scenario_names_the_table_file_it_refuses(tmp_path):
         t, QUINTIC.sample(t)[0], strict=True))
     (tmp_path / "sparse.csv").write_text("t_s,q1_rad,q2_rad\n" + rows + "\n")
     (tmp_path / "s.toml").write_text(
-        'name = "table"\nrobot = "twolink"\nduration = 2.5\n[controller]\n'
+        'name = "table"\nrobot = "twolink"\nhold_after_s = 0.5\n[controller]\n'
         'natural_frequency = 15.0\n[trajectory]\ntype = "table"\nfile = "sparse.csv"\n')
     with pytest.raises(InputError) as caught:
         load_scenario(tmp_path / "s.toml")

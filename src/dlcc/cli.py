@@ -183,23 +183,26 @@ def _run_lines(scenario, result) -> list[str]:
             + (f" and {scenario.hold_after_s:g} s held after it" if scenario.hold_after_s else ""))
     if scenario.partial:
         span = (f"PARTIAL: until_s = {scenario.duration:g} s of the {scenario.motion_s:g} s "
-                "motion; the verdicts cover only that part")
+                "motion")
     lines = [f"  simulated 0 to {result.t[-1]:g} s ({span})"]
+    if scenario.partial:
+        lines.append("    so the verdicts below cover only that part of the motion")
     for constraint in paper_constraints(result.error_bound_m):
         check = constraint.check(result)
         verdict = "pass" if check.passes else "FAIL"
         if constraint.name == "error":
             lines.append(f"  error bound {1e3 * constraint.bound_m:g} mm: {verdict} (max error "
                          f"{1e3 * m.max_error_m:.3f} mm at {m.max_error_time_s:.3f} s, largest "
-                         f"joint-angle error on joint {check.joint}; final "
-                         f"{1e3 * m.final_error_m:.3f} mm, RMS {1e3 * m.rms_error_m:.3f} mm)")
+                         f"joint-angle error on joint {check.joint};")
+            lines.append(f"    final {1e3 * m.final_error_m:.3f} mm, RMS "
+                         f"{1e3 * m.rms_error_m:.3f} mm)")
         elif constraint.name == "torque":
             lines.append(f"  torque bound (torque / available torque <= 1): {verdict} (max "
                          f"{m.max_torque_ratio:.3f} on joint {check.joint} at "
-                         f"{check.time_s:.3f} s" + (f"; beyond the bound for "
-                                                    f"{m.saturated_time_s:.3f} s on joints "
-                                                    f"{', '.join(map(str, m.saturated_joints))}"
-                                                    if m.saturated else "") + ")")
+                         f"{check.time_s:.3f} s)")
+            if m.saturated:
+                lines.append(f"    beyond the bound for {m.saturated_time_s:.3f} s on joint(s) "
+                             f"{', '.join(map(str, m.saturated_joints))}")
         else:
             lines.append(f"  {constraint.name} bound {constraint.bound:g}: {verdict} (value "
                          f"{check.value:.4g}, joint {check.joint} at {check.time_s:.3f} s)")
@@ -208,15 +211,17 @@ def _run_lines(scenario, result) -> list[str]:
     return lines
 
 
-def _verdict(result) -> str:
-    """"pass" if the run met every constraint, else "FAIL (names)"."""
+def _verdict(scenario, result) -> str:
+    """"pass" if the run met every constraint, else "FAIL (names)"; "of a partial run" where
+    the run ended before the motion."""
     from dlcc.simulation.constraints import paper_constraints
 
     failed = [c.name for c in paper_constraints(result.error_bound_m)
               if not c.check(result).passes]
     if result.status != RunStatus.OK:
         failed.append("diverged")
-    return "pass" if not failed else f"FAIL ({', '.join(failed)})"
+    verdict = "pass" if not failed else f"FAIL ({', '.join(failed)})"
+    return verdict + (" of a PARTIAL run" if scenario.partial else "")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -233,7 +238,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     _record_overrides(out / "summary.json", scenario)
     _mark(out, args)
     m = result.metrics
-    print(f"{result.scenario}: payload {result.payload_kg:g} kg, verdict {_verdict(result)}")
+    print(f"{result.scenario}: payload {result.payload_kg:g} kg, verdict "
+          f"{_verdict(scenario, result)}")
     print("\n".join(_run_lines(scenario, result)))
     if m.left_position_limits:
         j = m.position_limit_joint
@@ -660,7 +666,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
           f"({result.experiment.t[-1]:.2f} s)")
     for label, run in (("ideal simulation", result.simulation),
                        ("realistic plant", result.experiment)):
-        print(f"  {label}: verdict {_verdict(run)}")
+        print(f"  {label}: verdict {_verdict(scenario, run)}")
         print("\n".join("  " + line for line in _run_lines(scenario, run)))
     print(f"  final distance to goal on the realistic plant "
           f"{1e3 * result.experiment.summary()['final_distance_to_goal_m']:.3f} mm")

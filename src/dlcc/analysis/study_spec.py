@@ -279,7 +279,7 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         raise root.error("set", fixed, "must be a table of dotted paths and values")
     fixed = _flatten_set(fixed)
     try:
-        load_scenario(scenario, fixed)
+        base = load_scenario(scenario, fixed)
     except InputError as exc:
         raise InputError(source, f"set ({exc.field})", exc.value,
                          f"the base scenario {scenario} refuses it: {exc.rule}") from None
@@ -293,7 +293,8 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
             raise root.error(key, table.data, f'belongs to type = "{owner}" studies')
     change = (sens.number("change", 0.1, exclusive_minimum=0.0) if sens is not None else 0.1)
     if kind == "motor-sizing":
-        return _motor_sizing_study(root, name, scenario, fixed, source)
+        return _whole_motion(root, base, _motor_sizing_study(root, name, scenario, fixed,
+                                                             source))
     spec = StudySpec(
         name=name, description=root.string("description", ""), kind=kind,
         compute=root.string("compute", "capacity", COMPUTES), scenario=scenario,
@@ -323,7 +324,7 @@ def parse_study(data: dict, source: str | Path) -> StudySpec:
         twice = next(n for n in names if names.count(n) > 1)
         raise root.error("parameters", twice, "two parameters have this name; give each a "
                          "distinct name")
-    return spec
+    return _whole_motion(root, base, spec)
 
 
 def _all_parameters(root: Table, kind: str, tables: ParameterTables) -> tuple[Parameter, ...]:
@@ -358,6 +359,16 @@ def _motor_sizing_study(root: Table, name: str, scenario: str, fixed: dict[str, 
                      kind="motor-sizing", compute="capacity", scenario=scenario, parameters=(),
                      fixed=fixed, sizing=sizing, file=str(source))
     root.finish()
+    return spec
+
+
+def _whole_motion(root: Table, base, spec: StudySpec) -> StudySpec:
+    """spec, unless it searches capacities on a partial run (until_s before the motion's
+    end): a capacity search judges the whole motion."""
+    if base.partial and spec.compute == "capacity":
+        raise root.error("set", dict(spec.fixed), f"until_s = {base.duration:g} s ends the "
+                         f"base scenario's simulation before its {base.motion_s:g} s motion; "
+                         "capacity studies and motor sizing judge the whole motion")
     return spec
 
 

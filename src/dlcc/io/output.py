@@ -155,15 +155,15 @@ def check_output_folder(out: Path, source: str = "command line", field: str = "-
     or holds one of the command's input files or folders."""
     out = Path(out)
     try:
+        overlap = _overlapping(out, inputs)
+        if overlap is not None:
+            raise InputError(source, field, str(out), f"is or holds the input {overlap}; dlcc "
+                             "replaces its output folder as a whole, so give another folder")
         other = folder_command(out) if command is not None and out.is_dir() else None
         if other is not None and other != command:
             raise InputError(source, field, str(out), f"holds the results of dlcc {other} "
                              f"({MANIFEST} says so); refusing to replace them with those of "
                              f"dlcc {command}: give another --out, or delete the folder")
-        overlap = _overlapping(out, inputs)
-        if overlap is not None:
-            raise InputError(source, field, str(out), f"is or holds the input {overlap}; dlcc "
-                             "replaces its output folder as a whole, so give another folder")
         if out.exists() and Path.cwd().resolve().is_relative_to(out.resolve()):
             raise InputError(source, field, str(out), "holds the working folder; dlcc replaces "
                              "its output folder as a whole, so give a folder below it")

@@ -81,10 +81,10 @@ MAX_COARSE_STEPS = 10_000  # capacity search: ceiling_kg / step_kg
 ROBOT_PREFIX = "robot."  # overrides and replace paths beginning so address the robot file
 REMOVED_DURATION = (
     "the top-level duration is gone: the simulation covers the motion (trajectory.duration; "
-    "a circle's trajectory.period + trajectory.ramp_time; a joint table's last time), so "
-    "change the motion time there; hold_after_s (s, default 0) simulates on after the motion "
-    "ends, and until_s (s) stops early on purpose (a partial run, which the capacity search "
-    "refuses)")
+    "a circle's trajectory.turns * trajectory.period + trajectory.ramp_time; a joint table's "
+    "last time), so change the motion time there; hold_after_s (s, default 0) simulates on "
+    "after the motion ends, and until_s (s) stops early on purpose (a partial run, which the "
+    "capacity search refuses)")
 
 
 @dataclass(frozen=True)
