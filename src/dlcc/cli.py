@@ -580,9 +580,12 @@ def inspect_lines(robot, pose) -> list[str]:
     held = holding_capacity(robot, pose)
     lines.append(f"  at the pose q = {np.array2string(pose, precision=4)} rad: tool point "
                  f"{np.array2string(tool, precision=4)} m")
-    lines.append("  gravity torque unloaded " + np.array2string(held.gravity_nm, precision=4)
-                 + " N m, per kg at the tool point "
-                 + np.array2string(held.per_kg_nm, precision=4) + " N m/kg")
+    def shown(values) -> str:
+        return np.array2string(np.where(np.abs(values) < 1e-9, 0.0, values), precision=4,
+                               suppress_small=True, max_line_width=200)
+
+    lines.append(f"  gravity torque unloaded {shown(held.gravity_nm)} N m")
+    lines.append(f"  gravity torque per kg at the tool point {shown(held.per_kg_nm)} N m/kg")
     if held.payload_kg is None:
         worst = int(np.argmax(np.abs(held.gravity_nm) / held.stall_torque_nm)) + 1
         lines.append(f"  static (holding) capacity: none: the unloaded arm needs more than "
@@ -591,8 +594,8 @@ def inspect_lines(robot, pose) -> list[str]:
         lines.append("  static (holding) capacity: unbounded (no joint's gravity torque grows "
                      "with a load at the tool point at this pose)")
     else:
-        lines.append(f"  static (holding) capacity {held.payload_kg:.4g} kg (point load at the "
-                     f"tool point, |G(q, m)| <= Us; joint {held.joint} binds)")
+        lines.append(f"  static (holding) capacity {held.payload_kg:.4g} kg: a point load at the "
+                     f"tool point, |G(q, m)| <= Us; joint {held.joint} binds")
     return lines
 
 
