@@ -854,7 +854,9 @@ def _add_set(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a scenario value before validation, dotted key and TOML value "
-             "(repeatable), e.g. --set payload_kg=0.5 --set controller.natural_frequency=20")
+             "(repeatable; a bare word is a string where the field wants one), e.g. --set "
+             "payload_kg=0.5 --set controller.model_payload=true; array indices count from 0 "
+             "(robot.links[1].a is joint 2's)")
 
 
 def _add_until(command: argparse.ArgumentParser) -> None:
