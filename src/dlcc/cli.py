@@ -181,23 +181,26 @@ def _run_lines(scenario, result) -> list[str]:
             + (f" and {scenario.hold_after_s:g} s held after it" if scenario.hold_after_s else ""))
     if scenario.partial:
         span = (f"PARTIAL: until_s = {scenario.duration:g} s of the {scenario.motion_s:g} s "
-                "motion; the verdicts cover only that part")
+                "motion")
     lines = [f"  simulated 0 to {result.t[-1]:g} s ({span})"]
+    if scenario.partial:
+        lines.append("    so the verdicts below cover only that part of the motion")
     for constraint in paper_constraints(result.error_bound_m):
         check = constraint.check(result)
         verdict = "pass" if check.passes else "FAIL"
         if constraint.name == "error":
             lines.append(f"  error bound {1e3 * constraint.bound_m:g} mm: {verdict} (max error "
                          f"{1e3 * m.max_error_m:.3f} mm at {m.max_error_time_s:.3f} s, largest "
-                         f"joint-angle error on joint {check.joint}; final "
-                         f"{1e3 * m.final_error_m:.3f} mm, RMS {1e3 * m.rms_error_m:.3f} mm)")
+                         f"joint-angle error on joint {check.joint};")
+            lines.append(f"    final {1e3 * m.final_error_m:.3f} mm, RMS "
+                         f"{1e3 * m.rms_error_m:.3f} mm)")
         elif constraint.name == "torque":
             lines.append(f"  torque bound (torque / available torque <= 1): {verdict} (max "
                          f"{m.max_torque_ratio:.3f} on joint {check.joint} at "
-                         f"{check.time_s:.3f} s" + (f"; beyond the bound for "
-                                                    f"{m.saturated_time_s:.3f} s on joints "
-                                                    f"{', '.join(map(str, m.saturated_joints))}"
-                                                    if m.saturated else "") + ")")
+                         f"{check.time_s:.3f} s)")
+            if m.saturated:
+                lines.append(f"    beyond the bound for {m.saturated_time_s:.3f} s on joint(s) "
+                             f"{', '.join(map(str, m.saturated_joints))}")
         else:
             lines.append(f"  {constraint.name} bound {constraint.bound:g}: {verdict} (value "
                          f"{check.value:.4g}, joint {check.joint} at {check.time_s:.3f} s)")
@@ -206,15 +209,17 @@ def _run_lines(scenario, result) -> list[str]:
     return lines
 
 
-def _verdict(result) -> str:
-    """"pass" if the run met every constraint, else "FAIL (names)"."""
+def _verdict(scenario, result) -> str:
+    """"pass" if the run met every constraint, else "FAIL (names)"; "of a partial run" where
+    the run ended before the motion."""
     from dlcc.simulation.constraints import paper_constraints
 
     failed = [c.name for c in paper_constraints(result.error_bound_m)
               if not c.check(result).passes]
     if result.status != RunStatus.OK:
         failed.append("diverged")
-    return "pass" if not failed else f"FAIL ({', '.join(failed)})"
+    verdict = "pass" if not failed else f"FAIL ({', '.join(failed)})"
+    return verdict + (" of a PARTIAL run" if scenario.partial else "")
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -230,7 +235,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     result.save(out, plots=False)  # the result writes its files, provenance included
     _mark(out, args)
     m = result.metrics
-    print(f"{result.scenario}: payload {result.payload_kg:g} kg, verdict {_verdict(result)}")
+    print(f"{result.scenario}: payload {result.payload_kg:g} kg, verdict "
+          f"{_verdict(scenario, result)}")
     print("\n".join(_run_lines(scenario, result)))
     if m.left_position_limits:
         j = m.position_limit_joint
@@ -574,9 +580,12 @@ def inspect_lines(robot, pose) -> list[str]:
     held = holding_capacity(robot, pose)
     lines.append(f"  at the pose q = {np.array2string(pose, precision=4)} rad: tool point "
                  f"{np.array2string(tool, precision=4)} m")
-    lines.append("  gravity torque unloaded " + np.array2string(held.gravity_nm, precision=4)
-                 + " N m, per kg at the tool point "
-                 + np.array2string(held.per_kg_nm, precision=4) + " N m/kg")
+    def shown(values) -> str:
+        return np.array2string(np.where(np.abs(values) < 1e-9, 0.0, values), precision=4,
+                               suppress_small=True, max_line_width=200)
+
+    lines.append(f"  gravity torque unloaded {shown(held.gravity_nm)} N m")
+    lines.append(f"  gravity torque per kg at the tool point {shown(held.per_kg_nm)} N m/kg")
     if held.payload_kg is None:
         worst = int(np.argmax(np.abs(held.gravity_nm) / held.stall_torque_nm)) + 1
         lines.append(f"  static (holding) capacity: none: the unloaded arm needs more than "
@@ -585,8 +594,8 @@ def inspect_lines(robot, pose) -> list[str]:
         lines.append("  static (holding) capacity: unbounded (no joint's gravity torque grows "
                      "with a load at the tool point at this pose)")
     else:
-        lines.append(f"  static (holding) capacity {held.payload_kg:.4g} kg (point load at the "
-                     f"tool point, |G(q, m)| <= Us; joint {held.joint} binds)")
+        lines.append(f"  static (holding) capacity {held.payload_kg:.4g} kg: a point load at the "
+                     f"tool point, |G(q, m)| <= Us; joint {held.joint} binds")
     return lines
 
 
@@ -660,7 +669,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
           f"({result.experiment.t[-1]:.2f} s)")
     for label, run in (("ideal simulation", result.simulation),
                        ("realistic plant", result.experiment)):
-        print(f"  {label}: verdict {_verdict(run)}")
+        print(f"  {label}: verdict {_verdict(scenario, run)}")
         print("\n".join("  " + line for line in _run_lines(scenario, run)))
     print(f"  final distance to goal on the realistic plant "
           f"{1e3 * result.experiment.summary()['final_distance_to_goal_m']:.3f} mm")
@@ -862,7 +871,9 @@ def _add_set(command: argparse.ArgumentParser) -> None:
     command.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE",
         help="override a scenario value before validation, dotted key and TOML value "
-             "(repeatable), e.g. --set payload_kg=0.5 --set controller.natural_frequency=20")
+             "(repeatable; a bare word is a string where the field wants one), e.g. --set "
+             "payload_kg=0.5 --set controller.model_payload=true; array indices count from 0 "
+             "(robot.links[1].a is joint 2's)")
 
 
 def _add_until(command: argparse.ArgumentParser) -> None:
