@@ -255,7 +255,7 @@ def test_capacity_on_a_real_arm(name):
 
     result = capacity(load_scenario(name, COARSE))
     assert result.status == "found" and 0.0 < result.dlcc_kg < result.ceiling_kg
-    assert result.limited_by == "error"  # the payload is unknown to the controller
+    assert result.limited_by == ("error",)  # the payload is unknown to the controller
     passing = [e for e in result.evaluations if e.payload_kg == result.dlcc_kg]
     assert passing and all(check.passes for _, check in passing[0].checks)
     failing = [e for e in result.evaluations
@@ -271,7 +271,7 @@ def test_motor_sizing_on_a_real_arm(name, target_kg):
                                     "capacity.resolution_kg": 1.0, "capacity.start_kg": 8.0,
                                     "capacity.step_kg": 4.0, "capacity.ceiling_kg": 30.0})
     sizing = motor_sizing(scenario, target_kg, low=0.8, high=1.6, tolerance=0.1)
-    assert sizing.nominal.limited_by == "torque" and sizing.nominal.dlcc_kg < target_kg
+    assert sizing.nominal.limited_by == ("torque",) and sizing.nominal.dlcc_kg < target_kg
     assert sizing.factor is not None and 1.0 < sizing.factor < 2.0
     # the factor is found on the motors' stall torques: the same path takes it by hand
     stronger = load_scenario(name, {**dict(scenario.overrides), "robot.motors.stall_torque": (
