@@ -521,7 +521,7 @@ def test_a_path_into_a_joint_row_names_the_joint_from_1(tmp_path, capsys):
 def test_animate_rebuilds_the_runs_exact_arm(tmp_path):
     """With robot.links[1].a overridden, the animated joints are those of the run's arm."""
     from dlcc.cli import animation_frames
-    from dlcc.io.rundir import load_run
+    from dlcc.simulation.runner import load_run
     from dlcc.simulation.runner import prepare
     from dlcc.simulation.scenario import load_scenario
 

@@ -165,7 +165,7 @@ def refused_threshold():
     """A threshold over the motion time on twolink-ptp whose shortest times are refused."""
     from dlcc.analysis.sizing import threshold
 
-    return threshold("twolink-ptp", ("duration", "trajectory.duration"), 0.05, 3.0,
+    return threshold("twolink-ptp", "trajectory.duration", 0.05, 3.0,
                      payload_kg=0.02, tolerance=0.2, scan=4)
 
 
@@ -177,7 +177,7 @@ def test_threshold_figure_has_units_and_whole_legends(refused_threshold, closing
     closing(figure)
     texts_inside(figure)
     top, bottom = figure.axes[:2]
-    assert bottom.get_xlabel() == "duration = trajectory.duration (s)"
+    assert bottom.get_xlabel() == "trajectory.duration (s)"
     legend = " ".join(t.get_text() for t in top.get_legend().get_texts())
     reason = refused[0].reason.rsplit(": ", 1)[-1]
     assert " ".join(reason.split()) in " ".join(legend.split())  # whole, only wrapped
@@ -269,7 +269,7 @@ def cheap_study(folder, kind: str):
     body = {"grid": """
         [[parameters]]
         name = "motion duration"
-        path = ["duration", "trajectory.duration"]
+        path = "trajectory.duration"
         values = [1.2, 2.5]
         [[parameters]]
         path = "controller.natural_frequency"

@@ -127,7 +127,7 @@ def cheap_study(folder: Path) -> Path:
         "capacity.step_kg" = 0.2
         [[parameters]]
         name = "motion duration"
-        path = ["duration", "trajectory.duration"]
+        path = "trajectory.duration"
         values = [1.5, 2.5]
         [[parameters]]
         path = "controller.natural_frequency"
@@ -150,9 +150,8 @@ COMMANDS = {  # one cheap command per kind of folder ({tmp}: the folder of the f
     "tradeoff": ["tradeoff", "twolink-ptp", *FAST_CAPACITY, "--set",
                  "tradeoff.natural_frequency=[10, 15]", "--set", "tradeoff.damping_ratio=[1]"],
     "study": ["study", "{tmp}/study.toml"],
-    "threshold": ["threshold", "twolink-ptp", "--path", "duration", "--path",
-                  "trajectory.duration", "--low", "0.5", "--high", "3", "--payload-kg", "0.02",
-                  "--tolerance", "0.2"],
+    "threshold": ["threshold", "twolink-ptp", "--path", "trajectory.duration", "--low", "0.5",
+                  "--high", "3", "--payload-kg", "0.02", "--tolerance", "0.2"],
     "motor-sizing": ["motor-sizing", "twolink-ptp", "--target-kg", "0.1", *FAST_CAPACITY],
     "compare": ["compare", "{tmp}/run", "{tmp}/measured.csv"],
     "controllers": ["controllers", "twolink-ptp", "--laws", "fl,pid-fl", *FAST_CAPACITY],
@@ -294,7 +293,7 @@ def test_flags_an_approximation_the_result_records(folders, tmp_path):
 
 def test_an_experiment_folder_reports_each_of_its_parts(tmp_path):
     out = tmp_path / "experiment"
-    assert main(["experiment", "paper-experiment", "--set", "duration=0.5", "--no-plots",
+    assert main(["experiment", "paper-experiment", "--until", "0.5", "--no-plots",
                  "--out", str(out)]) == 0
     page = Page(report_html(out))
     parts = [a.get("data-kind") for tag, a in page.tags if tag == "section" and "part" in

@@ -139,7 +139,9 @@ def _folder_records(folder) -> dict:
 def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command, overrides,
                                                       compute):
     """`dlcc COMMAND --set ...` and `compute(load_scenario(..., overrides)).save()` write the
-    same files with the same contents (no field left out: the runs are deterministic)."""
+    same files with the same contents (no field left out: the runs are deterministic), but
+    for one key: the CLI's manifest names the command that wrote the folder, so that another
+    command refuses to replace it; a folder saved from Python names none."""
     from dlcc.cli import main
     from dlcc.io.output import MANIFEST
 
@@ -153,6 +155,7 @@ def test_api_save_and_the_cli_write_identical_folders(tmp_path, capsys, command,
     result.save(api_out, plots=False)
     cli, api = _folder_records(cli_out), _folder_records(api_out)
     assert sorted(cli) == sorted(api)
+    assert cli[MANIFEST].pop("command") == command and "command" not in api[MANIFEST]
     assert cli == api
     record = next(v for k, v in api.items() if k != MANIFEST and k.endswith(".json"))
     assert record["overrides"] == overrides
@@ -245,7 +248,7 @@ TINY = {  # every result type but MotorSizing (dozens of searches: tests/test_si
     "controllers": lambda tmp: dlcc.controllers(load_scenario("twolink-ptp", {
         "capacity.ceiling_kg": 0.1, "capacity.start_kg": 0.1}), ["fl", "pd-gravity"]),
     "threshold": lambda tmp: dlcc.threshold(
-        "twolink-ptp", ["duration", "trajectory.duration"], 0.5, 3.0, 0.02, tolerance=0.2),
+        "twolink-ptp", "trajectory.duration", 0.5, 3.0, 0.02, tolerance=0.2),
     "study": _tiny_study,
     "comparison": _tiny_comparison,
     "optimal": _tiny_optimal,

@@ -705,7 +705,6 @@ def animation_frames(run, frames: int):
     tool-point positions at them (frames, dof + 2, 3) m, on the run's exact arm (its robot
     file with the run's robot overrides)."""
     import numpy as np
-    from PIL import Image
 
     robot = run.robot_model()
     index = np.linspace(0, len(run.t) - 1, min(frames, len(run.t))).round().astype(int)
@@ -713,6 +712,8 @@ def animation_frames(run, frames: int):
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
+    from PIL import Image
+
     from dlcc import plots
     from dlcc.io.output import atomic_write
     from dlcc.simulation.runner import load_run
