@@ -226,6 +226,7 @@ def test_progress_counts_the_recorded_evaluations():
 @given(k_error=st.integers(-1, 260), k_torque=st.integers(-1, 260),
        start=st.sampled_from([0.0, 0.05, 0.1, 0.37]), step=st.sampled_from([0.01, 0.1, 0.3]),
        workers=st.integers(1, 7))
+@pytest.mark.slow
 def test_speculative_workers_give_the_serial_result(k_error, k_torque, start, step, workers):
     """Monotonic thresholds half-way between grid points: the exact grid capacity, and any
     number of speculating workers records exactly the serial search's evaluations."""
@@ -341,6 +342,7 @@ def metric(draw, low, high):
 @given(error=metric(0.0, 0.012), ratio=metric(0.3, 1.05),
        diverges_kg=st.one_of(st.just(math.inf), st.floats(0.0, 2.5)),
        start=st.sampled_from([0.0, 0.1, 0.37]), workers=st.integers(1, 7))
+@pytest.mark.slow
 def test_secant_search_finds_the_brute_force_capacity(error, ratio, diverges_kg, start, workers):
     """Monotonic margins of many shapes (smooth, convex, steps, divergence): the capacity the
     grid gives point by point, the invariants at it, the same result on any number of
@@ -586,6 +588,7 @@ BUNDLED_SEARCHES = ("paper-ptp", "puma560-ptp", "paper-circle-torque-ramp",
 
 @pytest.mark.filterwarnings("ignore:.*triangle inequality")  # puma560's published inertias
 @pytest.mark.parametrize("name", BUNDLED_SEARCHES)
+@pytest.mark.slow
 def test_secant_search_gives_the_bisection_answers_on_the_bundled_scenarios(name):
     """At 1 g, the secant search and the old bisection search (tests/bisection_reference.py)
     find the same capacity, status and first failure under each constraint, both simulated;

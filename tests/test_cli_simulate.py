@@ -30,6 +30,7 @@ def read_timeseries(out: Path) -> tuple[list[str], np.ndarray]:
     return header, np.loadtxt(out / "timeseries.csv", delimiter=",", skiprows=1)
 
 
+@pytest.mark.slow
 def test_simulate_succeeds_and_writes_summary(simulated):
     status, out = simulated
     assert status == 0
@@ -160,6 +161,7 @@ def short_runs(tmp_path_factory):
     return folders
 
 
+@pytest.mark.slow
 def test_set_overrides_are_applied_and_recorded(short_runs):
     summary = json.loads((short_runs[1] / "summary.json").read_text())
     assert summary["payload_kg"] == 2.0 and summary["duration_s"] == pytest.approx(0.6)
@@ -208,6 +210,7 @@ def test_run_folder_reads_back_into_the_same_result(short_runs):
     assert run.metrics == fresh.metrics and run.payload_kg == 2.0
 
 
+@pytest.mark.slow
 def test_plot_overlays_runs(short_runs, tmp_path, capsys):
     assert main(["plot", *map(str, short_runs), "--out", str(tmp_path)]) == 0
     assert "2 run(s) overlaid" in capsys.readouterr().out
@@ -220,6 +223,7 @@ def test_plot_of_a_folder_that_is_no_run_exits_2(tmp_path, capsys):
     assert "summary.json" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_animate_writes_a_gif_of_the_requested_frames(short_runs, tmp_path, capsys):
     from PIL import Image
 
@@ -336,6 +340,7 @@ def test_ctrl_c_while_drawing_keeps_the_results_and_the_figures_drawn(tmp_path, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run", "short.toml"]
 
 
+@pytest.mark.slow
 def test_default_folder_is_named_safely_from_the_scenario_name(tmp_path, monkeypatch):
     work = tmp_path / "a" / "b" / "c"
     work.mkdir(parents=True)
@@ -521,8 +526,7 @@ def test_a_path_into_a_joint_row_names_the_joint_from_1(tmp_path, capsys):
 def test_animate_rebuilds_the_runs_exact_arm(tmp_path):
     """With robot.links[1].a overridden, the animated joints are those of the run's arm."""
     from dlcc.cli import animation_frames
-    from dlcc.simulation.runner import load_run
-    from dlcc.simulation.runner import prepare
+    from dlcc.simulation.runner import load_run, prepare
     from dlcc.simulation.scenario import load_scenario
 
     overrides = {"robot.links[1].a": 0.3, "until_s": 0.05}

@@ -78,12 +78,14 @@ def test_paper_ptp_torque_is_smooth(ptp):
     assert not ptp.metrics.saturated
 
 
+@pytest.mark.slow
 def test_paper_circle_accuracy_within_bound(circle_accuracy):
     assert circle_accuracy.status == "ok"
     assert circle_accuracy.metrics.max_error_m < 0.010  # measured 3.2 mm
     assert circle_accuracy.within_error_bound
 
 
+@pytest.mark.slow
 def test_paper_circle_torque_does_not_saturate(circle_torque):
     assert circle_torque.status == "ok"
     assert not circle_torque.metrics.saturated  # measured max torque ratio 0.777

@@ -91,6 +91,7 @@ def load_like(t, q):
     return JointLog(t=np.asarray(t, float), q=np.asarray(q, float))
 
 
+@pytest.mark.slow
 def test_cli_compare_writes_json_and_figures_and_rejects_bad_file(tmp_path, capsys):
     run_dir = tmp_path / "run"
     assert main(["simulate", "paper-ptp", "--out", str(run_dir)]) == 0
@@ -109,6 +110,7 @@ def test_cli_compare_writes_json_and_figures_and_rejects_bad_file(tmp_path, caps
     assert "line 3" in err and "q2_rad" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_summary_and_cli_say_what_was_compared(tmp_path, capsys):
     """A shorter log is compared on the overlap only, and "final" is at the overlap's end."""
     run_dir = tmp_path / "run"

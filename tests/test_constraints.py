@@ -43,6 +43,7 @@ def coarse_ptp():
         scenario.capacity, resolution_kg=0.01, ceiling_kg=2.0))
 
 
+@pytest.mark.slow
 def test_paper_constraints_match_the_run(coarse_ptp):
     prepared = prepare(coarse_ptp)
     for payload in (0.2, 1.5):

@@ -96,11 +96,13 @@ def test_threads_match_serial(weak_ptp, serial):
     assert_identical(result, serial)
 
 
+@pytest.mark.slow
 def test_dask_matches_serial(weak_ptp, serial, cluster):
     result = timed("capacity dask", capacity, weak_ptp, scheduler=cluster.scheduler_address)
     assert_identical(result, serial)
 
 
+@pytest.mark.slow
 def test_tradeoff_identical_on_every_executor(circle, serial_tradeoff, cluster):
     assert len(serial_tradeoff.points) == 2
     assert all(p.dlcc_kg is not None for p in serial_tradeoff.points)

@@ -35,6 +35,7 @@ def experiment_out(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_experiment_reaches_the_target_but_differs_from_the_simulation(experiment_out):
     """The paper's Sec. 4 observation: with friction, armature, noise and one sample of delay
     the FL controller still brings the arm to P_f, and simulation and experiment differ."""

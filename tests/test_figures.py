@@ -108,6 +108,7 @@ COMMANDS = {  # every command that draws figures, on cheap inputs; {tmp} is the 
 
 
 @pytest.mark.parametrize("command", list(COMMANDS))
+@pytest.mark.slow
 def test_no_plots_writes_the_same_results_and_no_figure(command, tmp_path, capsys):
     if command == "study":
         cheap_study(tmp_path)

@@ -353,6 +353,7 @@ def assert_sensible_scenario(scenario) -> None:
 # -- the loaders ------------------------------------------------------------------------------
 @examples(400)
 @given(case=mutated(ROBOT))
+@pytest.mark.slow
 def test_robot_toml(case):
     data, notes, must_refuse = case
     with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
@@ -379,6 +380,7 @@ def test_robot_toml_bytes(raw):
 
 @examples(400)
 @given(case=mutated(SCENARIO))
+@pytest.mark.slow
 def test_scenario_toml(case):
     data, notes, must_refuse = case
     with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
@@ -435,6 +437,7 @@ def urdf_case(draw):
 
 @examples(400)
 @given(case=urdf_case())
+@pytest.mark.slow
 def test_urdf_with_motors(case):
     urdf, motors, notes, must_refuse = case
     with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
@@ -479,6 +482,7 @@ def csv_case(draw):
 
 @examples(400)
 @given(raw=csv_case())
+@pytest.mark.slow
 def test_measured_csv(raw):
     with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
         path = Path(temp) / "measured.csv"

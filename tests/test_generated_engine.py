@@ -52,6 +52,7 @@ def assert_close_runs(generated, reference) -> float:
 
 @pytest.mark.parametrize("law", CONTROL_LAWS)
 @pytest.mark.parametrize("name", sorted(bundled_scenarios()))
+@pytest.mark.slow
 def test_every_law_on_every_bundled_scenario_agrees_with_the_library_loop(name, law):
     spec = spec_of(name, law)
     assert_close_runs(run_spec(spec, "generated"), run_spec(spec, "compiled"))

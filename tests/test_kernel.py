@@ -109,6 +109,7 @@ def prepared_on_dlcc_plant(name: str, seconds: float | None = None):
 
 @pytest.mark.parametrize("law", CONTROL_LAWS)
 @pytest.mark.parametrize("name", sorted(bundled_scenarios()))
+@pytest.mark.slow
 def test_every_law_on_every_bundled_scenario_runs_alike(name, law):
     """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay),
     under every law, at a payload the controller does not know (0.3 kg unless the scenario's
@@ -127,6 +128,7 @@ def test_every_law_on_every_bundled_scenario_runs_alike(name, law):
     assert_same_run(compiled, python)
 
 
+@pytest.mark.slow
 def test_saturating_run_is_alike():
     """paper-circle-accuracy saturates joint 2 at the start: clipping at every RK4 stage."""
     compiled, python = both_engines(load_scenario("paper-circle-accuracy"))
@@ -153,6 +155,7 @@ def test_longer_control_period_is_alike():
     np.testing.assert_array_equal(held, np.repeat(held[:, :1], 7, axis=1))
 
 
+@pytest.mark.slow
 def test_both_sides_of_the_dlcc_are_alike():
     """At the DLCC the error bound holds, one resolution above it fails, in both engines."""
     scenario = load_scenario("paper-ptp")
@@ -224,9 +227,9 @@ def test_random_loops_are_alike(seed6r, payload, wn, zeta, control_every, delay,
 
 @pytest.fixture(scope="module")
 def small_study():
-    """paper-ptp with a coarse capacity grid and two gain points, to keep the Python engine
-    affordable."""
-    scenario = load_scenario("paper-ptp")
+    """twolink-ptp (2 joints, a 2 s motion) with a coarse capacity grid and two gain points, to
+    keep the Python engine affordable (the six-joint loops are compared run by run above)."""
+    scenario = load_scenario("twolink-ptp")
     return dataclasses.replace(
         scenario, capacity=dataclasses.replace(scenario.capacity, resolution_kg=0.01,
                                                ceiling_kg=1.5),
@@ -234,6 +237,7 @@ def small_study():
                                      damping_ratio=(1.0,)))
 
 
+@pytest.mark.slow
 def test_capacity_is_identical_with_either_engine_and_executor(small_study):
     reference = capacity(dataclasses.replace(small_study, engine="python")).as_dict()
     compiled = dataclasses.replace(small_study, engine="compiled")
@@ -241,6 +245,7 @@ def test_capacity_is_identical_with_either_engine_and_executor(small_study):
         assert capacity(compiled, workers=workers, executor=executor).as_dict() == reference
 
 
+@pytest.mark.slow
 def test_tradeoff_is_identical_with_either_engine_and_executor(small_study):
     reference = tradeoff(dataclasses.replace(small_study, engine="python")).as_dict()
     assert reference["best_capacity"] is not None

@@ -178,6 +178,7 @@ def test_adaptive_lyapunov_function_never_increases(seed6r):
     assert abs(estimate[-1] - true_mass) < 0.01 * true_mass
 
 
+@pytest.mark.slow
 def test_adaptive_estimate_converges_on_the_circle():
     """The bundled circle (ramped in), unknown 2 kg load: m^ within 0.1 % at the end."""
     scenario = load_scenario("paper-circle-accuracy-ramp")

@@ -189,6 +189,7 @@ columns = arrays(np.float64, (12, 6), elements=st.one_of(levels, st.floats(-80.0
     st.sampled_from([0.0, 1.0, 7.0, -7.0, np.nan]), st.floats(-10.0, 10.0))),
     q=arrays(np.float64, (12, 6), elements=st.one_of(
         st.sampled_from([0.0, 1.0, -1.0, 1.5, -1.5, np.nan]), st.floats(-2.0, 2.0))))
+@pytest.mark.slow
 def test_metrics_with_ties_infinities_and_nans_are_the_straightforward_ones(tau, qd, q):
     """Ties decide which sample and joint are named: the first in time, then in joint order;
     a NaN anywhere is the largest, as np.argmax has it."""

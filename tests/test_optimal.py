@@ -108,6 +108,7 @@ def test_holding_capacity_is_the_planar_arms_gravity_in_closed_form(prepared):
         assert holding_capacity(prepared, pose).payload_kg == pytest.approx(expected, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_every_solve_succeeds_between_the_bounds_it_must_respect(result):
     """Solved at each N, never below the scenario's own motion's capacity, never above what
     the arm holds at rest at either end."""

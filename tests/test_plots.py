@@ -97,6 +97,7 @@ def test_torque_panels_are_the_share_of_the_available_torque(circle_runs, closin
         t.get_text() for t in legend.get_texts()}
 
 
+@pytest.mark.slow
 def test_joint_labels_count_from_one_in_every_run_figure(circle_runs, closing):
     run = circle_runs[0]
     dof = run.q.shape[1]
@@ -348,6 +349,7 @@ def test_tornado_rows_say_their_low_and_high_settings(studies, closing):
 
 
 
+@pytest.mark.slow
 def test_animate_frames_have_the_requested_size_and_dpi(tmp_path, capsys):
     from PIL import Image
 

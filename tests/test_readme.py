@@ -17,6 +17,7 @@ def test_readme_has_python_blocks():
 
 
 @pytest.mark.parametrize("code", BLOCKS, ids=[f"block{i + 1}" for i in range(len(BLOCKS))])
+@pytest.mark.slow
 def test_readme_block_runs(code, tmp_path, monkeypatch):
     monkeypatch.chdir(Path(__file__).resolve().parents[1])
     try:
@@ -25,6 +26,7 @@ def test_readme_block_runs(code, tmp_path, monkeypatch):
         plt.close("all")
 
 
+@pytest.mark.slow
 def test_readme_controllers_table_is_what_the_bundled_study_computes():
     """The paper-ptp column of the README's "DLCC by controller" table: each law's DLCC, what
     binds and both capacities, as the seed6r-controllers study's settings compute them."""

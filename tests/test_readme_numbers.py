@@ -42,6 +42,7 @@ def test_the_results_table_names_every_bundled_paper_and_puma_scenario():
 
 
 @pytest.mark.parametrize("row", RESULTS, ids=[row[0].split("`")[1] for row in RESULTS])
+@pytest.mark.slow
 def test_results_table_row_is_what_the_search_finds(row):
     """DLCC, binding constraint (and its joint and time where the row gives them) and both
     capacities (">= x" meaning above the ceiling x) of one row of "Results on the bundled

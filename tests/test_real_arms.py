@@ -264,6 +264,7 @@ def test_capacity_on_a_real_arm(name):
 
 
 @pytest.mark.parametrize(("name", "target_kg"), [("ur5-pick", 20.0), ("panda-reach", 12.0)])
+@pytest.mark.slow
 def test_motor_sizing_on_a_real_arm(name, target_kg):
     from dlcc.analysis.sizing import motor_sizing
 

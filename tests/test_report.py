@@ -182,6 +182,7 @@ def test_every_kind_of_folder_is_covered():
 
 
 @pytest.mark.parametrize("kind", list(COMMANDS))
+@pytest.mark.slow
 def test_report_of_every_kind_has_its_sections_figures_and_nothing_external(kind, folders):
     folder = folders[kind]
     pngs = sorted(folder.glob("*.png"))
@@ -291,6 +292,7 @@ def test_flags_an_approximation_the_result_records(folders, tmp_path):
     assert "tip approximated" not in assumptions  # a flag that is not set
 
 
+@pytest.mark.slow
 def test_an_experiment_folder_reports_each_of_its_parts(tmp_path):
     out = tmp_path / "experiment"
     assert main(["experiment", "paper-experiment", "--until", "0.5", "--no-plots",
@@ -327,6 +329,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian: apt-get "
                     "install -y chromium; .ci/run installs it where missing)")
+@pytest.mark.slow
 def test_a_headless_browser_draws_the_report(folders, tmp_path):
     from PIL import Image
 

@@ -24,6 +24,7 @@ def short_ptp():
 
 
 @pytest.mark.parametrize("payload", [0.0, 1.3])
+@pytest.mark.slow
 def test_simulation_round_trips(short_ptp, tmp_path, payload):
     result = simulate(short_ptp.with_payload(payload))
     result.save(tmp_path / "run")
@@ -35,6 +36,7 @@ def test_simulation_round_trips(short_ptp, tmp_path, payload):
 
 
 @pytest.mark.parametrize("law", ["pid-fl", "adaptive"])
+@pytest.mark.slow
 def test_a_run_with_law_state_round_trips(short_ptp, tmp_path, law):
     """The law's own state (integrals, the mass estimate) is in timeseries.csv and back."""
     scenario = dataclasses.replace(short_ptp, controller=dataclasses.replace(
@@ -49,6 +51,7 @@ def test_a_run_with_law_state_round_trips(short_ptp, tmp_path, law):
     assert back != dataclasses.replace(result, law_state=result.law_state + 1.0)
 
 
+@pytest.mark.slow
 def test_diverged_two_link_run_round_trips(tmp_path, strong_seed6r):
     """A run that stopped early (fewer rows) and a two-joint arm both read back equal."""
     for result in (simulate(dataclasses.replace(short_ptp_strong(tmp_path, strong_seed6r))),
@@ -95,6 +98,7 @@ def test_comparison_round_trips(short_ptp, tmp_path):
     assert Comparison.load(tmp_path / "compare") == comparison
 
 
+@pytest.mark.slow
 def test_experiment_runs_on_objects_and_round_trips(tmp_path):
     scenario = dataclasses.replace(load_scenario("paper-experiment"), duration=0.5)
     in_memory = run_experiment(scenario)
@@ -105,6 +109,7 @@ def test_experiment_runs_on_objects_and_round_trips(tmp_path):
     assert ExperimentResult.load(tmp_path / "exp") == written
 
 
+@pytest.mark.slow
 def test_robot_overrides_travel_with_the_result(short_ptp, tmp_path):
     """A run on a changed robot file remembers the change: its robot model, and the run
     folder read back, have the overridden armature."""

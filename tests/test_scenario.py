@@ -352,6 +352,7 @@ def test_circle_scenario_starts_on_the_plus_y_side():
         assert prepared.tool_desired[50, 2] > spec.centre[2]  # moving up (+z) first
 
 
+@pytest.mark.slow
 def test_ramp_variant_starts_at_rest_and_makes_one_turn():
     prepared = prepare("paper-circle-torque-ramp")
     reference = prepared.reference

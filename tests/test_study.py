@@ -93,6 +93,7 @@ def test_dlcc_never_falls_as_the_error_bound_is_relaxed(tmp_path):
     assert result.nominal.measures["dlcc_kg"] == dlcc[1]  # 10 mm is the scenario's own
 
 
+@pytest.mark.slow
 def test_monte_carlo_is_identical_on_every_executor(tmp_path):
     from distributed import LocalCluster
 
@@ -113,6 +114,7 @@ def test_a_sample_does_not_depend_on_the_others(tmp_path):
     assert few.points == more.points[:3]
 
 
+@pytest.mark.slow
 def test_interrupted_study_resumed_gives_the_same_points(tmp_path):
     spec = load_study(monte_carlo(tmp_path))
     whole = tmp_path / "whole"
@@ -411,6 +413,7 @@ def test_readme_example_is_the_bundled_file():
     assert tomllib.loads(shown) == bundled
 
 
+@pytest.mark.slow
 def test_motor_sizing_study_is_the_sizing_of_its_scenario(tmp_path):
     from dlcc.analysis.sizing import MotorSizing, motor_sizing
     from dlcc.simulation.scenario import load_scenario

@@ -62,6 +62,7 @@ def test_two_link_scenario_simulates_and_its_dlcc_holds():
     assert passes[name](at) and not passes[name](above)
 
 
+@pytest.mark.slow
 def test_two_link_cli_writes_two_joint_outputs(tmp_path):
     out = tmp_path / "run"
     assert main(["simulate", "twolink-ptp", "--set", "payload_kg=0.2", "--out", str(out)]) == 0
