@@ -558,6 +558,7 @@ def test_cli_export_mjcf(case, payload, capsys):
         assert (status == 0) == (folder / "robot.xml").is_file()
 
 
+@pytest.mark.slow  # needs every loader above, some of them slow
 def test_fuzz_runs_every_loader_and_nothing_else_escaped():
     """Sanity of the harness itself: every loader above was exercised in this module."""
     if not COUNTS:
