@@ -124,3 +124,20 @@ def test_random_points_of_the_stored_uncertainty_study_are_what_dlcc_computes():
         assert point.measures["dlcc_kg"] == pytest.approx(float(points[index]["dlcc_kg"]),
                                                           abs=1e-9), (
             f"point {index}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ur5-pick", "panda-reach"])
+def test_real_arm_table_row_is_what_the_search_finds(name):
+    """The "Your own arm" table: each real arm's DLCC, what binds, and its torque capacity."""
+    import dlcc
+
+    row = next(r for r in _table("| command | first run (cold cache) |")
+               if f"dlcc capacity {name}`" in r[0])
+    dlcc_kg = float(re.fullmatch(r"\*\*([0-9.]+) kg\*\*", row[3]).group(1))
+    binds = re.match(r"(error|torque) bound", row[4]).group(1)
+    torque = float(re.search(r"torque capacity ([0-9.]+) kg", row[4]).group(1))
+    found = dlcc.capacity(name)
+    assert found.dlcc_kg == pytest.approx(dlcc_kg, abs=KG)
+    assert binds in _binding_names(found)
+    assert found.capacity_under("torque").capacity_kg == pytest.approx(torque, abs=KG)
