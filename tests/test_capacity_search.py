@@ -582,8 +582,8 @@ def test_torque_bound_binds_on_weakened_motors(ptp, weak_ptp):
     assert weak.max_torque_ratio == pytest.approx(paper.max_torque_ratio / WEAKEN, rel=1e-9)
 
 
-BUNDLED_SEARCHES = ("paper-ptp", "puma560-ptp", "paper-circle-torque-ramp",
-                    "paper-circle-accuracy-ramp", "twolink-ptp")
+# one circle: its accuracy twin has the same outcomes (error found, torque above the ceiling)
+BUNDLED_SEARCHES = ("paper-ptp", "puma560-ptp", "paper-circle-torque-ramp", "twolink-ptp")
 
 
 @pytest.mark.filterwarnings("ignore:.*triangle inequality")  # puma560's published inertias

@@ -18,6 +18,7 @@ import textwrap
 
 import numpy as np
 import pytest
+from law_matrix import law_matrix
 from test_kernel import prepared_on_dlcc_plant, with_law
 
 from dlcc.control.motors import MotorLimits
@@ -28,7 +29,6 @@ from dlcc.simulation import kernel as kernel_module
 from dlcc.simulation.closedloop import run_fixed_step
 from dlcc.simulation.kernel import generated_libraries, load_kernel, run_compiled
 from dlcc.simulation.runner import closed_loop_spec, python_plant, run_spec
-from dlcc.simulation.scenario import CONTROL_LAWS, bundled_scenarios
 
 ANGLE_TOLERANCE_RAD = 1e-12
 
@@ -50,8 +50,7 @@ def assert_close_runs(generated, reference) -> float:
     return difference
 
 
-@pytest.mark.parametrize("law", CONTROL_LAWS)
-@pytest.mark.parametrize("name", sorted(bundled_scenarios()))
+@pytest.mark.parametrize(("name", "law"), law_matrix(), ids=lambda v: v)
 @pytest.mark.slow
 def test_every_law_on_every_bundled_scenario_agrees_with_the_library_loop(name, law):
     spec = spec_of(name, law)

@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
+from law_matrix import law_matrix
 
 from dlcc.analysis.capacity_search import capacity
 from dlcc.analysis.tradeoff import tradeoff
@@ -42,7 +43,6 @@ from dlcc.simulation.scenario import (
     ControllerSpec,
     PayloadShape,
     PlantSpec,
-    bundled_scenarios,
     load_scenario,
     parse_scenario,
 )
@@ -107,8 +107,7 @@ def prepared_on_dlcc_plant(name: str, seconds: float | None = None):
         tool_desired=prepared.tool_desired[:n])
 
 
-@pytest.mark.parametrize("law", CONTROL_LAWS)
-@pytest.mark.parametrize("name", sorted(bundled_scenarios()))
+@pytest.mark.parametrize(("name", "law"), law_matrix(), ids=lambda v: v)
 @pytest.mark.slow
 def test_every_law_on_every_bundled_scenario_runs_alike(name, law):
     """All bundled scenarios on the dlcc plant (paper-experiment keeps its sensors and delay),
