@@ -183,3 +183,17 @@ def test_inspect_takes_set_and_shows_armature_and_the_tool(capsys):
     assert "tool body: none" in capsys.readouterr().out
     assert main(["inspect", "twolink", "--set", "link[1].armature=0.25"]) == 2
     assert "unknown key 'link'" in capsys.readouterr().err
+
+
+def test_inspect_says_what_each_drive_field_does(capsys):
+    """A motors file with friction, a continuous rating and gears: inspect says each value's
+    role (friction is in the plant, the rating is a bound), never that it is unused."""
+    motors = Path(__file__).parents[1] / "src/dlcc/scenarios/drives/ur5.motors.toml"
+    assert main(["inspect", "example-robot-data:ur5", "--set", f"motors={motors}"]) == 0
+    out = capsys.readouterr().out
+    lines = {line.split(":")[0].strip(): line for line in out.splitlines() if ":" in line}
+    assert "in both plants" in lines["coulomb_friction N m"]
+    assert "in both plants" in lines["viscous_friction N m s/rad"]
+    assert "a DLCC bound" in lines["continuous_torque N m"]
+    assert "<dcmotor> gear" in lines["gear_ratio"]
+    assert "not yet" not in out

@@ -9,6 +9,15 @@ from pathlib import Path
 
 from dlcc.errors import InputError
 
+# what each optional motors-file field does in dlcc (dlcc.control.motors, simulation.constraints,
+# simulation.mujoco_plant), as `dlcc inspect` says it beside the values
+MOTOR_FIELD_ROLES = (
+    ("gear_ratio", "", "the MuJoCo <dcmotor> gear"),
+    ("efficiency", "", "with gear_ratio, Us from the motor side"),
+    ("continuous_torque", " N m", "the continuous rating: a DLCC bound"),
+    ("coulomb_friction", " N m", "in both plants, after the envelope"),
+    ("viscous_friction", " N m s/rad", "in both plants, after the envelope"),
+)
 PAPER_IK_TABLE = (  # seed paper, Sec. 3.1 and Eqs. 20-21
     ("P_i", (0.3501, 0.5119, 0.6501), (0.9534, -0.3611, 0.0314, -0.0157, -1.4994, 0.0233)),
     ("P_f", (0.5253, -0.3212, 0.3092), (-0.6623, 0.0942, 0.5652, -0.5338, -1.0965, 0.3954)),
@@ -113,13 +122,10 @@ def inspect_lines(robot, pose) -> list[str]:
     lines += ["  " + "  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True))
               for row in (header, *rows)]
     lines += [f"  {line}" for line in motor_sources(d.motors, d.armature)]
-    for key, unit in (("gear_ratio", ""), ("efficiency", ""), ("continuous_torque", " N m"),
-                      ("coulomb_friction", " N m"), ("viscous_friction", " N m s/rad")):
+    for key, unit, role in MOTOR_FIELD_ROLES:
         values = getattr(d.motors, key)
         if values is not None:
-            lines.append(f"  {key}{unit}: {np.array2string(values, precision=4)}"
-                         + (" (stored; not yet a bound or in the plant)"
-                            if key != "gear_ratio" and key != "efficiency" else ""))
+            lines.append(f"  {key}{unit}: {np.array2string(values, precision=4)} ({role})")
     rpy = pin.rpy.matrixToRpy(d.tool[:3, :3])
     parent = d.tool_parent or f"joint {d.dof}'s (last) link frame"
     lines.append(f"  tool frame in {parent}: translation "
