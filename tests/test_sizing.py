@@ -14,13 +14,14 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from dlcc.analysis.capacity_search import capacity
+from dlcc.analysis.capacity_search import capacity, scenario_constraints
 from dlcc.analysis.evaluation import evaluate
 from dlcc.analysis.sizing import (
     REFUSED,
     MotorSizing,
     ThresholdResult,
     motor_sizing,
+    nominal_values,
     threshold,
     unsaturated_run,
 )
@@ -279,3 +280,28 @@ def test_motor_sizing_states_what_limits_in_words_with_units(tmp_path):
     assert light.factor is not None and light.factor < 1.0
     assert light.conclusion().startswith("The present motors suffice")
     assert f"{light.factor:.3f}" in light.conclusion()
+
+
+@pytest.mark.slow
+def test_a_stronger_motor_is_stronger_continuously_too():
+    """ur5-drives with its continuous ratings cut to 15 % and a long dwell at the goal: the
+    continuous bound binds (the RMS torque is the holding torque), so the common factor is
+    the largest ratio of holding torque to rating; the factor scales the rating with Us, or
+    no factor would ever carry the load (the rating would not move)."""
+    dwell, target = 1000.0, 0.5
+    nominal = load_scenario("ur5-drives")
+    (rating,) = nominal_values(nominal, ["robot.motors.continuous_torque"])
+    base = load_scenario("ur5-drives", {"duty.dwell_s": dwell,
+                                        "robot.motors.continuous_torque":
+                                            [0.15 * r for r in rating]})
+    (bound,) = [c for c in scenario_constraints(base) if c.name == "continuous"]
+    holding = np.abs(np.array(bound.holding_base) + target * np.array(bound.holding_per_kg))
+    expected = np.max(holding / np.array(bound.rating))
+    assert expected > 1.5  # the cut ratings do not carry the target as they are
+    sizing = motor_sizing(base, target, low=0.5, high=10.0, tolerance=0.01, workers=2)
+    assert sizing.scale_rating and sizing.nominal.limited_by == ("continuous",)
+    assert sizing.common.status == ThresholdStatus.FOUND
+    assert sizing.common.limit.binding == "continuous"
+    # the motion's 2 s add their RMS to 1000 s of holding: a share of about 1e-3 at most
+    assert sizing.common.below < expected * (1 + 1e-3) and expected <= sizing.factor + 1e-9
+    assert sizing.neediest_joint == int(np.argmax(holding / np.array(bound.rating))) + 1

@@ -5,6 +5,11 @@ joint's stall torque Us (and no-load speed ws, with scale_speed), the factor eac
 would need, the DLCC gained when one joint's motor is scaled by a factor, and a physically
 derived cross-check: in a run whose motors never saturate, joint j needs a factor of
 max over t of its commanded torque over its available torque (Eqs. 22-23).
+
+A motor k times as strong is k times as strong continuously too: where the motors give a
+continuous rating (`continuous_torque`), the factor scales it with Us (a motor of the same
+family k times larger in torque), so the continuous bound moves with the peak one. The
+winding's thermal time constant stays.
 """
 
 from __future__ import annotations
@@ -43,11 +48,12 @@ from dlcc.simulation.scenario import Scenario, load_scenario
 # motor_sizing.json (the whole sizing, its searches included), then motor_sizing.png.
 SCHEMA = RecordSchema(
     record="motor_sizing.json",
-    keys=("scenario", "target_kg", "scale_speed", "gain_factor", "factor", "neediest_joint",
-          "joint_factors", "dlcc_gain_kg", "physical", "common", "per_joint", "nominal",
-          "gained", *PROVENANCE_KEYS),
+    keys=("scenario", "target_kg", "scale_speed", "scale_rating", "gain_factor", "factor",
+          "neediest_joint", "joint_factors", "dlcc_gain_kg", "physical", "common",
+          "per_joint", "nominal", "gained", *PROVENANCE_KEYS),
     figures=("motor_sizing.png",))
 STALL, SPEED = "robot.motors.stall_torque", "robot.motors.no_load_speed"
+RATING = "robot.motors.continuous_torque"
 MAX_MOTOR_FACTOR = 1e3  # a motor scaled by more (or less than its inverse) is another motor
 UNSATURATED_FACTOR = 1000.0  # Us x this: motors that never saturate (physical cross-check)
 
@@ -93,10 +99,18 @@ def unsaturated_run(scenario: Scenario, payload_kg: float, scale_speed: bool,
                           required=tuple(float(v) for v in need))
 
 
-def motor_paths(scale_speed: bool, joint: int | None = None) -> tuple[str, ...]:
-    """The motor paths a factor scales: Us (and ws), of every joint or of one (0-based)."""
+def motor_paths(scale_speed: bool, joint: int | None = None,
+                rated: bool = False) -> tuple[str, ...]:
+    """The motor paths a factor scales: Us (and ws), and the continuous rating where the
+    motors have one (`rated`), of every joint or of one (0-based)."""
     index = "" if joint is None else f"[{joint}]"
-    return (STALL + index, *((SPEED + index,) if scale_speed else ()))
+    return (STALL + index, *((SPEED + index,) if scale_speed else ()),
+            *((RATING + index,) if rated else ()))
+
+
+def has_rating(scenario: Scenario) -> bool:
+    """Whether the scenario's motors give a continuous rating (which a factor then scales)."""
+    return prepared_for(scenario).robot.description.motors.continuous_torque is not None
 
 
 @dataclass(frozen=True, repr=False)
@@ -113,6 +127,7 @@ class MotorSizing(ResultView):
     nominal: CapacityResult  # the DLCC with the nominal motors
     gained: tuple[CapacityResult, ...]  # joint j's motor times gain_factor
     physical: UnsaturatedRun
+    scale_rating: bool = False  # the factor scaled the continuous rating too (motors with one)
     provenance: Provenance = field(default_factory=Provenance, compare=False)
 
     @property
@@ -127,10 +142,11 @@ class MotorSizing(ResultView):
 
     @property
     def neediest_joint(self) -> int | None:
-        """The 1-based joint that needs the largest factor: where the torque bound binds just
-        below the common factor (else the largest physically derived factor)."""
+        """The 1-based joint that needs the largest factor: where a motor bound (peak or
+        continuous) binds just below the common factor (else the largest physically derived
+        factor)."""
         limit = self.common.limit
-        if limit is not None and limit.binding == "torque":
+        if limit is not None and limit.binding in ("torque", "continuous"):
             return limit.joint
         finite = np.nan_to_num(np.array(self.physical.required), posinf=np.finfo(float).max)
         return int(np.argmax(finite)) + 1
@@ -145,7 +161,8 @@ class MotorSizing(ResultView):
     def describe(self, folder: str | Path | None = None) -> str:
         """The findings as `dlcc motor-sizing` prints them: the nominal DLCC, the common
         factor, a table with a row per joint (1-based), the warnings, the folder (if given)."""
-        what = "Us and ws" if self.scale_speed else "Us (ws fixed)"
+        what = ("Us and ws" if self.scale_speed else "Us (ws fixed)") + (
+            ", with the continuous rating" if self.scale_rating else "")
         base, common = self.nominal, self.common
         binds = limited_by_text(base.limited_by) or "above the ceiling"
         bound = ("" if base.error_bound_m is None
@@ -201,7 +218,8 @@ class MotorSizing(ResultView):
         """The finding in plain words, one paragraph (printed after the table, shown in the
         report): whether the present motors suffice, and what limits, the controller or the
         motors."""
-        what = "stall torque and no-load speed" if self.scale_speed else "stall torque"
+        what = ("stall torque and no-load speed" if self.scale_speed else "stall torque") + (
+            " (and continuous rating)" if self.scale_rating else "")
         common, target = self.common, f"{self.target_kg:g} kg"
         failing = ([] if common.limit is None or common.limit.evaluation is None else
                    [name for name, check in common.limit.evaluation.checks if not check.passes])
@@ -248,8 +266,9 @@ class MotorSizing(ResultView):
 
     def as_dict(self) -> dict:
         return {"scenario": self.scenario, "target_kg": self.target_kg,
-                "scale_speed": self.scale_speed, "gain_factor": self.gain_factor,
-                "factor": self.factor, "neediest_joint": self.neediest_joint,
+                "scale_speed": self.scale_speed, "scale_rating": self.scale_rating,
+                "gain_factor": self.gain_factor, "factor": self.factor,
+                "neediest_joint": self.neediest_joint,
                 "joint_factors": list(self.joint_factors),
                 "dlcc_gain_kg": list(self.dlcc_gain_kg),
                 "physical": {f.name: getattr(self.physical, f.name)
@@ -274,6 +293,7 @@ class MotorSizing(ResultView):
                 factor=physical["factor"], saturated=physical["saturated"],
                 max_error_m=json_float(physical["max_error_m"]),
                 required=tuple(json_float(v) for v in physical["required"])),
+            scale_rating=bool(data.get("scale_rating", False)),  # absent in older records
             provenance=Provenance.from_dict(data))
 
     def save(self, folder: str | Path, plots: bool = True) -> list[Path]:
@@ -315,13 +335,14 @@ def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool =
     low, high = check_interval("motor_sizing", "low", low, "high", high)
     tolerance = check_tolerance("motor_sizing", "tolerance", tolerance, low, high)
     dof = len(nominal_values(scenario, [STALL])[0])
+    rated = has_rating(scenario)
     search = partial(threshold, scenario, low=low, high=high, payload_kg=target_kg,
                      spread="factor", tolerance=tolerance)
-    jobs = [partial(search, motor_paths(scale_speed)),
-            *(partial(search, motor_paths(scale_speed, j)) for j in range(dof)),
+    jobs = [partial(search, motor_paths(scale_speed, rated=rated)),
+            *(partial(search, motor_paths(scale_speed, j, rated)) for j in range(dof)),
             partial(scenario_capacity, scenario, None, SerialExecutor()),
-            *(partial(_gained_capacity, scenario, scale_speed, gain_factor, j)
-              for j in range(dof)),
+            *(partial(_gained_capacity, scenario, motor_paths(scale_speed, j, rated),
+                      gain_factor) for j in range(dof)),
             partial(unsaturated_run, scenario, target_kg, scale_speed)]
     done: dict[int, object] = {}
     with make_executor(workers, scheduler, executor) as pool:
@@ -334,12 +355,11 @@ def motor_sizing(scenario: Scenario | str, target_kg: float, scale_speed: bool =
         gain_factor=gain_factor, common=done[0],
         per_joint=tuple(done[1 + j] for j in range(dof)), nominal=done[1 + dof],
         gained=tuple(done[2 + dof + j] for j in range(dof)), physical=done[2 + 2 * dof],
-        provenance=Provenance.of(scenario))
+        scale_rating=rated, provenance=Provenance.of(scenario))
 
 
-def _gained_capacity(scenario: Scenario, scale_speed: bool, factor: float,
-                     joint: int) -> CapacityResult:
-    paths = motor_paths(scale_speed, joint)
+def _gained_capacity(scenario: Scenario, paths: tuple[str, ...],
+                     factor: float) -> CapacityResult:
     values = [_apply("factor", v, factor) for v in nominal_values(scenario, paths)]
     changed = load_scenario(scenario.file, {**scenario.overrides, **dict(zip(paths, values,
                                                                             strict=True))})
