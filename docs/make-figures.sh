@@ -1,5 +1,5 @@
 #!/bin/sh
-# Regenerates the README's figures in docs/ with dlcc's own commands (about 1 min), then
+# Regenerates the docs site's figures (docs/*.png) with dlcc's own commands (about 1 min), then
 # shrinks them to 128-colour PNGs. Run from the repository root with the venv's dlcc on PATH.
 set -e
 work=$(mktemp -d)
@@ -16,7 +16,7 @@ dlcc controllers paper-ptp --workers 2 --set capacity.ceiling_kg=20 --set capaci
 # `dlcc tradeoff paper-circle-torque --workers 2` (about 2.5 min), shrunk the same way.
 # docs/paper-ptp-threshold.png and docs/puma560-motor-sizing.png are threshold.png and
 # motor_sizing.png of the `dlcc threshold paper-ptp ...` and `dlcc motor-sizing puma560-ptp
-# --target-kg 52.9 ...` commands of the README's "Motor sizing and the shortest motion"
+# --target-kg 52.9 ...` commands of docs/sizing.md
 # (about 1 min together), shrunk the same way.
 python - "$work" <<'PY'
 import sys

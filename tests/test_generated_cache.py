@@ -14,6 +14,7 @@ import dataclasses
 import fcntl
 import json
 import os
+import select
 import shutil
 import signal
 import stat
@@ -25,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stage_hook import STAGE_CAP_S
 
 from dlcc.dynamics import generated
 from dlcc.dynamics.generated import engine_library, record_path
@@ -345,9 +347,10 @@ def test_a_build_killed_mid_way_leaves_nothing_after_the_next(tmp_path):
     the next build removes it, but not the live folder of another library's build (whose
     lock is held)."""
     home = tmp_path / "xdg"
-    started = tmp_path / "compiler-started"
+    started = tmp_path / "compiler-started"  # a FIFO the compiler writes a line to
+    os.mkfifo(started)
     hanging = tmp_path / "hanging-cc"
-    hanging.write_text(f'#!/bin/sh\ntouch "{started}"\nexec sleep infinity\n')
+    hanging.write_text(f'#!/bin/sh\necho started > "{started}"\nexec sleep infinity\n')
     hanging.chmod(0o755)
     code = ("from dlcc.dynamics.robot import load_robot\n"
             "from dlcc.dynamics.generated import engine_library\n"
@@ -355,11 +358,15 @@ def test_a_build_killed_mid_way_leaves_nothing_after_the_next(tmp_path):
     env = {**os.environ, "XDG_CACHE_HOME": str(home), "CC": str(hanging)}
     build = subprocess.Popen([sys.executable, "-c", code], env=env, start_new_session=True,
                              stderr=subprocess.DEVNULL)
+    # read-write: the open does not wait for the writer; select wakes when the line comes
+    reader = os.open(started, os.O_RDWR | os.O_NONBLOCK)
+    deadline = time.monotonic() + STAGE_CAP_S  # against a hang, not a timing relied on
     try:
-        while not started.exists():  # the build has reached its compiler
+        while not select.select([reader], [], [], 0.5)[0]:  # the build reaches its compiler
             assert build.poll() is None, "the build ended before compiling"
-            time.sleep(0.01)
+            assert time.monotonic() < deadline, "the build never reached its compiler"
     finally:
+        os.close(reader)
         os.killpg(build.pid, signal.SIGKILL)
         build.wait()
     folder = home / "dlcc" / "generated"
