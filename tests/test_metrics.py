@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from unittest import mock
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,6 +11,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from dlcc.control.motors import MotorLimits
+from dlcc.simulation import metrics
 from dlcc.simulation.metrics import cartesian_error, compute_metrics, position_limit_excess
 
 US = np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
@@ -198,6 +201,36 @@ def test_metrics_with_ties_infinities_and_nans_are_the_straightforward_ones(tau,
     q_d = np.zeros((12, 6))
     limits = (-np.ones(6), np.ones(6))
     with np.errstate(invalid="ignore"):
-        fast = compute_metrics(t, q, q_d, qd, tau, tool, tool[::-1], LIMITS, limits)
         expected = straightforward_metrics(t, q, q_d, qd, tau, tool, tool[::-1], LIMITS, limits)
-    assert_same_bits(fast, expected)
+        for block in (1, 5, 12):  # blocks of one sample, blocks and a rest, one block
+            with mock.patch.object(metrics, "BLOCK_SAMPLES", block):
+                fast = compute_metrics(t, q, q_d, qd, tau, tool, tool[::-1], LIMITS, limits)
+            assert_same_bits(fast, expected)
+
+
+@pytest.mark.parametrize("block", [1, 7, 1024])
+def test_metrics_block_by_block_are_those_of_the_whole_run(block):
+    """The measures work in blocks of samples: maxima, their first sample and joint, counts
+    and command steps across block edges are those of the whole run, bit for bit."""
+    from dlcc.simulation.runner import prepare, run
+
+    prepared = prepare("twolink-ptp")
+    r = run(prepared, payload_kg=20.0)  # saturated: ties at the bound, steps at its edges
+    q_d = r.q_d.copy()
+    with mock.patch.object(metrics, "BLOCK_SAMPLES", block):
+        fast = compute_metrics(r.t, r.q, q_d, r.qd, r.tau_command, r.tool_position,
+                               r.tool_position_desired, prepared.limits,
+                               prepared.position_limits)
+    assert_same_bits(fast, straightforward_metrics(
+        r.t, r.q, r.q_d, r.qd, r.tau_command, r.tool_position, r.tool_position_desired,
+        prepared.limits, prepared.position_limits))
+    np.testing.assert_array_equal(q_d, r.q_d)
+
+
+def test_metrics_of_one_sample_leave_their_inputs_alone():
+    """A run that stops at its first sample: (1, dof) arrays, whose transposes are views."""
+    q, q_d = np.full((1, 6), 0.25), np.full((1, 6), 0.5)
+    zeros, tool = np.zeros((1, 6)), np.zeros((1, 3))
+    m = compute_metrics(np.zeros(1), q, q_d, zeros, zeros, tool, tool, LIMITS)
+    assert m.max_joint_error_rad == [0.25] * 6
+    assert q_d.tolist() == [[0.5] * 6] and q.tolist() == [[0.25] * 6]

@@ -197,3 +197,37 @@ def test_a_cached_robot_repeats_its_warnings():
     for _ in range(2):
         with pytest.warns(UserWarning, match="triangle inequality"):
             load_description("puma560")
+
+
+def test_simulate_records_the_provenance_the_scenario_alone_gives():
+    """simulate takes the robot's assumptions and motor sources from the description it
+    prepared on: the same record as Provenance.of(scenario), here with assumed motors."""
+    from dlcc.provenance import Provenance
+
+    scenario = load_scenario("ur5-pick", {"until_s": 0.05})
+    result = simulate(scenario)
+    expected = Provenance.of(scenario)
+    assert result.provenance.robot_assumptions and result.provenance.robot_motors
+    assert result.provenance.as_dict() == expected.as_dict()
+    assert result.provenance.scenario_text == expected.scenario_text
+
+
+def test_a_payload_robot_is_remembered_per_robot_payload_and_thread():
+    import threading
+
+    from dlcc.model.payload import PayloadShape, ShapedPayload
+    from dlcc.simulation.spec import payload_robot
+
+    robot = prepare("twolink-ptp").robot
+    shape = PayloadShape()
+    first = payload_robot(robot, ShapedPayload(0.5, shape))
+    assert payload_robot(robot, shape, 0.5) is first  # the same arm, the same load
+    assert first.description.payload.mass == 0.5 and robot.description.payload.mass == 0.0
+    assert payload_robot(robot, shape, 0.75).description.payload.mass == 0.75
+    other = []  # another thread gets its own (a Robot's workspace serves one caller)
+    thread = threading.Thread(target=lambda: other.append(payload_robot(robot, shape, 0.5)))
+    thread.start()
+    thread.join()
+    assert other[0] is not first
+    np.testing.assert_array_equal(other[0].mass_matrix(np.zeros(2)),
+                                  first.mass_matrix(np.zeros(2)))

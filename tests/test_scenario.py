@@ -682,3 +682,59 @@ def test_the_payload_travels_with_its_shape():
     assert heavier.shape == load.shape and heavier.body().inertia[0, 0] == pytest.approx(0.02)
     carried = closed_loop_spec(prepare(scenario), 2.0).plant_model.description.payload
     assert carried == heavier.body()
+
+
+def _scenario_copy(tmp_path, goal: str = "0.6, 0.9"):
+    """twolink-ptp.toml copied into tmp_path, its goal q written as `goal`."""
+    text = (resources.files("dlcc.scenarios") / "twolink-ptp.toml").read_text()
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace("goal = { q = [0.6, 0.9] }", f"goal = {{ q = [{goal}] }}"))
+    return path
+
+
+def test_a_scenario_file_is_parsed_once_per_content_and_again_once_edited(tmp_path,
+                                                                         monkeypatch):
+    import os
+
+    import dlcc.simulation.scenario as loader
+
+    parses = []
+    parse = loader.parse_scenario
+    monkeypatch.setattr(loader, "parse_scenario", lambda *a: parses.append(1) or parse(*a))
+    path = _scenario_copy(tmp_path)
+    first = load_scenario(path)
+    again = load_scenario(path)
+    assert len(parses) == 1 and again == first  # the same bytes: not parsed again
+    assert again is first  # immutable: its arrays read-only, its mappings frozen
+    with pytest.raises(TypeError):
+        again.robot_overrides["links[0].mass"] = 5.0
+    assert load_scenario(path, {"payload_kg": 0.5}).payload_kg == 0.5  # overrides name a parse
+    assert len(parses) == 2
+    stat = path.stat()
+    path.write_text(path.read_text().replace("0.6, 0.9", "0.7, 0.9"))  # same size
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))  # and the same time
+    assert load_scenario(path).trajectory.goal.q.tolist() == [0.7, 0.9]
+
+
+def test_a_remembered_scenario_sees_its_robot_file_and_joint_table_edited(tmp_path):
+    robot = (resources.files("dlcc.robots") / "twolink.toml").read_text()
+    (tmp_path / "arm.toml").write_text(robot)
+    t = np.linspace(0.0, 2.0, 401)
+    q = 0.1 * (1.0 - np.cos(np.pi * t / 2.0))  # to 0.2 rad, at rest at both ends
+    rows = "\n".join(f"{a:.6f},{b:.9f},{-b:.9f}" for a, b in zip(t, q, strict=True))
+    (tmp_path / "q.csv").write_text("t_s,q1_rad,q2_rad\n" + rows + "\n")
+    path = tmp_path / "s.toml"
+    path.write_text('name = "table"\nrobot = "arm.toml"\n[controller]\nnatural_frequency = '
+                    '15.0\n[trajectory]\ntype = "table"\nfile = "q.csv"\n')
+    assert load_scenario(path).trajectory.q[-1].tolist() == [0.2, -0.2]
+    (tmp_path / "q.csv").write_text("t_s,q1_rad,q2_rad\n" + rows.replace(",-", ",+") + "\n")
+    assert load_scenario(path).trajectory.q[-1].tolist() == [0.2, 0.2]
+    (tmp_path / "arm.toml").write_text(robot.replace("[[links]]", "[[links]]\nnope = 1", 1))
+    with pytest.raises(InputError, match="nope"):  # the robot file is read again: refused
+        load_scenario(path)
+
+
+def test_a_remembered_scenario_repeats_its_robot_warnings():
+    for _ in range(2):
+        with pytest.warns(UserWarning, match="triangle inequality"):
+            load_scenario("puma560-hold")

@@ -46,11 +46,20 @@ class Provenance:
 
     @classmethod
     def of(cls, scenario, law: str | None = None,
-           assumptions: Sequence[str] | None = None) -> Provenance:
+           assumptions: Sequence[str] | None = None, description=None) -> Provenance:
         """The provenance of a result computed now from `scenario` (a dlcc Scenario), under
         `law` (default: the scenario's own); `assumptions`: what dlcc assumed about the robot
         where the caller knows better than the scenario (a study, which sets what it varies:
-        dlcc.model.description.robot_assumptions with varied paths), else the scenario's."""
+        dlcc.model.description.robot_assumptions with varied paths), else the scenario's;
+        `description`: the scenario's robot description where the caller holds it (its
+        assumptions and motor sources then need no second look-up of the robot)."""
+        if description is None:
+            motors = tuple(getattr(scenario, "robot_motor_sources", ()))
+        else:
+            from dlcc.model.checks import motor_sources
+
+            motors = motor_sources(description.motors, description.armature)
+            assumptions = description.assumptions if assumptions is None else assumptions
         file = str(getattr(scenario, "file", "") or "")
         data = _file_bytes(file)
         if data is None:
@@ -63,7 +72,7 @@ class Provenance:
                    law=law or scenario.controller.law,
                    robot_assumptions=tuple(_robot_assumptions(scenario) if assumptions is None
                                            else assumptions),
-                   robot_motors=tuple(getattr(scenario, "robot_motor_sources", ())),
+                   robot_motors=tuple(motors),
                    **versions(), scenario_text=text)
 
     def payload_known(self) -> bool | None:

@@ -10,6 +10,7 @@ plant does, as a soft constraint, so it may go slightly past them.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -60,19 +61,32 @@ def position_limit_excess(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray) -
     return np.maximum(above, 0.0, out=above)
 
 
+BLOCK_SAMPLES = 1024  # samples per block of the measures below
+
+
+def _blocks(samples: int) -> list[slice]:
+    """The time grid in blocks of BLOCK_SAMPLES samples. The measures below work block by
+    block: their temporaries (a few dozen kB each) reuse memory freed by the block before,
+    where arrays as long as the run would each take fresh memory from the system (a page
+    fault per 4 kB); maxima, counts and "any" over blocks are exactly those over the run."""
+    return [slice(start, start + BLOCK_SAMPLES)
+            for start in range(0, max(samples, 1), BLOCK_SAMPLES)]
+
+
 def _by_joint(values: np.ndarray) -> np.ndarray:
-    """A (N, dof) array as a contiguous (dof, N) one. numpy runs an operation on a narrow
-    (N, dof) array row by row wherever a (dof,) vector is broadcast along it, or it is reduced
-    along its long axis, several times slower than on the wide (dof, N) layout; elementwise
+    """A (n, dof) array as a contiguous (dof, n) one. numpy runs an operation on a narrow
+    (n, dof) array row by row wherever a (dof,) vector is broadcast along it, or it is reduced
+    along its long axis, several times slower than on the wide (dof, n) layout; elementwise
     operations, max, any and argmax are exact, so either layout gives the same numbers.
-    (Here and below, in-place operations spare large temporaries: each costs page faults.)"""
-    return np.ascontiguousarray(values.T)
+    (Here and below, in-place operations spare temporaries: so always a copy, even of a
+    block of one sample, whose transpose is contiguous already.)"""
+    return np.array(values.T, order="C")
 
 
 def _first_in_time(by_joint: np.ndarray, per_joint: np.ndarray) -> tuple[int, int]:
-    """(sample, joint) of the largest value of a (dof, N) array whose rows' maxima are
+    """(sample, joint) of the largest value of a (dof, n) array whose rows' maxima are
     per_joint, the first in time order (then joint order) where it repeats: what np.argmax
-    of the (N, dof) array gives."""
+    of the (n, dof) array gives."""
     largest = per_joint.max()
     if np.isnan(largest):  # argmax takes the first NaN
         return divmod(int(np.argmax(by_joint.T)), by_joint.shape[0])
@@ -80,48 +94,80 @@ def _first_in_time(by_joint: np.ndarray, per_joint: np.ndarray) -> tuple[int, in
                for j in np.flatnonzero(per_joint == largest))
 
 
-def _joint_errors(q: np.ndarray, q_d: np.ndarray) -> dict:
-    error = _by_joint(q_d)  # (dof, N), then |q_d - q| in place
-    np.abs(np.subtract(_by_joint(q), error, out=error), out=error)
-    return {"max_joint_error_rad": error.max(axis=1).tolist(),
-            "final_joint_error_rad": error[:, -1].tolist()}
+def _largest(blocks: list[slice], maxima: list[np.ndarray],
+             values: Callable[[slice], np.ndarray]) -> tuple[np.ndarray, int, int]:
+    """Per-joint maxima over the run of the (dof, n) arrays values(block) whose rows' maxima
+    are `maxima`, and (sample, joint) of the largest value as _first_in_time gives it over
+    the whole run (the first block holding it, computed again)."""
+    per_joint = np.max(maxima, axis=0)
+    largest = per_joint.max()
+    holds = np.isnan if np.isnan(largest) else (lambda m: m == largest)
+    index = next(i for i, block_max in enumerate(maxima) if holds(block_max).any())
+    sample, joint = _first_in_time(values(blocks[index]), maxima[index])
+    return per_joint, blocks[index].start + sample, joint
+
+
+def _joint_errors(q: np.ndarray, q_d: np.ndarray, blocks: list[slice]) -> dict:
+    def error(block: slice) -> np.ndarray:  # (dof, n): |q_d - q| in place
+        out = _by_joint(q_d[block])
+        return np.abs(np.subtract(_by_joint(q[block]), out, out=out), out=out)
+
+    last = error(blocks[-1])
+    maxima = [error(block).max(axis=1) for block in blocks[:-1]] + [last.max(axis=1)]
+    return {"max_joint_error_rad": np.max(maxima, axis=0).tolist(),
+            "final_joint_error_rad": last[:, -1].tolist()}
 
 
 def _torque_use(t: np.ndarray, tau_command: np.ndarray, qd: np.ndarray,
-                limits: MotorLimits) -> dict:
-    # The motor bounds as (dof, 1) columns, broadcast along the (dof, N) arrays.
+                limits: MotorLimits, blocks: list[slice]) -> dict:
+    # The motor bounds as (dof, 1) columns, broadcast along the (dof, n) blocks.
     columns = MotorLimits(stall_torque=np.asarray(limits.stall_torque)[:, None],
                           slope=np.asarray(limits.slope)[:, None])
-    ratio = columns.usage(_by_joint(tau_command), _by_joint(qd))  # (dof, N)
-    per_joint = ratio.max(axis=1)
-    sample, joint = _first_in_time(ratio, per_joint)
-    beyond = ratio > 1.0
+
+    def ratio(block: slice) -> np.ndarray:  # (dof, n)
+        return columns.usage(_by_joint(tau_command[block]), _by_joint(qd[block]))
+
+    maxima, beyond_samples, beyond_joints = [], 0, np.zeros(tau_command.shape[1], bool)
+    for block in blocks:
+        use = ratio(block)
+        maxima.append(use.max(axis=1))
+        beyond = use > 1.0
+        beyond_samples += int(np.count_nonzero(beyond.any(axis=0)))
+        beyond_joints |= beyond.any(axis=1)
+    per_joint, sample, joint = _largest(blocks, maxima, ratio)
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
-    return {"max_torque_ratio": float(ratio[joint, sample]),
+    return {"max_torque_ratio": float(per_joint[joint]),
             "max_torque_ratio_per_joint": per_joint.tolist(),
             "max_torque_ratio_joint": joint + 1,
             "max_torque_ratio_time_s": float(t[sample]),
-            "saturated": bool(beyond.any()),
-            "saturated_time_s": float(np.count_nonzero(beyond.any(axis=0)) * dt),
-            "saturated_joints": (np.flatnonzero(beyond.any(axis=1)) + 1).tolist()}
+            "saturated": bool(beyond_joints.any()),
+            "saturated_time_s": float(beyond_samples * dt),
+            "saturated_joints": (np.flatnonzero(beyond_joints) + 1).tolist()}
 
 
-def _command_steps(tau_command: np.ndarray) -> list[float]:
+def _command_steps(tau_command: np.ndarray, blocks: list[slice]) -> list[float]:
     """The largest sample-to-sample change of the command, per joint (N m)."""
     if len(tau_command) < 2:
         return [0.0] * tau_command.shape[1]
-    tau = _by_joint(tau_command)
-    steps = np.subtract(tau[:, 1:], tau[:, :-1])
-    return np.abs(steps, out=steps).max(axis=1).tolist()
+
+    def steps(block: slice) -> np.ndarray:  # the changes into this block's samples
+        tau = _by_joint(tau_command[max(block.start - 1, 0):block.stop])
+        change = np.subtract(tau[:, 1:], tau[:, :-1])
+        return np.abs(change, out=change).max(axis=1)
+
+    return np.max([steps(block) for block in blocks if block.stop > 1], axis=0).tolist()
 
 
-def _position_limits(t: np.ndarray, q: np.ndarray, q_min: np.ndarray,
-                     q_max: np.ndarray) -> dict:
-    excess = position_limit_excess(_by_joint(q), np.asarray(q_min)[:, None],
-                                   np.asarray(q_max)[:, None])  # (dof, N)
-    largest = excess.max(axis=1)
-    sample, joint = _first_in_time(excess, largest)
-    left = bool(excess[joint, sample] > 0.0)
+def _position_limits(t: np.ndarray, q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray,
+                     blocks: list[slice]) -> dict:
+    low, high = np.asarray(q_min)[:, None], np.asarray(q_max)[:, None]
+
+    def excess(block: slice) -> np.ndarray:  # (dof, n)
+        return position_limit_excess(_by_joint(q[block]), low, high)
+
+    largest, sample, joint = _largest(blocks, [excess(b).max(axis=1) for b in blocks],
+                                      excess)
+    left = bool(largest[joint] > 0.0)
     return {"position_limit_excess_rad": largest.tolist(),
             "position_limit_joint": joint + 1 if left else None,
             "position_limit_time_s": float(t[sample]) if left else None}
@@ -134,17 +180,18 @@ def compute_metrics(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, qd: np.ndarra
     """All measures of one run; arrays on the time grid t (s); position_limits (q_min, q_max)
     in rad, if given, are checked against the simulated q.
 
-    Each group of measures is computed by its own function, so its large temporaries are
-    freed before the next group allocates its own (fewer page faults)."""
+    Each group of measures is computed by its own function, block by block (see _blocks)."""
     error = cartesian_error(tool, tool_desired)
     worst = int(np.argmax(error))
+    blocks = _blocks(len(t))
     return Metrics(
         max_error_m=float(error[worst]),
         max_error_time_s=float(t[worst]),
         final_error_m=float(error[-1]),
         rms_error_m=float(np.sqrt(np.mean(error**2))),
-        **_joint_errors(q, q_d),
-        **_torque_use(t, tau_command, qd, limits),
-        max_command_step_nm=_command_steps(tau_command),
-        **({} if position_limits is None else _position_limits(t, q, *position_limits)),
+        **_joint_errors(q, q_d, blocks),
+        **_torque_use(t, tau_command, qd, limits, blocks),
+        max_command_step_nm=_command_steps(tau_command, blocks),
+        **({} if position_limits is None
+           else _position_limits(t, q, *position_limits, blocks)),
     )

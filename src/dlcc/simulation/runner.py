@@ -560,7 +560,8 @@ def simulate(scenario: Scenario | str,
     """Load (if given a name or path), prepare and simulate a scenario."""
     prepared = prepare(scenario)
     result = run(prepared, progress=progress)
-    return replace(result, provenance=Provenance.of(prepared.scenario, result.law))
+    return replace(result, provenance=Provenance.of(prepared.scenario, result.law,
+                                                    description=prepared.robot.description))
 
 
 def load_run(run_dir: str | Path) -> SimulationResult:

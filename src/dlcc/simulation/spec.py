@@ -10,6 +10,7 @@ implement) and the MuJoCo plant, so no engine can silently ignore a setting.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +20,7 @@ from dlcc.control.motors import DriveFriction, MotorLimits
 from dlcc.control.trajectory import CartesianCircle, JointTable, PointToPoint
 from dlcc.dynamics.robot import Robot
 from dlcc.errors import InputError
+from dlcc.model.description import WarningCache
 from dlcc.model.payload import PayloadShape, ShapedPayload
 from dlcc.simulation.scenario import ControllerSpec, PlantSpec
 from dlcc.simulation.sensors import Sensors
@@ -69,12 +71,28 @@ class ClosedLoopSpec:
     friction: DriveFriction | None = None  # the drives' joint friction (None: frictionless)
 
 
+PAYLOAD_ROBOTS = 16  # arms with a payload kept (a capacity search tries a few payloads)
+_PAYLOAD_ROBOTS = WarningCache(PAYLOAD_ROBOTS)
+
+
 def payload_robot(robot: Robot, shape: PayloadShape | ShapedPayload,
                   mass_kg: float | None = None) -> Robot:
     """The robot carrying a payload (its mass and shape as one), or mass_kg (kg) of a load
-    of the given shape, at the tool frame."""
+    of the given shape, at the tool frame.
+
+    Remembered per thread (a Robot's Pinocchio workspace serves one caller at a time): the
+    same robot (object) with an equal payload gives the same Robot; the entry holds the
+    robot, so its id names no other while remembered."""
     load = shape if isinstance(shape, ShapedPayload) else ShapedPayload(mass_kg, shape)
-    return robot.with_payload(load.mass, load.shape.com, load.shape.inertia(load.mass))
+    com, inertia = load.shape.com, load.shape.inertia(load.mass)
+    try:
+        key = (threading.get_ident(), id(robot), np.float64(load.mass).tobytes(),
+               np.asarray(com, float).tobytes(), np.asarray(inertia, float).tobytes())
+    except (TypeError, ValueError):  # a payload the Robot itself refuses: let it say why
+        return robot.with_payload(load.mass, com, inertia)
+    owner, carrying = _PAYLOAD_ROBOTS.get(
+        key, lambda: (robot, robot.with_payload(load.mass, com, inertia)))
+    return carrying if owner is robot else robot.with_payload(load.mass, com, inertia)
 
 
 def controller_model(robot: Robot, controller: ControllerSpec, load: ShapedPayload) -> Robot:

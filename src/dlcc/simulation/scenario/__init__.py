@@ -11,6 +11,9 @@ The package: `types` (the dataclasses and limits), `overrides` (the --set mechan
 
 from __future__ import annotations
 
+import hashlib
+import os
+import pickle
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -19,15 +22,17 @@ from typing import Any
 import numpy as np
 
 from dlcc.errors import InputError
-from dlcc.model.description import robot_files
+from dlcc.model.description import WarningCache, robot_files
 from dlcc.model.payload import PayloadShape, ShapedPayload
 from dlcc.records import value_type
 from dlcc.schema import (
     apply_overrides,
     bundled_descriptions,
+    path_exists,
     read_toml,
     resolve_bundled,
 )
+from dlcc.schema.files import MAX_CSV_BYTES, MAX_TOML_BYTES, MAX_URDF_BYTES, read_bytes
 from dlcc.simulation.scenario.overrides import _as_word, _names_override, parse_override
 from dlcc.simulation.scenario.types import (
     COMPILED_ENGINES,
@@ -233,6 +238,34 @@ def scenario_files(scenario: Scenario) -> tuple[Path, ...]:
     return own + robot_files(scenario.robot, scenario.robot_overrides) + table
 
 
+LOADED_CACHE_SIZE = 32  # scenarios kept parsed (working folder, path, overrides, content)
+_LOADED = WarningCache(LOADED_CACHE_SIZE)
+# the largest file a scenario reads: its TOML, a robot's TOML, URDF and motors, a joint table
+_MAX_READ_BYTES = max(MAX_TOML_BYTES, MAX_URDF_BYTES, MAX_CSV_BYTES)
+
+
+def _digest(path: str | Path, max_bytes: int = _MAX_READ_BYTES) -> bytes | None:
+    """SHA-256 of a file's bytes; None where it does not exist (a name that a later file
+    may shadow); InputError where it cannot be read."""
+    try:
+        return hashlib.sha256(read_bytes(path, max_bytes)).digest()
+    except InputError:
+        if path_exists(path):
+            raise
+        return None
+
+
+def _read_files(scenario: Scenario) -> tuple[tuple[str, bytes | None], ...]:
+    """What a scenario's parse read besides its own file, by path and content: the robot's
+    files and a joint table (scenario_files), and the relative names (the robot, a URDF arm's
+    motors file) that a file appearing beside the scenario would take over."""
+    named = [scenario.robot, scenario.robot_overrides.get("motors")]
+    shadows = tuple(Path(scenario.file).parent / name for name in named
+                    if isinstance(name, str) and name.endswith((".toml", ".urdf"))
+                    and not Path(name).is_absolute())
+    return tuple((str(path), _digest(path)) for path in scenario_files(scenario)[1:] + shadows)
+
+
 def load_scenario(name_or_path: str | Path,
                   overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Load and validate a scenario by bundled name or path.
@@ -240,9 +273,42 @@ def load_scenario(name_or_path: str | Path,
     `overrides` maps dotted keys to values, e.g. {"payload_kg": 0.5,
     "controller.natural_frequency": 20.0}; they are set in the file's table before it is
     validated, so the file's rules apply to them, and they are kept in `Scenario.overrides`.
+
+    Parsed once per working folder, path, overrides and content: a later call whose files
+    (the scenario's, its robot's, a joint table) hold the same bytes (SHA-256) returns the
+    same (immutable) scenario and repeats its warnings; an edited file is parsed again.
     """
     path = resolve_scenario_path(name_or_path)
     overrides = dict(overrides or {})
+    try:
+        key = (os.getcwd(), str(path), _digest(path, MAX_TOML_BYTES),
+               pickle.dumps(sorted(overrides.items()), protocol=pickle.HIGHEST_PROTOCOL))
+    except (InputError, OSError, TypeError, ValueError, AttributeError, pickle.PicklingError):
+        return _load_with_words(path, overrides)  # the parse says what is wrong, if anything
+
+    def parsed() -> tuple[Scenario, tuple | None]:
+        scenario = _load_with_words(path, overrides)
+        try:
+            return scenario, _read_files(scenario)
+        except (InputError, OSError):  # a file gone meanwhile: checked again next time
+            return scenario, None
+
+    scenario, read = _LOADED.get(key, parsed)
+    if read is None:
+        return _load_with_words(path, overrides)
+    try:  # the same files (their paths resolved once: bundled ones stay where they are)
+        now = tuple((file, _digest(file)) for file, _ in read)
+    except (InputError, OSError):
+        return _load_with_words(path, overrides)
+    if now == read:
+        return scenario
+    # a robot file or joint table edited since: parsed again, and remembered as it is now
+    return _LOADED.get((key, now), parsed)[0]
+
+
+def _load_with_words(path: Path, overrides: dict[str, Any]) -> Scenario:
+    """load_scenario without its cache: a bare word given for a string field is retried as
+    that string."""
     for _ in range(len(overrides)):
         try:
             return _load_scenario(path, overrides)
