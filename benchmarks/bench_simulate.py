@@ -123,6 +123,61 @@ def simulate_against_loops(name: str, repeats: int) -> None:
           f" (median), {best['plain Python loop'] / best[simulate]:.1f} x (best); target >= 15")
 
 
+def simulate_phases(name: str, repeats: int) -> None:
+    """What dlcc.simulate(name) spends around the kernel's loop, phase by phase (CPU time,
+    medians of `repeats` alternating rounds of 5 calls each), and the page faults per call
+    (fresh memory: the result's arrays and the temporaries around them)."""
+    import resource
+
+    from dlcc.model.description import motor_sources
+    from dlcc.provenance import Provenance
+    from dlcc.simulation.metrics import compute_metrics
+
+    scenario = load_scenario(name)
+    prepared = prepare(scenario)
+    spec = closed_loop_spec(prepared)
+    compiled = kernel.load_kernel()
+    libraries = kernel.generated_libraries(spec)
+    encoded = kernel.encode_spec(spec, spec.plant_model.dof, libraries)
+    trace = kernel.run_compiled(spec, dynamics="auto")
+    reference, robot = prepared.reference, prepared.robot.description
+    phases = {
+        "load_scenario (remembered)": lambda: load_scenario(name),
+        "prepare (remembered)": lambda: prepare(scenario),
+        "closed_loop_spec": lambda: closed_loop_spec(prepared),
+        "generated_libraries": lambda: kernel.generated_libraries(spec),
+        "encode_spec": lambda: kernel.encode_spec(spec, spec.plant_model.dof, libraries),
+        "kernel.run (the loop)": lambda: compiled.run(encoded, None),
+        "metrics": lambda: compute_metrics(
+            trace.t, trace.q, reference.q, trace.qd, trace.tau_command,
+            trace.tool_position, prepared.tool_desired, prepared.limits,
+            prepared.position_limits),
+        "torque bounds": lambda: prepared.limits.bounds(trace.qd),
+        "provenance": lambda: Provenance.of(
+            scenario, "fl", assumptions=robot.assumptions,
+            motors=motor_sources(robot.motors, robot.armature)),
+        "dlcc.simulate(name)": lambda: dlcc.simulate(name),
+    }
+    times = {label: [] for label in phases}
+    faults = {label: 0 for label in phases}
+    for _ in range(repeats):
+        for label, call in phases.items():
+            before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            started = time.process_time()
+            for _ in range(5):
+                call()
+            times[label].append((time.process_time() - started) / 5)
+            faults[label] += resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+    print(f"{name}: dlcc.simulate phase by phase (CPU time, median of {repeats} rounds of 5 "
+          "calls; page faults per call)")
+    for label, values in times.items():
+        print(f"  {label:28s} {statistics.median(values) * 1e3:7.3f} ms  "
+              f"{faults[label] / (5 * repeats):6.0f} faults")
+    median = {label: statistics.median(values) for label, values in times.items()}
+    print(f"  simulate / kernel.run: "
+          f"{median['dlcc.simulate(name)'] / median['kernel.run (the loop)']:.3f} x (median)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--scenario", nargs="+", default=list(SCENARIOS))
@@ -133,6 +188,7 @@ def main() -> None:
                         help="repeats of dlcc.simulate against the loops (paper-ptp)")
     args = parser.parse_args()
     simulate_against_loops("paper-ptp", args.simulate_repeats)
+    simulate_phases("paper-ptp", args.simulate_repeats)
     for name in args.scenario:
         scenario = load_scenario(name)
         prepared = {engine: prepare(replace(scenario, engine=engine)) for engine in ENGINES}

@@ -46,20 +46,16 @@ class Provenance:
 
     @classmethod
     def of(cls, scenario, law: str | None = None,
-           assumptions: Sequence[str] | None = None, description=None) -> Provenance:
+           assumptions: Sequence[str] | None = None,
+           motors: Sequence[str] | None = None) -> Provenance:
         """The provenance of a result computed now from `scenario` (a dlcc Scenario), under
         `law` (default: the scenario's own); `assumptions`: what dlcc assumed about the robot
         where the caller knows better than the scenario (a study, which sets what it varies:
         dlcc.model.description.robot_assumptions with varied paths), else the scenario's;
-        `description`: the scenario's robot description where the caller holds it (its
-        assumptions and motor sources then need no second look-up of the robot)."""
-        if description is None:
-            motors = tuple(getattr(scenario, "robot_motor_sources", ()))
-        else:
-            from dlcc.model.checks import motor_sources
-
-            motors = motor_sources(description.motors, description.armature)
-            assumptions = description.assumptions if assumptions is None else assumptions
+        `motors`: where the robot's drive values came from, where the caller holds them
+        (Scenario.robot_motor_sources, which looks the robot up again, otherwise)."""
+        if motors is None:
+            motors = getattr(scenario, "robot_motor_sources", ())
         file = str(getattr(scenario, "file", "") or "")
         data = _file_bytes(file)
         if data is None:

@@ -345,15 +345,27 @@ COMMANDS: tuple[tuple[str, str, str, Callable[[argparse.ArgumentParser], None]],
 )
 
 
+class _Version(argparse.Action):
+    """--version: dlcc's version, read (importlib.metadata) only when asked for."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help=None):
+        super().__init__(option_strings, dest, nargs=0, default=default, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from dlcc import __version__
+
+        print(f"dlcc {__version__}")  # on stdout, as argparse's own version action
+        parser.exit()
+
+
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The dlcc argument parser: every command with its arguments, or (only=NAME) the
     arguments of that command alone, the others listed with their help."""
-    from dlcc import __version__
-
     parser = argparse.ArgumentParser(
         prog="dlcc", description="Feedback-linearization control and dynamic load carrying "
         "capacity (DLCC) of 6R manipulators.")
-    parser.add_argument("--version", action="version", version=f"dlcc {__version__}")
+    parser.add_argument("--version", action=_Version, help="show the version and exit")
     commands = parser.add_subparsers(dest="command", required=True)
     for name, text, target, add_arguments in COMMANDS:
         command = commands.add_parser(name, help=text)

@@ -164,8 +164,7 @@ def encode_spec(spec: ClosedLoopSpec, dof: int, generated: dict[str, str] | None
     t = spec.reference.t
     steps = len(t) - 1
     samples = steps // settings.control_every + 1
-    position_noise, velocity_noise = sensors.noise(np.random.default_rng(sensors.seed),
-                                                   samples, dof)
+    position_noise, velocity_noise = sensors.noise(samples, dof)
     return {
         "plant_model": spec.plant_model.archive, "tool_frame": spec.plant_model.tool_id,
         "stall_torque": _vector(spec.limits.stall_torque, dof),

@@ -61,7 +61,7 @@ def position_limit_excess(q: np.ndarray, q_min: np.ndarray, q_max: np.ndarray) -
     return np.maximum(above, 0.0, out=above)
 
 
-BLOCK_SAMPLES = 1024  # samples per block of the measures below
+BLOCK_SAMPLES = 512  # samples per block of the measures below (fewest page faults measured)
 
 
 def _blocks(samples: int) -> list[slice]:
@@ -94,17 +94,26 @@ def _first_in_time(by_joint: np.ndarray, per_joint: np.ndarray) -> tuple[int, in
                for j in np.flatnonzero(per_joint == largest))
 
 
-def _largest(blocks: list[slice], maxima: list[np.ndarray],
-             values: Callable[[slice], np.ndarray]) -> tuple[np.ndarray, int, int]:
-    """Per-joint maxima over the run of the (dof, n) arrays values(block) whose rows' maxima
-    are `maxima`, and (sample, joint) of the largest value as _first_in_time gives it over
-    the whole run (the first block holding it, computed again)."""
-    per_joint = np.max(maxima, axis=0)
-    largest = per_joint.max()
-    holds = np.isnan if np.isnan(largest) else (lambda m: m == largest)
-    index = next(i for i, block_max in enumerate(maxima) if holds(block_max).any())
-    sample, joint = _first_in_time(values(blocks[index]), maxima[index])
-    return per_joint, blocks[index].start + sample, joint
+def _largest(blocks: list[slice], values: Callable[[slice], np.ndarray],
+             visit: Callable[[np.ndarray], None] | None = None
+             ) -> tuple[np.ndarray, int, int]:
+    """Per-joint maxima over the run of the (dof, n) arrays values(block), and (sample,
+    joint) of the largest value as _first_in_time gives it over the whole run (found in the
+    first block that holds it: a later block takes over only with a larger value, or the
+    first NaN); `visit` sees each block's array."""
+    maxima, best, best_max, best_start = [], None, None, 0
+    for block in blocks:
+        array = values(block)
+        block_max = array.max(axis=1)
+        maxima.append(block_max)
+        if visit is not None:
+            visit(array)
+        largest = block_max.max()
+        if best is None or (not np.isnan(best_max.max())
+                            and (np.isnan(largest) or largest > best_max.max())):
+            best, best_max, best_start = array, block_max, block.start
+    sample, joint = _first_in_time(best, best_max)
+    return np.max(maxima, axis=0), best_start + sample, joint
 
 
 def _joint_errors(q: np.ndarray, q_d: np.ndarray, blocks: list[slice]) -> dict:
@@ -123,25 +132,25 @@ def _torque_use(t: np.ndarray, tau_command: np.ndarray, qd: np.ndarray,
     # The motor bounds as (dof, 1) columns, broadcast along the (dof, n) blocks.
     columns = MotorLimits(stall_torque=np.asarray(limits.stall_torque)[:, None],
                           slope=np.asarray(limits.slope)[:, None])
+    beyond_samples, beyond_joints = [0], np.zeros(tau_command.shape[1], bool)
 
     def ratio(block: slice) -> np.ndarray:  # (dof, n)
         return columns.usage(_by_joint(tau_command[block]), _by_joint(qd[block]))
 
-    maxima, beyond_samples, beyond_joints = [], 0, np.zeros(tau_command.shape[1], bool)
-    for block in blocks:
-        use = ratio(block)
-        maxima.append(use.max(axis=1))
-        beyond = use > 1.0
-        beyond_samples += int(np.count_nonzero(beyond.any(axis=0)))
-        beyond_joints |= beyond.any(axis=1)
-    per_joint, sample, joint = _largest(blocks, maxima, ratio)
+    def count_beyond(use: np.ndarray) -> None:  # samples and joints beyond the bound
+        if not use.max() <= 1.0:  # (a NaN anywhere is not beyond: look)
+            beyond = use > 1.0
+            beyond_samples[0] += int(np.count_nonzero(beyond.any(axis=0)))
+            beyond_joints[:] |= beyond.any(axis=1)
+
+    per_joint, sample, joint = _largest(blocks, ratio, count_beyond)
     dt = float(t[1] - t[0]) if len(t) > 1 else 0.0
     return {"max_torque_ratio": float(per_joint[joint]),
             "max_torque_ratio_per_joint": per_joint.tolist(),
             "max_torque_ratio_joint": joint + 1,
             "max_torque_ratio_time_s": float(t[sample]),
             "saturated": bool(beyond_joints.any()),
-            "saturated_time_s": float(beyond_samples * dt),
+            "saturated_time_s": float(beyond_samples[0] * dt),
             "saturated_joints": (np.flatnonzero(beyond_joints) + 1).tolist()}
 
 
@@ -165,8 +174,7 @@ def _position_limits(t: np.ndarray, q: np.ndarray, q_min: np.ndarray, q_max: np.
     def excess(block: slice) -> np.ndarray:  # (dof, n)
         return position_limit_excess(_by_joint(q[block]), low, high)
 
-    largest, sample, joint = _largest(blocks, [excess(b).max(axis=1) for b in blocks],
-                                      excess)
+    largest, sample, joint = _largest(blocks, excess)
     left = bool(largest[joint] > 0.0)
     return {"position_limit_excess_rad": largest.tolist(),
             "position_limit_joint": joint + 1 if left else None,

@@ -19,7 +19,12 @@ from dlcc.control.trajectory import CartesianCircle, JointTable, PointToPoint
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import CompilerUnavailable, GeneratedCacheUnusable, InputError, UnreachableError
 from dlcc.io.output import Figures
-from dlcc.model.description import RobotDescription, WarningCache, load_description
+from dlcc.model.description import (
+    RobotDescription,
+    WarningCache,
+    load_description,
+    motor_sources,
+)
 from dlcc.outcomes import RunStatus
 from dlcc.protocol import ResultView, plotted, reports_progress, require_pandas
 from dlcc.provenance import Provenance
@@ -560,8 +565,10 @@ def simulate(scenario: Scenario | str,
     """Load (if given a name or path), prepare and simulate a scenario."""
     prepared = prepare(scenario)
     result = run(prepared, progress=progress)
-    return replace(result, provenance=Provenance.of(prepared.scenario, result.law,
-                                                    description=prepared.robot.description))
+    robot = prepared.robot.description  # the scenario's: no second look-up of the robot
+    return replace(result, provenance=Provenance.of(
+        prepared.scenario, result.law, assumptions=robot.assumptions,
+        motors=motor_sources(robot.motors, robot.armature)))
 
 
 def load_run(run_dir: str | Path) -> SimulationResult:

@@ -35,9 +35,11 @@ class Sensors:
             qd = qd + rng.normal(scale=self.velocity_noise, size=qd.shape)
         return q, qd
 
-    def noise(self, rng: np.random.Generator, samples: int, dof: int
+    def noise(self, samples: int, dof: int, rng: np.random.Generator | None = None
               ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The noise `measure` would add over `samples` calls: (samples, dof) arrays or None.
+        """The noise `measure` would add over `samples` calls: (samples, dof) arrays or None;
+        from `rng`, by default a generator seeded with `seed` (numpy.random is imported only
+        where there is noise to draw).
 
         Drawn in measure's order (per sample: position, then velocity) as loc + scale * z, the
         way Generator.normal computes it, so both give the same numbers to the last bit.
@@ -45,6 +47,7 @@ class Sensors:
         scales = [s for s in (self.position_noise, self.velocity_noise) if s > 0]
         if not scales:
             return None, None
+        rng = np.random.default_rng(self.seed) if rng is None else rng
         z = rng.standard_normal(size=(samples, len(scales), dof))
         drawn = iter(0.0 + scale * z[:, k] for k, scale in enumerate(scales))
         return (next(drawn) if self.position_noise > 0 else None,
