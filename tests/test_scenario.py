@@ -738,3 +738,18 @@ def test_a_remembered_scenario_repeats_its_robot_warnings():
     for _ in range(2):
         with pytest.warns(UserWarning, match="triangle inequality"):
             load_scenario("puma560-hold")
+
+
+def test_a_remembered_scenario_sees_a_robot_file_appear_beside_it(tmp_path, monkeypatch):
+    """robot = "arm.toml" is the scenario's neighbour where one exists, else the working
+    folder's: a neighbour written after the first load takes over, as a fresh parse has it."""
+    robot = (resources.files("dlcc.robots") / "twolink.toml").read_text()
+    (tmp_path / "arm.toml").write_text(robot)
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    text = (resources.files("dlcc.scenarios") / "twolink-ptp.toml").read_text()
+    (folder / "s.toml").write_text(text.replace('robot = "twolink"', 'robot = "arm.toml"'))
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario(folder / "s.toml").robot == "arm.toml"  # the working folder's
+    (folder / "arm.toml").write_text(robot)
+    assert load_scenario(folder / "s.toml").robot == str((folder / "arm.toml").resolve())
