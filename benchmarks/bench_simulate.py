@@ -14,7 +14,8 @@ own call) and against a plain Python RK4 loop on Pinocchio doing the same work (
 one `pin.rnea`, the FL law, and four `pin.aba`, the RK4 stages, the command clipped to the
 motor bounds at each stage): issue 28's targets are simulate <= 1.15 x the loop and >= 15 x
 faster than the plain loop. CPU time (less disturbed by other work on the cores), medians and
-bests of alternating repeats.
+bests of alternating repeats. Then what simulate spends around the loop, phase by phase, with
+the page faults of each (fresh memory).
 """
 
 from __future__ import annotations
