@@ -273,7 +273,13 @@ def _loads() -> list[Callable[[], object]]:
 @cache
 def traced_keys() -> dict[str, dict[str, dict[str, Key]]]:
     """Every key the readers asked for, by file kind ("scenario", ...) and table path."""
+    from dlcc.model import description
+    from dlcc.simulation import scenario
+
     found: dict[str, dict[str, dict[str, Key]]] = {}
+    # the files parsed anew, not found remembered from earlier loads in this process
+    description._PARSED.clear()
+    scenario._LOADED.clear()
     with _traced(found), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # puma560's published inertias: a warning on load
         for load in _loads():
