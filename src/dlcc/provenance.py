@@ -46,11 +46,16 @@ class Provenance:
 
     @classmethod
     def of(cls, scenario, law: str | None = None,
-           assumptions: Sequence[str] | None = None) -> Provenance:
+           assumptions: Sequence[str] | None = None,
+           motors: Sequence[str] | None = None) -> Provenance:
         """The provenance of a result computed now from `scenario` (a dlcc Scenario), under
         `law` (default: the scenario's own); `assumptions`: what dlcc assumed about the robot
         where the caller knows better than the scenario (a study, which sets what it varies:
-        dlcc.model.description.robot_assumptions with varied paths), else the scenario's."""
+        dlcc.model.description.robot_assumptions with varied paths), else the scenario's;
+        `motors`: where the robot's drive values came from, where the caller holds them
+        (Scenario.robot_motor_sources, which looks the robot up again, otherwise)."""
+        if motors is None:
+            motors = getattr(scenario, "robot_motor_sources", ())
         file = str(getattr(scenario, "file", "") or "")
         data = _file_bytes(file)
         if data is None:
@@ -63,7 +68,7 @@ class Provenance:
                    law=law or scenario.controller.law,
                    robot_assumptions=tuple(_robot_assumptions(scenario) if assumptions is None
                                            else assumptions),
-                   robot_motors=tuple(getattr(scenario, "robot_motor_sources", ())),
+                   robot_motors=tuple(motors),
                    **versions(), scenario_text=text)
 
     def payload_known(self) -> bool | None:
