@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,8 @@ from dlcc.analysis.tuning import (
     tuning_space,
 )
 from dlcc.cli import main
-from dlcc.control.laws import SlidingMode
-from dlcc.simulation.runner import prepare
+from dlcc.control.laws import LAWS, SlidingMode
+from dlcc.simulation.runner import closed_loop_spec, prepare
 from dlcc.simulation.scenario import load_scenario
 
 
@@ -142,10 +143,75 @@ class _no_raise:
         return False
 
 
-def test_controllers_tuned_refuses_a_law_it_cannot_tune(tmp_path, capsys):
-    """The Riccati laws' weights are not tuned yet: `--tuned --laws lqr` is one line, exit 2
-    (it named `--law`, a flag the command does not have)."""
-    code = main(["controllers", "twolink-ptp", "--tuned", "--laws", "lqr", "--out",
-                 str(tmp_path / "out")])
+def test_every_law_of_the_registry_is_tunable_by_its_own_declaration():
+    """The box is the law plug-in's (its TUNING), with the scenario-derived bounds resolved
+    once for all: the Riccati laws' wn shares fl's gain ceiling (pi / (5 T) here), their zeta
+    starts at 1/sqrt 2 (Q's velocity weight >= 0)."""
+    slow = load_scenario("twolink-ptp", {"control_period": 0.01})
+    fl = {d.name: d for d in tuning_space(slow, "fl")}
+    for name, law in LAWS.items():
+        space = tuning_space(slow, name)
+        assert [d.name for d in space] == [t.name for t in law.TUNING] != []
+        for d in space:
+            assert 0 < d.low < d.high and "{ceiling}" not in d.why
+    for name in ("lqr", "sdre"):
+        box = {d.name: d for d in tuning_space(slow, name)}
+        assert box["natural_frequency"].high == fl["natural_frequency"].high == pytest.approx(
+            math.pi / (5 * 0.01))
+        assert box["damping_ratio"].low == pytest.approx(1 / math.sqrt(2))
+
+
+@pytest.mark.parametrize("law", ["lqr", "sdre"])
+def test_tuning_a_riccati_law_keeps_or_improves_its_default_inside_the_box(law):
+    """Four DLCC searches on twolink-ptp: every point inside the box, the best at least the
+    default weights' DLCC (the default is the first point), and the tuned point is the law at
+    the weights the box states: Q = diag(wn^4, wn^2 (4 zeta^2 - 2)), R = diag(M^(q_0))^-2."""
+    seen: list[dict] = []
+    result = tune("twolink-ptp", law, budget=4, executor="threads", evaluated=seen.append)
+    space = tuning_space(load_scenario("twolink-ptp"), law)
+    assert len(seen) == 4 and seen[0] == {"natural_frequency": 15.0, "damping_ratio": 1.0}
+    for parameters in seen:
+        assert all(d.inside(parameters[d.name]) for d in space)
+    assert result.default_dlcc_kg is not None and result.dlcc_kg >= result.default_dlcc_kg
+    wn, zeta = result.parameters["natural_frequency"], result.parameters["damping_ratio"]
+    tuned = prepare(load_scenario("twolink-ptp", result.settings))
+    built = closed_loop_spec(tuned, 0.0, controller=replace(tuned.scenario.controller,
+                                                            law="sdre")).law
+    np.testing.assert_allclose(np.diag(built.state_weight),
+                               [wn**4] * 2 + [wn**2 * (4 * zeta**2 - 2)] * 2, rtol=1e-12)
+    inertia = np.diag(tuned.robot.mass_matrix(tuned.reference.q[0]))
+    np.testing.assert_allclose(np.diag(built.input_weight), inertia**-2.0, rtol=1e-12)
+
+
+def test_tune_lqr_runs_end_to_end(tmp_path, capsys):
+    out = tmp_path / "t"
+    assert main(["tune", "twolink-ptp", "--law", "lqr", "--budget", "2", "--out", str(out),
+                 "--no-plots"]) == 0
+    assert 'law = "lqr"' in capsys.readouterr().out
+    record = json.loads((out / "tune.json").read_text())
+    assert record["law"] == "lqr" and record["dlcc_kg"] >= record["default_dlcc_kg"]
+    assert set(record["parameters"]) == {"natural_frequency", "damping_ratio"}
+
+
+def test_a_bad_law_names_every_law_of_the_registry(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["tune", "twolink-ptp", "--law", "nope", "--out", str(tmp_path / "t")])
     err = capsys.readouterr().err
-    assert code == 2 and "--laws" in err and "lqr" in err and err.count("\n") == 1
+    assert exit_.value.code == 2 and "Traceback" not in err
+    assert all(name in err.splitlines()[-1] for name in LAWS)
+
+
+def test_a_riccati_weight_in_the_scenario_is_refused_before_tuning(tmp_path, capsys):
+    """Its own q would override the weights the box sets through wn and zeta: one line."""
+    code = main(["tune", "twolink-ptp", "--law", "sdre", "--budget", "2", "--out",
+                 str(tmp_path / "t"), "--set", "controller.sdre.q=[1, 1, 1, 1]"])
+    err = capsys.readouterr().err
+    assert code == 2 and "controller.sdre.q" in err and "leave it out" in err
+    assert err.count("\n") == 1 and not (tmp_path / "t" / POINTS).exists()
+
+
+def test_controllers_tuned_compares_the_riccati_laws_too(tmp_path, capsys):
+    """`--tuned --laws lqr` tunes it (it was refused while its weights had no box)."""
+    code = main(["controllers", "twolink-ptp", "--tuned", "--laws", "lqr", "--budget", "2",
+                 "--out", str(tmp_path / "out"), "--no-plots"])
+    assert code == 0 and "lqr: default" in capsys.readouterr().out

@@ -1,7 +1,11 @@
 """`dlcc tune`: the settings of a control law that maximise the DLCC of a scenario.
 
 Each law's settings (one value shared by every joint, or a rule giving one per joint) are
-searched inside a box that keeps the loop meaningful (`tuning_space`):
+searched inside a box that keeps the loop meaningful (`tuning_space`). The law plug-in
+declares them (dlcc.control.laws: its class's TUNING, a Tunable per setting with its override
+path, scale and box; SETTINGS here is read from the registry LAWS, so a law is tunable by
+declaring them), and the bounds that depend on the scenario are derived here, once for every
+law (`derived_bound`):
 
 - a gain ceiling from the control period T: wn, Lambda and the integral pole at most
   pi / (5 T), a fifth of the Nyquist rate pi / T (ten samples per period of the fastest
@@ -15,7 +19,15 @@ searched inside a box that keeps the loop meaningful (`tuning_space`):
   column sum of |M^-1| over the motion, the coupled arm's effective inertia), kept at most
   1 / (2 T): the law's chattering condition (the largest eigenvalue of T M^-1 diag(K / phi)
   below 1; Gershgorin bounds it by T b) with a factor 2 to spare;
-- the adaptation gain gamma from 1e-2 to 1e4 kg^2/J (log scale).
+- the adaptation gain gamma from 1e-2 to 1e4 kg^2/J (log scale);
+- lqr's and sdre's weights through wn and zeta: R = diag(M^(q_0))^-2 (their default) and
+  Q = diag(wn^4, wn^2 (4 zeta^2 - 2)), for which each decoupled joint's Riccati gain is
+  exactly FL's Kp = wn^2, Kd = 2 zeta wn, so wn is the loop's bandwidth under the same gain
+  ceiling, and zeta in [1/sqrt 2, 2] (Q's velocity weight >= 0; below 1/sqrt 2 every zeta
+  gives the same Q). Two numbers rather than 3 dof weights: every point is a loop of stated
+  bandwidth and damping, and the search stays as small as the other laws'. The scenario's
+  [controller.lqr] / [controller.sdre] must then leave q and r out (a law's
+  TUNING_NEEDS_DEFAULT: the keys that would override what the box sets; also pid-fl's ki).
 
 The optimiser is scipy.optimize.differential_evolution on the unit cube mapped to the box
 (log scale for rates and gains): the DLCC on its 1 g grid is piecewise constant in the settings,
@@ -30,8 +42,8 @@ search; every finished point is appended to tune-points.jsonl in the output fold
 and `resume` replays the (deterministic) optimiser over the recorded points, computing only
 the ones it lacks.
 
-The law settings are reached only through the scenario's override paths (SETTINGS), not the
-law classes.
+The law settings are reached only through the scenario's override paths (each Tunable's),
+not by building the law classes.
 """
 
 from __future__ import annotations
@@ -47,6 +59,7 @@ import numpy as np
 
 from dlcc.analysis.capacity_search import CapacityResult, scenario_capacity
 from dlcc.analysis.executors import Executor, ExecutorChoice, make_executor
+from dlcc.control.laws import LAWS, Tunable
 from dlcc.errors import InputError
 from dlcc.io.output import MANIFEST, Figures, write_json, write_result_folder, write_scenario_copy
 from dlcc.io.record import RecordSchema
@@ -56,7 +69,7 @@ from dlcc.protocol import ResultView, plotted, reports_progress
 from dlcc.provenance import KEYS as PROVENANCE_KEYS
 from dlcc.provenance import Provenance
 from dlcc.records import json_float
-from dlcc.simulation.scenario import CONTROL_LAWS, Scenario, load_scenario
+from dlcc.simulation.scenario import Scenario, load_scenario
 
 SCHEMA = RecordSchema(
     record="tune.json",
@@ -70,26 +83,12 @@ GAIN_CEILING_SAMPLES = 5.0  # the fastest mode: at most pi / (5 T) rad/s
 DELAY_PHASE_RAD = 0.2  # the command delay's phase lag at the fastest mode, at most
 CHATTER_SHARE = 0.5  # the boundary layer's bandwidth K / (phi M^_jj) at most this / T
 
-# The settings each law tunes: (name, the scenario override path it sets, unit, scale). The
-# values are shared by every joint, except sliding mode's K (a share of each joint's stall
-# torque) and phi (from the layer's bandwidth), which become one value per joint.
-SETTINGS: dict[str, tuple[tuple[str, str, str, str], ...]] = {
-    "fl": (("natural_frequency", "controller.natural_frequency", "rad/s", "log"),
-           ("damping_ratio", "controller.damping_ratio", "", "linear")),
-    "pd-gravity": (("natural_frequency", "controller.natural_frequency", "rad/s", "log"),
-                   ("damping_ratio", "controller.damping_ratio", "", "linear")),
-    "pid-fl": (("natural_frequency", "controller.natural_frequency", "rad/s", "log"),
-               ("damping_ratio", "controller.damping_ratio", "", "linear"),
-               ("integral_pole", "controller.pid-fl.integral_pole", "rad/s", "log")),
-    "sliding-mode": (("lambda", "controller.sliding-mode.lambda", "1/s", "log"),
-                     ("switching_share", "controller.sliding-mode.switching_gain",
-                      "of the stall torque", "log"),
-                     ("layer_bandwidth", "controller.sliding-mode.boundary_layer", "1/s",
-                      "log")),
-    "adaptive": (("natural_frequency", "controller.natural_frequency", "rad/s", "log"),
-                 ("damping_ratio", "controller.damping_ratio", "", "linear"),
-                 ("adaptation_gain", "controller.adaptive.adaptation_gain", "kg^2/J", "log")),
-}
+# The settings each law tunes, by law, from the registry: the law's own declaration (its
+# TUNING). The values are shared by every joint, except sliding mode's K (a share of each
+# joint's stall torque) and phi (from the layer's bandwidth), which become one value per joint
+# (overrides_of).
+SETTINGS: dict[str, tuple[Tunable, ...]] = {name: law.TUNING for name, law in LAWS.items()
+                                            if law.TUNING}
 
 
 @dataclass(frozen=True)
@@ -159,22 +158,51 @@ def _gain_ceiling(scenario: Scenario) -> tuple[float, str]:
     return ceiling, why
 
 
-def tuning_space(scenario: Scenario, law: str) -> tuple[Dimension, ...]:
-    """The box of a law's settings on a scenario (see the module's text for each bound)."""
+def derived_bound(scenario: Scenario, name: str) -> tuple[float, str]:
+    """A bound a law's Tunable names, on a scenario, and why: "gain ceiling" (the loop's
+    fastest rate, from the control period and the command delay) or "layer ceiling" (sliding
+    mode's layer bandwidth, from the chattering condition)."""
+    if name == "gain ceiling":
+        return _gain_ceiling(scenario)
+    if name == "layer ceiling":
+        period = scenario.control_every * scenario.step
+        return CHATTER_SHARE / period, f"K / (phi M^_jj) <= {CHATTER_SHARE:g} / T"
+    raise ValueError(f"no derived bound {name!r}")  # a law declared an unknown bound
+
+
+def _check_law(law: str) -> None:
+    """InputError unless dlcc can tune the law, naming those it can (from the registry)."""
     if law not in SETTINGS:
         raise InputError("command line", "--law", law, f"must be one of {', '.join(SETTINGS)}")
-    ceiling, why = _gain_ceiling(scenario)
-    period = scenario.control_every * scenario.step
-    box = {"natural_frequency": (1.0, ceiling, f"1 rad/s to {why}"),
-           "lambda": (1.0, ceiling, f"1/s to {why}"),
-           "integral_pole": (0.1, ceiling, f"Hurwitz for every p > 0; at most {why}"),
-           "damping_ratio": (0.5, 2.0, "a well-damped loop"),
-           "switching_share": (0.01, 0.5, "1 % to 50 % of each joint's stall torque"),
-           "layer_bandwidth": (1.0, CHATTER_SHARE / period,
-                               f"chattering: K / (phi M^_jj) <= {CHATTER_SHARE:g} / T"),
-           "adaptation_gain": (1e-2, 1e4, "kg^2/J, log scale")}
-    return tuple(Dimension(name, path, unit, scale, *box[name])
-                 for name, path, unit, scale in SETTINGS[law])
+
+
+def tuning_space(scenario: Scenario, law: str) -> tuple[Dimension, ...]:
+    """The box of a law's settings on a scenario: the law's declared Tunables, their derived
+    bounds resolved (see the module's text for each bound)."""
+    _check_law(law)
+    dims = []
+    for t in SETTINGS[law]:
+        bounds, why = [], t.why
+        for bound in (t.low, t.high):
+            if isinstance(bound, str):
+                bound, reason = derived_bound(scenario, bound)
+                why = why.replace("{ceiling}", reason)
+            bounds.append(float(bound))
+        dims.append(Dimension(t.name, t.path, t.unit, t.scale, *bounds, why))
+    return tuple(dims)
+
+
+def _require_defaults(scenario: Scenario, law: str) -> None:
+    """InputError where the scenario gives a key of [controller.LAW] that the law's tuning box
+    needs at its default (TUNING_NEEDS_DEFAULT: it would override what the box sets)."""
+    settings = scenario.controller.law_settings(law)
+    for key in LAWS[law].TUNING_NEEDS_DEFAULT:
+        value = getattr(settings, LAWS[law].Settings.KEYS[key].attribute)
+        if value is not None:
+            tuned = ", ".join(t.path for t in SETTINGS[law])
+            raise InputError(scenario.file, f"controller.{law}.{key}", np.asarray(value).tolist(),
+                             f"dlcc tune sets {law} through {tuned} with this key at its "
+                             "default; leave it out of the scenario to tune")
 
 
 def _joint_scales(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -520,8 +548,8 @@ def tune(scenario: Scenario | str, law: str, budget: int = DEFAULT_BUDGET,
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     scenario.require_whole_motion("tuning")
-    if law not in CONTROL_LAWS or law not in SETTINGS:
-        raise InputError("command line", "--law", law, f"must be one of {', '.join(SETTINGS)}")
+    _check_law(law)
+    _require_defaults(scenario, law)
     if not isinstance(budget, int) or budget < 1 or budget > 10_000:
         raise InputError("command line", "--budget", budget, "must be an integer 1 to 10000")
     if resume and out is None:

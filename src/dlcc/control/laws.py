@@ -118,6 +118,32 @@ class Key:
 
 
 @dataclass(frozen=True)
+class Tunable:
+    """One setting `dlcc tune` searches for a law (dlcc.analysis.tuning reads a law's TUNING):
+    its name, the scenario override path it sets, its unit, its scale ("log" or "linear") and
+    its box [low, high]. A bound is a number or the name of one the tuning derives from the
+    scenario (dlcc.analysis.tuning.derived_bound): "gain ceiling" (the loop's fastest rate
+    from the control period and the command delay) or "layer ceiling" (sliding mode's
+    chattering condition); `why` says where the box comes from, "{ceiling}" standing for the
+    derived bound's reason."""
+
+    name: str
+    path: str
+    unit: str
+    scale: str
+    low: float
+    high: float | str
+    why: str
+
+
+# the outer loop's gains, shared by the laws that read them
+NATURAL_FREQUENCY = Tunable("natural_frequency", "controller.natural_frequency", "rad/s", "log",
+                            1.0, "gain ceiling", "1 rad/s to {ceiling}")
+DAMPING_RATIO = Tunable("damping_ratio", "controller.damping_ratio", "", "linear", 0.5, 2.0,
+                        "a well-damped loop")
+
+
+@dataclass(frozen=True)
 class LawCheck:
     """What a law's settings are checked against when the scenario is read: the outer-loop
     gains Kp (1/s^2), Kd (1/s), the joint count, the law's name, whether it is the chosen one,
@@ -181,6 +207,10 @@ class ControlLaw(Protocol):
 
     name: ClassVar[str]
     Settings: ClassVar[type]
+    # the settings `dlcc tune` searches and their box (empty: not tunable), and the keys of
+    # [controller.LAW] that must keep their defaults for that box to mean what it says
+    TUNING: ClassVar[tuple[Tunable, ...]]
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]]
     # whether the compiled twin reproduces this law's commands bit for bit (False: to its
     # solver's precision; see Sdre)
     exact_twin: ClassVar[bool]
@@ -204,6 +234,7 @@ class _Stateless:
 
     state_names: tuple[str, ...] = ()
     exact_twin: ClassVar[bool] = True
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ()
 
     def initial_state(self) -> np.ndarray:
         return EMPTY
@@ -261,6 +292,7 @@ class FeedbackLinearization(_Stateless):
     name: ClassVar[str] = "fl"
     summary: ClassVar[str] = "M^ V + C^ qd + G^, V = qdd_d - Kd e' - Kp e (the paper)"
     Settings: ClassVar[type] = NoSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = (NATURAL_FREQUENCY, DAMPING_RATIO)
     model: RigidBodyModel
     kp: np.ndarray
     kd: np.ndarray
@@ -286,6 +318,7 @@ class PdGravity(_Stateless):
     name: ClassVar[str] = "pd-gravity"
     summary: ClassVar[str] = "G^(q) - Kp_t e - Kd_t e', Kp_t, Kd_t = Kp, Kd times diag M^(q_0)"
     Settings: ClassVar[type] = NoSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = (NATURAL_FREQUENCY, DAMPING_RATIO)
     model: RigidBodyModel
     kp: np.ndarray
     kd: np.ndarray
@@ -343,6 +376,14 @@ class PidFeedbackLinearization:
                               "motor clips (anti-windup)")
     Settings: ClassVar[type] = PidSettings
     exact_twin: ClassVar[bool] = True
+    # with wn, zeta > 0 the PID polynomial (s^2 + 2 zeta wn s + wn^2)(s + p) is Hurwitz for
+    # every p > 0 (Kd Kp > Ki holds), so the box is its stability region; ki given would
+    # override the pole
+    TUNING: ClassVar[tuple[Tunable, ...]] = (
+        NATURAL_FREQUENCY, DAMPING_RATIO,
+        Tunable("integral_pole", "controller.pid-fl.integral_pole", "rad/s", "log", 0.1,
+                "gain ceiling", "Hurwitz for every p > 0; at most {ceiling}"))
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ("ki",)
     model: RigidBodyModel
     kp: np.ndarray
     kd: np.ndarray
@@ -405,6 +446,16 @@ class SlidingMode(_Stateless):
     summary: ClassVar[str] = ("M^ qdd_r + C^ qd_r + G^ - K sat(s / phi), qd_r = qd_d - Lambda e,"
                               " s = e' + Lambda e (Slotine 1985)")
     Settings: ClassVar[type] = SlidingModeSettings
+    # K as a share of each joint's stall torque and phi from the layer's bandwidth
+    # K / (phi m_j): dlcc.analysis.tuning turns both into one value per joint
+    TUNING: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("lambda", "controller.sliding-mode.lambda", "1/s", "log", 1.0, "gain ceiling",
+                "1/s to {ceiling}"),
+        Tunable("switching_share", "controller.sliding-mode.switching_gain",
+                "of the stall torque", "log", 0.01, 0.5,
+                "1 % to 50 % of each joint's stall torque"),
+        Tunable("layer_bandwidth", "controller.sliding-mode.boundary_layer", "1/s", "log", 1.0,
+                "layer ceiling", "chattering: {ceiling}"))
     model: RigidBodyModel
     lam: np.ndarray
     switching_gain: np.ndarray
@@ -513,6 +564,11 @@ class AdaptiveMass:
                               "Li 1987): the payload's mass estimated online, its shape known")
     Settings: ClassVar[type] = AdaptiveSettings
     exact_twin: ClassVar[bool] = True
+    TUNING: ClassVar[tuple[Tunable, ...]] = (
+        NATURAL_FREQUENCY, DAMPING_RATIO,
+        Tunable("adaptation_gain", "controller.adaptive.adaptation_gain", "kg^2/J", "log", 1e-2,
+                1e4, "kg^2/J, log scale"))
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ()
     model: RigidBodyModel  # the payload-free controller model
     unit_model: RigidBodyModel  # the same carrying 1 kg of the load (its shape)
     lam: np.ndarray
@@ -665,6 +721,22 @@ class RiccatiSettings:
                 _weight(r, np.diag(1.0 / context.inertia() ** 2)))
 
 
+# The Riccati laws are tuned through their default weights, R = diag(M^(q_0))^-2 and
+# Q = diag(wn^4, wn^2 (4 zeta^2 - 2)) from the outer loop's wn and zeta: for each decoupled
+# joint (M_jj e'' = u) that LQR gain is Kp = wn^2, Kd = 2 zeta wn in 1/s^2, 1/s, so wn is the
+# closed-loop bandwidth (held under the same gain ceiling as every law's rates) and zeta its
+# damping; Q's velocity weight is >= 0 only for zeta >= 1/sqrt 2, below which every zeta gives
+# the same Q (a flat objective), so the box starts there. Two numbers for 2 dof weights plus
+# dof input weights: a search differential evolution covers in tens of DLCC searches, each
+# point a loop of stated bandwidth. Their own q and r must be left out of [controller.LAW]
+# (they would override the weights that wn and zeta set).
+RICCATI_TUNING: tuple[Tunable, ...] = (
+    NATURAL_FREQUENCY,
+    Tunable("damping_ratio", "controller.damping_ratio", "", "linear", 1.0 / np.sqrt(2.0), 2.0,
+            "Q's velocity weight wn^2 (4 zeta^2 - 2) >= 0: each decoupled joint's LQR has "
+            "zeta >= 1/sqrt 2"))
+
+
 def _feedforward(model: RigidBodyModel, q, qd, qd_d, qdd_d) -> np.ndarray:
     """M^(q) qdd_d + C^(q, qd) qd_d + G^(q) (N m)."""
     return reference_torque(model, q, qd, qd_d, qdd_d)
@@ -679,6 +751,8 @@ class Lqr(_Stateless):
     summary: ClassVar[str] = ("M^ qdd_d + C^ qd_d + G^ - K (e, e'), K constant: the Riccati "
                               "gain of the error dynamics at the start pose at rest")
     Settings: ClassVar[type] = RiccatiSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = RICCATI_TUNING
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ("q", "r")
     model: RigidBodyModel
     gain: np.ndarray  # (dof, 2 dof)
 
@@ -710,6 +784,8 @@ class Sdre(_Stateless):
     summary: ClassVar[str] = ("M^ qdd_d + C^ qd_d + G^ - R^-1 B(q)^T P x, P the Riccati solution "
                               "of the error dynamics at every control sample")
     Settings: ClassVar[type] = RiccatiSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = RICCATI_TUNING
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ("q", "r")
     exact_twin: ClassVar[bool] = False
     model: RigidBodyModel
     state_weight: np.ndarray  # Q (2 dof, 2 dof)
