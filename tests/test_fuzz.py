@@ -974,54 +974,98 @@ def test_cli_inspect(robot, pose, capsys):
     assert status in (0, 2)
 
 
-LAW_SETTINGS = {"pid-fl": {"integral_pole": 4.0},
-                "sliding-mode": {"lambda": 8.0, "switching_gain": 10.0, "boundary_layer": 0.1},
-                "adaptive": {"lambda": 8.0, "damping": 2.0, "adaptation_gain": 20.0,
-                             "initial_mass_kg": 0.5}}
+# A valid value of each kind of law key (dlcc.control.laws.Key.kind) on twolink-ptp (2 joints):
+# the law's settings are drawn from the registry, each key of its table [controller.LAW] given
+# or left out, so a law added to LAWS is fuzzed with its own keys
+TWOLINK_DOF = 2
+KIND_VALUES = {
+    "joints": st.one_of(st.floats(0.05, 50.0), st.lists(st.floats(0.05, 50.0),
+                                                        min_size=TWOLINK_DOF,
+                                                        max_size=TWOLINK_DOF)),
+    "positive": st.floats(0.1, 100.0), "mass": st.floats(0.0, 5.0),
+    "state-weight": st.lists(st.floats(1e-3, 1e6), min_size=2 * TWOLINK_DOF,
+                             max_size=2 * TWOLINK_DOF),
+    "input-weight": st.one_of(st.floats(1e-6, 10.0), st.lists(
+        st.floats(1e-6, 10.0), min_size=TWOLINK_DOF, max_size=TWOLINK_DOF))}
 LAW_VALUES = st.one_of(NUMBERS, NOT_NUMBERS, st.lists(NUMBERS, min_size=1, max_size=3),
                        st.floats(allow_nan=True, allow_infinity=True))
 
 
-def beyond_its_bound(key: str, value) -> bool:
-    """True for a value the loader must refuse at `key`: not a finite number (or a list of
-    them), or one beyond the key's stated bound."""
+def law_key(path: str):
+    """The registry's Key of a [controller.LAW] override path (None: a [controller] key)."""
+    from dlcc.control.laws import LAWS
+
+    parts = path.split(".")
+    if len(parts) != 3 or parts[1] not in LAWS:
+        return None
+    return LAWS[parts[1]].Settings.KEYS[parts[2]]
+
+
+def beyond_its_bound(path: str, value) -> bool:
+    """True for a value the loader must refuse at override `path`: not a finite number (or a
+    list of them), or one beyond the key's stated bound (in size, for a weight), or a negative
+    diagonal weight."""
     from dlcc.simulation.scenario import LAW_BOUNDS
 
+    key = path.rsplit(".", 1)[1]
     values = value if isinstance(value, list) else [value]
     if not values or not all(is_number(v) for v in values):
         return True
-    return any(not math.isfinite(float(v)) or float(v) > LAW_BOUNDS[key][0] for v in values)
+    if any(not math.isfinite(float(v)) for v in values):
+        return True
+    spec = law_key(path)
+    if spec is not None and spec.kind in ("state-weight", "input-weight"):
+        return any(abs(float(v)) > LAW_BOUNDS[key][0] or float(v) < 0 for v in values)
+    return any(float(v) > LAW_BOUNDS[key][0] for v in values)
 
 
 @st.composite
 def law_case(draw):
-    """(overrides of twolink-ptp, notes, must_refuse): a law, its settings, 1-3 of the
-    controller's and the law's parameters replaced by extreme values."""
-    law = draw(st.sampled_from(["fl", "pd-gravity", "pid-fl", "sliding-mode", "adaptive"]))
+    """(overrides of twolink-ptp, notes, must_refuse): a law of the registry, some of its own
+    keys at valid values, 1-3 of the controller's and the law's parameters replaced by extreme
+    values."""
+    from dlcc.control.laws import LAWS
+
+    law = draw(st.sampled_from(tuple(LAWS)))
     overrides = {"controller.law": law, "until_s": 0.02}
     if draw(st.booleans()):  # the gains as kp and kd, not natural_frequency
         overrides.update({"controller.natural_frequency": None,
                           "controller.damping_ratio": None, "controller.kp": 225.0,
                           "controller.kd": 30.0})
-    for key, value in LAW_SETTINGS.get(law, {}).items():
-        overrides[f"controller.{law}.{key}"] = value
-    if law == "pid-fl" and draw(st.booleans()):
-        overrides.pop("controller.pid-fl.integral_pole")
-        overrides["controller.pid-fl.ki"] = 1000.0
+    for key, spec in LAWS[law].Settings.KEYS.items():
+        if draw(st.booleans()):
+            overrides[f"controller.{law}.{key}"] = draw(KIND_VALUES[spec.kind])
     keys = [k for k, v in overrides.items() if k.startswith("controller.") and v is not None
             and k != "controller.law"] + ["controller.nominal_payload_kg"]
-    notes, must_refuse = [], False
+    keys += [f"controller.{law}.{key}" for key in LAWS[law].Settings.KEYS
+             if f"controller.{law}.{key}" not in keys]
+    notes, must_refuse = [f"law = {law}"], False
     for key in draw(st.lists(st.sampled_from(keys), min_size=1, max_size=3, unique=True)):
         value = draw(LAW_VALUES)
         overrides[key] = value
         notes.append(f"{key} = {value!r}"[:80])
-        must_refuse |= beyond_its_bound(key.rsplit(".", 1)[1], value)
+        must_refuse |= beyond_its_bound(key, value)
     return overrides, notes, must_refuse
+
+
+def _accepted_weight_is_valid(kind: str, value: np.ndarray, dof: int, notes) -> None:
+    """A Riccati weight the loader accepted: symmetric, the state weight positive
+    semi-definite with a positive definite position block, the input weight positive
+    definite."""
+    matrix = np.diag(value) if np.ndim(value) == 1 else np.asarray(value)
+    assert np.allclose(matrix, matrix.T), (kind, notes)
+    eigenvalues = np.linalg.eigvalsh(matrix)
+    if kind == "state-weight":
+        assert eigenvalues[0] >= -1e-9 * max(abs(eigenvalues[-1]), 1.0), notes
+        assert np.linalg.eigvalsh(matrix[:dof, :dof])[0] > 0, notes
+    else:
+        assert eigenvalues[0] > 0, notes
 
 
 @examples(60, long_cap=3000)
 @given(case=law_case())
 def test_law_parameters(case):
+    from dlcc.control.laws import LAWS
     from dlcc.simulation.runner import simulate
     from dlcc.simulation.scenario import LAW_BOUNDS
 
@@ -1032,17 +1076,22 @@ def test_law_parameters(case):
         return
     assert not must_refuse, f"accepted although invalid: {notes}"
     c = scenario.controller
-    given_values = {"kp": c.kp, "kd": c.kd, "nominal_payload_kg": c.nominal_payload_kg,
-                    "integral_pole": c.pid.integral_pole, "ki": c.pid.ki,
-                    "lambda": c.sliding_mode.lam if c.law == "sliding-mode" else c.adaptive.lam,
-                    "switching_gain": c.sliding_mode.switching_gain,
-                    "boundary_layer": c.sliding_mode.boundary_layer,
-                    "damping": c.adaptive.damping, "adaptation_gain": c.adaptive.adaptation_gain,
-                    "initial_mass_kg": c.adaptive.initial_mass_kg}
-    for key, value in given_values.items():
-        if value is not None:
-            assert np.all(np.isfinite(value)) and np.all(np.asarray(value) >= 0), (key, notes)
-            assert np.all(np.asarray(value) <= LAW_BOUNDS[key][0]), (key, value, notes)
+    for key, value in {"kp": c.kp, "kd": c.kd,
+                       "nominal_payload_kg": c.nominal_payload_kg}.items():
+        assert np.all(np.isfinite(value)) and np.all(np.asarray(value) >= 0), (key, notes)
+        assert np.all(np.asarray(value) <= LAW_BOUNDS[key][0]), (key, value, notes)
+    for name, law in LAWS.items():  # every law's settings, as the registry lists them
+        settings = c.law_settings(name)
+        for key, spec in law.Settings.KEYS.items():
+            value = getattr(settings, spec.attribute)
+            if value is None:
+                continue
+            assert np.all(np.isfinite(value)), (name, key, notes)
+            assert np.all(np.abs(value) <= LAW_BOUNDS[key][0]), (name, key, value, notes)
+            if spec.kind in ("state-weight", "input-weight"):
+                _accepted_weight_is_valid(spec.kind, np.asarray(value, float), len(c.kp), notes)
+            else:
+                assert np.all(np.asarray(value) >= spec.minimum), (name, key, value, notes)
     result = outcome("law parameters (run)", lambda: simulate(scenario), str(notes),
                      "twolink-ptp")
     if result is not None and result.status == "ok":

@@ -391,6 +391,32 @@ def test_riccati_weights_are_read_and_checked(tmp_path):
         assert words in caught.value.rule, caught.value
 
 
+@pytest.mark.parametrize("law", ["lqr", "sdre"])
+@pytest.mark.parametrize("changes, key, words", [
+    # R 1e-8: a closed-loop mode at 2.6e6 rad/s, far beyond pi / T at T = 1 ms
+    ({"controller.LAW.r": 1e-8}, "controller.LAW.r", "Nyquist rate"),
+    # Kp 1e-7 1/s^2 against Kd 30 1/s: modes from 3e-9 to 310 rad/s (the compiled engine's
+    # Riccati solver found no solution and the run ended in a RuntimeError traceback)
+    ({"controller.natural_frequency": None, "controller.damping_ratio": None,
+      "controller.kp": 1e-7, "controller.kd": 30.0}, "controller.LAW.q", "ratio above"),
+])
+def test_riccati_weights_beyond_the_sampler_or_the_solvers_are_refused(law, changes, key,
+                                                                      words):
+    """Weights whose closed loop (the error dynamics at the start pose at rest) has a mode
+    beyond the control period's Nyquist rate, or modes spread beyond the Riccati solvers'
+    precision, are an InputError naming the key (one line, exit 2; the fuzz suite found
+    RuntimeError tracebacks from the compiled engine's solver)."""
+    from dlcc.errors import InputError
+    from dlcc.simulation.runner import simulate
+
+    scenario = load_scenario("twolink-ptp", {
+        "controller.law": law, "until_s": 0.005,
+        **{path.replace("LAW", law): value for path, value in changes.items()}})
+    with pytest.raises(InputError) as caught:
+        simulate(scenario)
+    assert caught.value.field == key.replace("LAW", law) and words in caught.value.rule
+
+
 # -- sliding mode: its layer from the arm and the control period -------------------------------
 
 def sliding_context(robot, q, period, stall):

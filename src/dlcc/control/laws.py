@@ -81,6 +81,11 @@ DEFAULT_LAYER_RATIO = 2.0 / 3.0
 # enough
 POSE_SAMPLES = 25
 MIN_INPUT_WEIGHT = 1e-24  # 1/(N m)^2: the Riccati laws' R, the mirror of its 1e24 bound
+# The Riccati laws' closed-loop modes at the start pose at rest may span at most this ratio
+# (fastest / slowest |pole|): the compiled engine's Newton-Kleinman solver found no solution
+# from about 1e10 on (twolink-ptp, seed6r: Kp 1e-7 1/s^2 against Kd 30 1/s); this keeps a
+# decade below that
+MAX_RICCATI_POLE_SPREAD = 1e9
 DEFAULT_ADAPTATION_GAIN = 20.0  # kg^2/J: the adaptive law's gamma where the sampled loop allows
 # The adaptive law's estimate, linearised at the start pose with the tracking loop settled,
 # moves as m~' = -a m~ with the adaptation rate a = gamma Y^T K_D^-1 Y (1/s), Y the gravity
@@ -737,6 +742,39 @@ RICCATI_TUNING: tuple[Tunable, ...] = (
             "zeta >= 1/sqrt 2"))
 
 
+def start_pose_riccati(settings: RiccatiSettings, context: LawContext, law: str
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(Q, R, B0, P0): the weights and the CARE's solution of the error dynamics at the start
+    pose at rest (C = 0), refused (LawSettingError) where their closed loop has a mode beyond
+    the Nyquist rate pi / T of the control period (the sampled law cannot hold the loop it
+    was designed for) or modes spread by more than MAX_RICCATI_POLE_SPREAD (beyond the
+    Riccati solvers' precision: the compiled engine's finds no solution)."""
+    n = len(context.kp)
+    q_weight, r_weight = settings.weights(context)
+    a, b = error_dynamics(context.model.mass_matrix(context.q_start), np.zeros((n, n)))
+    p = riccati(a, b, q_weight, r_weight)
+    speeds = np.abs(np.linalg.eigvals(a - b @ np.linalg.solve(r_weight, b.T @ p)))
+    fastest, slowest = float(speeds.max()), float(speeds.min())
+    nyquist = np.pi / context.control_period
+    given = "r" if settings.r is not None else "q"
+    value = getattr(settings, given)
+    value = (np.diag(q_weight) if value is None else np.asarray(value)).tolist()
+    default = "" if settings.q is not None else " (Q by default from Kp and Kd)"
+    if fastest >= nyquist:
+        raise LawSettingError(
+            f"{law}.{given}", value, f"the closed loop at the start pose has a mode at "
+            f"{fastest:.4g} rad/s{default}, beyond the Nyquist rate pi / T = {nyquist:.4g} "
+            f"rad/s (T = {context.control_period:g} s): the sampled law cannot hold it; raise "
+            "r or lower q")
+    if fastest > MAX_RICCATI_POLE_SPREAD * slowest:
+        raise LawSettingError(
+            f"{law}.q", np.diag(q_weight).tolist() if settings.q is None else value,
+            f"the closed loop at the start pose has modes from {slowest:.3g} to {fastest:.3g} "
+            f"rad/s{default}, a ratio above {MAX_RICCATI_POLE_SPREAD:g}: beyond the Riccati "
+            "solvers' precision; weight the position errors more against the speed errors")
+    return q_weight, r_weight, b, p
+
+
 def _feedforward(model: RigidBodyModel, q, qd, qd_d, qdd_d) -> np.ndarray:
     """M^(q) qdd_d + C^(q, qd) qd_d + G^(q) (N m)."""
     return reference_torque(model, q, qd, qd_d, qdd_d)
@@ -758,11 +796,9 @@ class Lqr(_Stateless):
 
     @classmethod
     def build(cls, settings: RiccatiSettings, context: LawContext) -> Lqr:
-        """K from the CARE at (q_0, qd = 0)."""
-        n = len(context.kp)
-        q_weight, r_weight = settings.weights(context)
-        a, b = error_dynamics(context.model.mass_matrix(context.q_start), np.zeros((n, n)))
-        p = riccati(a, b, q_weight, r_weight)
+        """K from the CARE at (q_0, qd = 0); weights whose loop the sampler or the solvers
+        cannot hold are refused (start_pose_riccati)."""
+        _, r_weight, b, p = start_pose_riccati(settings, context, cls.name)
         return cls(model=context.model, gain=np.linalg.solve(r_weight, b.T @ p))
 
     def evaluate(self, q, qd, q_d, qd_d, qdd_d, state):
@@ -793,8 +829,9 @@ class Sdre(_Stateless):
 
     @classmethod
     def build(cls, settings: RiccatiSettings, context: LawContext) -> Sdre:
-        """Q and R resolved; nothing else is fixed in advance."""
-        q_weight, r_weight = settings.weights(context)
+        """Q and R resolved (and checked at the start pose at rest, as lqr's:
+        start_pose_riccati); nothing else is fixed in advance."""
+        q_weight, r_weight, _, _ = start_pose_riccati(settings, context, cls.name)
         return cls(model=context.model, state_weight=q_weight, input_weight=r_weight)
 
     def matrices(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
