@@ -91,3 +91,39 @@ def test_cli_bad_input_exits_2_with_one_line(arguments, words, tmp_path, capsys)
             == EXIT_BAD_INPUT)
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_the_optimal_bound_is_named_for_exact_tracking(compared):
+    """The optimal-control DLCC is a bound only for motions that end held at rest at the exact
+    end poses: the table's line says so and that a law may exceed it, never "upper bound"."""
+    text = dataclasses.replace(compared, optimal_bound_kg=1.0).describe()
+    line = next(row for row in text.splitlines() if "optimal" in row)
+    assert "optimal bound for exact tracking" in line and "upper" not in text
+    assert "a law may exceed it by using the error allowance" in text
+
+
+def test_a_law_exceeds_the_exact_tracking_bound_by_using_the_error_allowance():
+    """paper-ptp's optimal-control bound is the holding capacity at its start pose (6.668 kg,
+    joint 2): the optimal problem holds the payload at rest at the exact end poses, where
+    |g| <= Us. pid-fl at dlcc tune's best (wn 2.292 rad/s, zeta 0.974, p 204 rad/s) carries
+    6.952 kg: its arm never holds the payload at the start pose but sags, within the 10 mm
+    bound, and joint 2, moving against its own torque, commands more than its stall torque,
+    which the speed-dependent bound (Eqs. 22-23) allows only in that braking direction."""
+    import numpy as np
+
+    from dlcc.analysis.optimal import holding_capacity
+    from dlcc.simulation.runner import prepare, simulate
+
+    held = holding_capacity(prepare("paper-ptp"), prepare("paper-ptp").reference.q[0])
+    assert held.joint == 2 and held.payload_kg == pytest.approx(6.668, abs=5e-4)
+    run = simulate(load_scenario("paper-ptp", {
+        "controller.law": "pid-fl", "controller.natural_frequency": 2.292,
+        "controller.damping_ratio": 0.974, "controller.pid-fl.integral_pole": 204.0,
+        "payload_kg": 6.952}))
+    assert run.within_error_bound and run.within_torque_bound
+    stall = prepare("paper-ptp").limits.stall_torque[1]
+    beyond = np.abs(run.tau_command[:, 1]) > stall
+    assert beyond.any() and np.abs(run.tau_command[:, 1]).max() > 1.02 * stall
+    # every sample beyond the stall torque brakes: the joint moves against its torque
+    assert np.all(run.tau_command[beyond, 1] * run.qd[beyond, 1] < 0)
+    assert 0.005 < run.tracking_error.max() <= 0.010  # it sags, inside the error bound

@@ -649,8 +649,8 @@ def test_controllers_figure_draws_the_optimal_bound_where_the_result_has_one(clo
     assert float(line.get_xdata()[0]) == 40.0
     low, high = ax.get_xlim()
     assert low < 40.0 < high
-    assert "optimal-control bound 40.000 kg; the best law carries 25 % of it" in (
-        figure._suptitle.get_text())
+    assert ("optimal bound for exact tracking 40.000 kg; the best law carries 25 % of it; a "
+            "law may exceed it by using the error allowance") in figure._suptitle.get_text()
     without = plots.controllers_figure(plain)
     closing(without)
     assert "--optimal-bound" in without._suptitle.get_text()

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
+from typing import ClassVar
 
 from dlcc.analysis.capacity_search import CapacityResult, limited_by_text, scenario_capacity
 from dlcc.analysis.executors import ExecutorChoice, SerialExecutor, make_executor
@@ -49,16 +50,32 @@ def law_controller(scenario: Scenario, law: str) -> ControllerSpec:
     return replace(scenario.controller, law=law, model_payload=model)
 
 
+# What the optimal-control DLCC bounds (dlcc.analysis.optimal): the motions that start and end
+# held at rest at the exact end poses, every torque inside the speed-dependent bound. A closed
+# loop need not: measured on paper-ptp, whose bound is the 6.668 kg holding capacity at the
+# start pose, pid-fl tuned carries 6.952 kg (104 %) while joint 2 sags against its torque and
+# commands up to 2.9 % above its stall torque (tests/test_controllers.py).
+OPTIMAL_BOUND = "optimal bound for exact tracking"
+OPTIMAL_BOUND_CAVEAT = "a law may exceed it by using the error allowance"
+OPTIMAL_BOUND_HOW = ("the arm sags within the error bound instead of holding the payload at an "
+                     "end pose, and a joint moving against its torque has more than its stall "
+                     "torque, Eqs. 22-23")
+
+
 @dataclass(frozen=True, repr=False)
 class ControllersResult(ResultView):
     """The DLCC search of one scenario under each law, in the order searched."""
+
+    # what the optimal bound is, and what it is not, in words (the table's and the figure's)
+    bound_name: ClassVar[str] = OPTIMAL_BOUND
+    bound_caveat: ClassVar[str] = OPTIMAL_BOUND_CAVEAT
 
     scenario: str
     laws: tuple[str, ...]
     capacities: tuple[CapacityResult, ...]  # one per law
     status: SweepStatus  # interrupted if Ctrl-C stopped the comparison early
-    # kg: the optimal-control DLCC of the scenario's motion time (dlcc optimal-capacity), the
-    # bound every law is measured against, where asked for (with_optimal_bound); else None
+    # kg: the optimal-control DLCC of the scenario's motion time (dlcc optimal-capacity), where
+    # asked for (with_optimal_bound); else None. A bound for exact tracking only (OPTIMAL_BOUND)
     optimal_bound_kg: float | None = None
     # where it came from (not compared: not what it is); law: the scenario's own
     provenance: Provenance = field(default_factory=Provenance, compare=False)
@@ -109,7 +126,8 @@ class ControllersResult(ResultView):
 
     def with_optimal_bound(self, scenario: Scenario | str) -> ControllersResult:
         """The comparison with the optimal-control DLCC of `scenario` (dlcc optimal-capacity at
-        its defaults: Hermite-Simpson refined to 0.1 %, no replay) as its bound."""
+        its defaults: Hermite-Simpson refined to 0.1 %, no replay) as its bound for exact
+        tracking (OPTIMAL_BOUND)."""
         from dlcc.analysis.optimal import optimal_capacity
 
         bound = optimal_capacity(scenario, check_replay=False).payload_kg
@@ -202,8 +220,9 @@ class ControllersResult(ResultView):
                 best = self.capacity_of(self.best).dlcc_kg if self.best else None
                 share = ("" if not best or not self.optimal_bound_kg else
                          f"; the best law carries {100 * best / self.optimal_bound_kg:.0f} % of it")
-                lines.append(f"  optimal-control bound (dlcc optimal-capacity): "
-                             f"{self.optimal_bound_kg:.3f} kg{share}")
+                lines.append(f"  {OPTIMAL_BOUND} (dlcc optimal-capacity, held at rest at the "
+                             f"exact end poses): {self.optimal_bound_kg:.3f} kg{share}")
+                lines.append(f"    ({OPTIMAL_BOUND_CAVEAT}: {OPTIMAL_BOUND_HOW})")
             lines.append(f"  largest DLCC: {self.best}{where}")
         return "\n".join(lines)
 

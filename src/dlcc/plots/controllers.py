@@ -54,8 +54,9 @@ def controllers_figure(result, ax=None) -> Figure:
     to a black diamond, a law whose closed loop diverged at every payload as a hatched row
     saying so, and beside each row its DLCC and what binds (constraint, joint, time). The
     capacity axis is logarithmic where the capacities lie more than LOG_SPAN apart (0 then on a
-    stub left of a break); the optimal-control bound as a dashed line where the result has one
-    (ControllersResult.with_optimal_bound). `ax`: an axes to draw into (its figure is
+    stub left of a break); the optimal bound for exact tracking as a dashed line where the
+    result has one (ControllersResult.with_optimal_bound; named by its bound_name and
+    bound_caveat). `ax`: an axes to draw into (its figure is
     returned; the answers are then written right of it, and a log axis that would need the
     payload-0 stub is linear instead)."""
     from dlcc.plots.capacity import LOG_SPAN
@@ -64,6 +65,7 @@ def controllers_figure(result, ax=None) -> Figure:
     found_all = list(result.capacities)
     ceiling = max((c.ceiling_kg for c in found_all), default=1.0)
     bound = getattr(result, "optimal_bound_kg", None)
+    bound_name = getattr(result, "bound_name", "optimal-control bound")
     values = [p.capacity_kg for c in found_all for p in c.constraints
               if p.capacity_kg is not None] + [c.dlcc_kg for c in found_all
                                                  if c.dlcc_kg is not None]
@@ -138,9 +140,9 @@ def controllers_figure(result, ax=None) -> Figure:
             ax.annotate(_law_text(found), (1.02, i), xycoords=("axes fraction", "data"),
                         **style)
     ax.axvline(ceiling, color="0.4", ls=":", lw=1.2, label=f"search ceiling {ceiling:g} kg")
-    if bound is not None:  # what any law along any motion could carry (the optimal control)
+    if bound is not None:  # what a motion held at rest at the exact end poses can carry
         ax.axvline(bound, color="tab:green", ls="--", lw=1.8, gid="optimal bound",
-                   label=f"optimal-control bound {bound:.3f} kg (dlcc optimal-capacity)")
+                   label=f"{bound_name} {bound:.3f} kg (dlcc optimal-capacity)")
     labels = [f"{law}\n(diverged)" if _diverged(found) else law
               for law, found in zip(laws, found_all, strict=True)]
     ax.set_yticks(rows, labels)
@@ -183,7 +185,8 @@ def controllers_figure(result, ax=None) -> Figure:
         carried = None if best is None else result.capacity_of(best).dlcc_kg
         share = ("" if not carried or not bound else
                  f"; the best law carries {100 * carried / bound:.0f} % of it")
-        second = f"optimal-control bound {bound:.3f} kg{share}"
+        caveat = getattr(result, "bound_caveat", None)
+        second = f"{bound_name} {bound:.3f} kg{share}" + (f"; {caveat}" if caveat else "")
     (figure.suptitle if words is not None else ax.set_title)(
         f"{result.scenario}: dynamic load carrying capacity by control law{answer}\n({second})",
         fontsize=10)

@@ -10,8 +10,13 @@ makes the payload m a decision variable and optimises the motion itself:
                 q(0) = q_start, q(T) = q_goal, qd(0) = qd(T) = 0, held at both ends
 
 between the scenario's start and goal joint poses (its IK'd goals) in its duration T. No
-controller and no trajectory is given: the number is the upper bound of what any control law
-along any motion reaches on that arm with those motors.
+controller and no trajectory is given: the number bounds what any control law along any motion
+carries on that arm with those motors if it tracks exactly, i.e. starts and ends held at rest
+at the exact end poses. A closed loop need not (its DLCC allows the error bound): it may lag
+and sag instead of holding the payload at an end pose, and a joint moving against its torque
+has more than its stall torque (Eqs. 22-23), so a law may exceed this bound by using the error
+allowance (paper-ptp: pid-fl tuned carries 6.952 kg against the 6.668 kg holding capacity at
+its start pose, which is the optimum there).
 
 Transcription (`solve`) on N equal intervals, in one of three forms. Hermite-Simpson
 collocation in inverse-dynamics form (the default): q and qd at the nodes, on each interval the

@@ -127,8 +127,9 @@ class OptimalResult(ResultView):
                     "from it.")
         bound = self.inverse_dynamics.payload_kg
         text = (f"With the motion itself optimised ({self.objective}), the motors carry "
-                f"{best.payload_kg:.3f} kg in {best.duration_s:.3f} s, a bound (IPOPT's local "
-                "optimum) on what any controller of these motors carries on this task")
+                f"{best.payload_kg:.3f} kg in {best.duration_s:.3f} s, the optimal bound "
+                "(IPOPT's local optimum) for exact tracking, the payload held at rest at the "
+                "exact end poses; a law may exceed it by using the error allowance")
         if bound is not None:
             text += (f"; on the scenario's own motion, inverse dynamics (a perfect tracker) "
                      f"allows {bound:.3f} kg")
