@@ -161,7 +161,7 @@ def test_every_law_of_the_registry_is_tunable_by_its_own_declaration():
         assert box["damping_ratio"].low == pytest.approx(1 / math.sqrt(2))
 
 
-@pytest.mark.parametrize("law", ["lqr", "sdre"])
+@pytest.mark.parametrize("law", ["lqr", pytest.param("sdre", marks=pytest.mark.slow)])
 def test_tuning_a_riccati_law_keeps_or_improves_its_default_inside_the_box(law):
     """Four DLCC searches on twolink-ptp: every point inside the box, the best at least the
     default weights' DLCC (the default is the first point), and the tuned point is the law at
@@ -215,3 +215,78 @@ def test_controllers_tuned_compares_the_riccati_laws_too(tmp_path, capsys):
     code = main(["controllers", "twolink-ptp", "--tuned", "--laws", "lqr", "--budget", "2",
                  "--out", str(tmp_path / "out"), "--no-plots"])
     assert code == 0 and "lqr: default" in capsys.readouterr().out
+
+
+# -- docs/laws.md's tuning table: each row recomputed (the page is the claim, dlcc the check) ---
+TUNING_TABLE = "| scenario | law | default DLCC (binds) | tuned DLCC (binds) | tuned settings |"
+# the table's short names of the tuned settings
+SHORT_NAMES = {"wn": "natural_frequency", "zeta": "damping_ratio", "p": "integral_pole",
+               "Lambda": "lambda", "K/Us": "switching_share", "b": "layer_bandwidth",
+               "gamma": "adaptation_gain"}
+
+
+def _tuning_rows() -> list[list[str]]:
+    from test_readme_numbers import _table
+
+    return _table("laws", TUNING_TABLE)
+
+
+def _claim(cell: str) -> tuple[float, str, bool]:
+    """(DLCC kg, what binds, saturates itself) of a cell "6.433 kg (torque)"."""
+    import re
+
+    found = re.fullmatch(r"([0-9.]+) kg \(([a-z ]+?)(, saturates itself)?\)", cell)
+    assert found, cell
+    return float(found.group(1)), found.group(2), bool(found.group(3))
+
+
+def test_the_tuning_table_has_every_law_on_each_scenario():
+    rows = _tuning_rows()
+    for name in ("paper-ptp", "ur5-pick", "panda-reach"):
+        assert [r[1].strip("`") for r in rows if r[0] == name] == list(LAWS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", _tuning_rows(), ids=lambda row: f"{row[0]}-{row[1].strip('`')}")
+def test_a_tuning_table_row_is_what_the_searches_find(row):
+    """The row's default DLCC (the law at the scenario's own settings) and its tuned DLCC (at
+    the settings the row states, as dlcc tune reports them), what binds in each, whether the
+    law saturates itself, and the share of the optimal bound the page states for the scenario."""
+    from dlcc.analysis.capacity_search import capacity
+
+    name, law = row[0], row[1].strip("`")
+    base = {"capacity.ceiling_kg": 20} if name == "paper-ptp" else {}
+    scenario = load_scenario(name, base)
+    parameters = {SHORT_NAMES[key]: float(value) for key, value in
+                  (part.rsplit(" ", 1) for part in row[4].split(", "))}
+    for cell, overrides in ((row[2], overrides_of(scenario, law, {})),
+                            (row[3], overrides_of(scenario, law, parameters))):
+        dlcc_kg, binds, saturates = _claim(cell)
+        found = capacity(load_scenario(name, {**base, **overrides}), executor="threads")
+        assert found.dlcc_kg == pytest.approx(dlcc_kg, abs=5e-4), cell
+        assert " and ".join(found.limited_by) == binds and found.self_saturated == saturates
+    assert row[5] == f"{100 * dlcc_kg / _stated_bounds()[name]:.0f} %"
+
+
+def _stated_bounds() -> dict[str, float]:
+    """The optimal bound docs/laws.md states for each scenario of its tuning table (kg)."""
+    import re
+
+    page = " ".join(Path(__file__).resolve().parents[1].joinpath("docs", "laws.md")
+                    .read_text().split())
+    found = re.search(r"the bound is `dlcc optimal-capacity` \(paper-ptp ([0-9.]+) kg, "
+                      r"ur5-pick ([0-9.]+) kg, panda-reach ([0-9.]+) kg", page)
+    return dict(zip(("paper-ptp", "ur5-pick", "panda-reach"), map(float, found.groups()),
+                    strict=True))
+
+
+def test_the_stated_bounds_are_the_holding_capacities_at_the_end_poses():
+    """On the table's three scenarios the optimal bound is what the motors hold at rest at one
+    end pose (dlcc optimal-capacity's optimum there, docs/optimal.md): the page's numbers."""
+    from dlcc.analysis.optimal import holding_capacity
+
+    for name, bound in _stated_bounds().items():
+        prepared = prepare(name)
+        held = min(holding_capacity(prepared, prepared.reference.q[i]).payload_kg
+                   for i in (0, -1))
+        assert held == pytest.approx(bound, abs=5e-3 if bound >= 10 else 5e-4), name
