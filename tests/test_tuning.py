@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,8 +22,8 @@ from dlcc.analysis.tuning import (
     tuning_space,
 )
 from dlcc.cli import main
-from dlcc.control.laws import SlidingMode
-from dlcc.simulation.runner import prepare
+from dlcc.control.laws import LAWS, SlidingMode
+from dlcc.simulation.runner import closed_loop_spec, prepare
 from dlcc.simulation.scenario import load_scenario
 
 
@@ -142,10 +143,150 @@ class _no_raise:
         return False
 
 
-def test_controllers_tuned_refuses_a_law_it_cannot_tune(tmp_path, capsys):
-    """The Riccati laws' weights are not tuned yet: `--tuned --laws lqr` is one line, exit 2
-    (it named `--law`, a flag the command does not have)."""
-    code = main(["controllers", "twolink-ptp", "--tuned", "--laws", "lqr", "--out",
-                 str(tmp_path / "out")])
+def test_every_law_of_the_registry_is_tunable_by_its_own_declaration():
+    """The box is the law plug-in's (its TUNING), with the scenario-derived bounds resolved
+    once for all: the Riccati laws' wn shares fl's gain ceiling (pi / (5 T) here), their zeta
+    starts at 1/sqrt 2 (Q's velocity weight >= 0)."""
+    slow = load_scenario("twolink-ptp", {"control_period": 0.01})
+    fl = {d.name: d for d in tuning_space(slow, "fl")}
+    for name, law in LAWS.items():
+        space = tuning_space(slow, name)
+        assert [d.name for d in space] == [t.name for t in law.TUNING] != []
+        for d in space:
+            assert 0 < d.low < d.high and "{ceiling}" not in d.why
+    for name in ("lqr", "sdre"):
+        box = {d.name: d for d in tuning_space(slow, name)}
+        assert box["natural_frequency"].high == fl["natural_frequency"].high == pytest.approx(
+            math.pi / (5 * 0.01))
+        assert box["damping_ratio"].low == pytest.approx(1 / math.sqrt(2))
+
+
+@pytest.mark.parametrize("law", ["lqr", pytest.param("sdre", marks=pytest.mark.slow)])
+def test_tuning_a_riccati_law_keeps_or_improves_its_default_inside_the_box(law):
+    """Four DLCC searches on twolink-ptp: every point inside the box, the best at least the
+    default weights' DLCC (the default is the first point), and the tuned point is the law at
+    the weights the box states: Q = diag(wn^4, wn^2 (4 zeta^2 - 2)), R = diag(M^(q_0))^-2."""
+    seen: list[dict] = []
+    result = tune("twolink-ptp", law, budget=4, executor="threads", evaluated=seen.append)
+    space = tuning_space(load_scenario("twolink-ptp"), law)
+    assert len(seen) == 4 and seen[0] == {"natural_frequency": 15.0, "damping_ratio": 1.0}
+    for parameters in seen:
+        assert all(d.inside(parameters[d.name]) for d in space)
+    assert result.default_dlcc_kg is not None and result.dlcc_kg >= result.default_dlcc_kg
+    wn, zeta = result.parameters["natural_frequency"], result.parameters["damping_ratio"]
+    tuned = prepare(load_scenario("twolink-ptp", result.settings))
+    built = closed_loop_spec(tuned, 0.0, controller=replace(tuned.scenario.controller,
+                                                            law="sdre")).law
+    np.testing.assert_allclose(np.diag(built.state_weight),
+                               [wn**4] * 2 + [wn**2 * (4 * zeta**2 - 2)] * 2, rtol=1e-12)
+    inertia = np.diag(tuned.robot.mass_matrix(tuned.reference.q[0]))
+    np.testing.assert_allclose(np.diag(built.input_weight), inertia**-2.0, rtol=1e-12)
+
+
+def test_tune_lqr_runs_end_to_end(tmp_path, capsys):
+    out = tmp_path / "t"
+    assert main(["tune", "twolink-ptp", "--law", "lqr", "--budget", "2", "--out", str(out),
+                 "--no-plots"]) == 0
+    assert 'law = "lqr"' in capsys.readouterr().out
+    record = json.loads((out / "tune.json").read_text())
+    assert record["law"] == "lqr" and record["dlcc_kg"] >= record["default_dlcc_kg"]
+    assert set(record["parameters"]) == {"natural_frequency", "damping_ratio"}
+
+
+def test_a_bad_law_names_every_law_of_the_registry(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["tune", "twolink-ptp", "--law", "nope", "--out", str(tmp_path / "t")])
     err = capsys.readouterr().err
-    assert code == 2 and "--laws" in err and "lqr" in err and err.count("\n") == 1
+    assert exit_.value.code == 2 and "Traceback" not in err
+    assert all(name in err.splitlines()[-1] for name in LAWS)
+
+
+def test_a_riccati_weight_in_the_scenario_is_refused_before_tuning(tmp_path, capsys):
+    """Its own q would override the weights the box sets through wn and zeta: one line."""
+    code = main(["tune", "twolink-ptp", "--law", "sdre", "--budget", "2", "--out",
+                 str(tmp_path / "t"), "--set", "controller.sdre.q=[1, 1, 1, 1]"])
+    err = capsys.readouterr().err
+    assert code == 2 and "controller.sdre.q" in err and "leave it out" in err
+    assert err.count("\n") == 1 and not (tmp_path / "t" / POINTS).exists()
+
+
+def test_controllers_tuned_compares_the_riccati_laws_too(tmp_path, capsys):
+    """`--tuned --laws lqr` tunes it (it was refused while its weights had no box)."""
+    code = main(["controllers", "twolink-ptp", "--tuned", "--laws", "lqr", "--budget", "2",
+                 "--out", str(tmp_path / "out"), "--no-plots"])
+    assert code == 0 and "lqr: default" in capsys.readouterr().out
+
+
+# -- docs/laws.md's tuning table: each row recomputed (the page is the claim, dlcc the check) ---
+TUNING_TABLE = "| scenario | law | default DLCC (binds) | tuned DLCC (binds) | tuned settings |"
+# the table's short names of the tuned settings
+SHORT_NAMES = {"wn": "natural_frequency", "zeta": "damping_ratio", "p": "integral_pole",
+               "Lambda": "lambda", "K/Us": "switching_share", "b": "layer_bandwidth",
+               "gamma": "adaptation_gain"}
+
+
+def _tuning_rows() -> list[list[str]]:
+    from test_readme_numbers import _table
+
+    return _table("laws", TUNING_TABLE)
+
+
+def _claim(cell: str) -> tuple[float, str, bool]:
+    """(DLCC kg, what binds, saturates itself) of a cell "6.433 kg (torque)"."""
+    import re
+
+    found = re.fullmatch(r"([0-9.]+) kg \(([a-z ]+?)(, saturates itself)?\)", cell)
+    assert found, cell
+    return float(found.group(1)), found.group(2), bool(found.group(3))
+
+
+def test_the_tuning_table_has_every_law_on_each_scenario():
+    rows = _tuning_rows()
+    for name in ("paper-ptp", "ur5-pick", "panda-reach"):
+        assert [r[1].strip("`") for r in rows if r[0] == name] == list(LAWS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("row", _tuning_rows(), ids=lambda row: f"{row[0]}-{row[1].strip('`')}")
+def test_a_tuning_table_row_is_what_the_searches_find(row):
+    """The row's default DLCC (the law at the scenario's own settings) and its tuned DLCC (at
+    the settings the row states, as dlcc tune reports them), what binds in each, whether the
+    law saturates itself, and the share of the optimal bound the page states for the scenario."""
+    from dlcc.analysis.capacity_search import capacity
+
+    name, law = row[0], row[1].strip("`")
+    base = {"capacity.ceiling_kg": 20} if name == "paper-ptp" else {}
+    scenario = load_scenario(name, base)
+    parameters = {SHORT_NAMES[key]: float(value) for key, value in
+                  (part.rsplit(" ", 1) for part in row[4].split(", "))}
+    for cell, overrides in ((row[2], overrides_of(scenario, law, {})),
+                            (row[3], overrides_of(scenario, law, parameters))):
+        dlcc_kg, binds, saturates = _claim(cell)
+        found = capacity(load_scenario(name, {**base, **overrides}), executor="threads")
+        assert found.dlcc_kg == pytest.approx(dlcc_kg, abs=5e-4), cell
+        assert " and ".join(found.limited_by) == binds and found.self_saturated == saturates
+    assert row[5] == f"{100 * dlcc_kg / _stated_bounds()[name]:.0f} %"
+
+
+def _stated_bounds() -> dict[str, float]:
+    """The optimal bound docs/laws.md states for each scenario of its tuning table (kg)."""
+    import re
+
+    page = " ".join(Path(__file__).resolve().parents[1].joinpath("docs", "laws.md")
+                    .read_text().split())
+    found = re.search(r"the bound is `dlcc optimal-capacity` \(paper-ptp ([0-9.]+) kg, "
+                      r"ur5-pick ([0-9.]+) kg, panda-reach ([0-9.]+) kg", page)
+    return dict(zip(("paper-ptp", "ur5-pick", "panda-reach"), map(float, found.groups()),
+                    strict=True))
+
+
+def test_the_stated_bounds_are_the_holding_capacities_at_the_end_poses():
+    """On the table's three scenarios the optimal bound is what the motors hold at rest at one
+    end pose (dlcc optimal-capacity's optimum there, docs/optimal.md): the page's numbers."""
+    from dlcc.analysis.optimal import holding_capacity
+
+    for name, bound in _stated_bounds().items():
+        prepared = prepare(name)
+        held = min(holding_capacity(prepared, prepared.reference.q[i]).payload_kg
+                   for i in (0, -1))
+        assert held == pytest.approx(bound, abs=5e-3 if bound >= 10 else 5e-4), name

@@ -81,6 +81,11 @@ DEFAULT_LAYER_RATIO = 2.0 / 3.0
 # enough
 POSE_SAMPLES = 25
 MIN_INPUT_WEIGHT = 1e-24  # 1/(N m)^2: the Riccati laws' R, the mirror of its 1e24 bound
+# The Riccati laws' closed-loop modes at the start pose at rest may span at most this ratio
+# (fastest / slowest |pole|): the compiled engine's Newton-Kleinman solver found no solution
+# from about 1e10 on (twolink-ptp, seed6r: Kp 1e-7 1/s^2 against Kd 30 1/s); this keeps a
+# decade below that
+MAX_RICCATI_POLE_SPREAD = 1e9
 DEFAULT_ADAPTATION_GAIN = 20.0  # kg^2/J: the adaptive law's gamma where the sampled loop allows
 # The adaptive law's estimate, linearised at the start pose with the tracking loop settled,
 # moves as m~' = -a m~ with the adaptation rate a = gamma Y^T K_D^-1 Y (1/s), Y the gravity
@@ -115,6 +120,32 @@ class Key:
     # the least value of a "joints" key that divides (a boundary layer, a damping): a
     # subnormal one passed "> 0" and overflowed the division (found by the fuzz suite)
     minimum: float = 0.0
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """One setting `dlcc tune` searches for a law (dlcc.analysis.tuning reads a law's TUNING):
+    its name, the scenario override path it sets, its unit, its scale ("log" or "linear") and
+    its box [low, high]. A bound is a number or the name of one the tuning derives from the
+    scenario (dlcc.analysis.tuning.derived_bound): "gain ceiling" (the loop's fastest rate
+    from the control period and the command delay) or "layer ceiling" (sliding mode's
+    chattering condition); `why` says where the box comes from, "{ceiling}" standing for the
+    derived bound's reason."""
+
+    name: str
+    path: str
+    unit: str
+    scale: str
+    low: float
+    high: float | str
+    why: str
+
+
+# the outer loop's gains, shared by the laws that read them
+NATURAL_FREQUENCY = Tunable("natural_frequency", "controller.natural_frequency", "rad/s", "log",
+                            1.0, "gain ceiling", "1 rad/s to {ceiling}")
+DAMPING_RATIO = Tunable("damping_ratio", "controller.damping_ratio", "", "linear", 0.5, 2.0,
+                        "a well-damped loop")
 
 
 @dataclass(frozen=True)
@@ -181,6 +212,10 @@ class ControlLaw(Protocol):
 
     name: ClassVar[str]
     Settings: ClassVar[type]
+    # the settings `dlcc tune` searches and their box (empty: not tunable), and the keys of
+    # [controller.LAW] that must keep their defaults for that box to mean what it says
+    TUNING: ClassVar[tuple[Tunable, ...]]
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]]
     # whether the compiled twin reproduces this law's commands bit for bit (False: to its
     # solver's precision; see Sdre)
     exact_twin: ClassVar[bool]
@@ -204,6 +239,7 @@ class _Stateless:
 
     state_names: tuple[str, ...] = ()
     exact_twin: ClassVar[bool] = True
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ()
 
     def initial_state(self) -> np.ndarray:
         return EMPTY
@@ -261,6 +297,7 @@ class FeedbackLinearization(_Stateless):
     name: ClassVar[str] = "fl"
     summary: ClassVar[str] = "M^ V + C^ qd + G^, V = qdd_d - Kd e' - Kp e (the paper)"
     Settings: ClassVar[type] = NoSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = (NATURAL_FREQUENCY, DAMPING_RATIO)
     model: RigidBodyModel
     kp: np.ndarray
     kd: np.ndarray
@@ -286,6 +323,7 @@ class PdGravity(_Stateless):
     name: ClassVar[str] = "pd-gravity"
     summary: ClassVar[str] = "G^(q) - Kp_t e - Kd_t e', Kp_t, Kd_t = Kp, Kd times diag M^(q_0)"
     Settings: ClassVar[type] = NoSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = (NATURAL_FREQUENCY, DAMPING_RATIO)
     model: RigidBodyModel
     kp: np.ndarray
     kd: np.ndarray
@@ -343,6 +381,14 @@ class PidFeedbackLinearization:
                               "motor clips (anti-windup)")
     Settings: ClassVar[type] = PidSettings
     exact_twin: ClassVar[bool] = True
+    # with wn, zeta > 0 the PID polynomial (s^2 + 2 zeta wn s + wn^2)(s + p) is Hurwitz for
+    # every p > 0 (Kd Kp > Ki holds), so the box is its stability region; ki given would
+    # override the pole
+    TUNING: ClassVar[tuple[Tunable, ...]] = (
+        NATURAL_FREQUENCY, DAMPING_RATIO,
+        Tunable("integral_pole", "controller.pid-fl.integral_pole", "rad/s", "log", 0.1,
+                "gain ceiling", "Hurwitz for every p > 0; at most {ceiling}"))
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ("ki",)
     model: RigidBodyModel
     kp: np.ndarray
     kd: np.ndarray
@@ -405,6 +451,16 @@ class SlidingMode(_Stateless):
     summary: ClassVar[str] = ("M^ qdd_r + C^ qd_r + G^ - K sat(s / phi), qd_r = qd_d - Lambda e,"
                               " s = e' + Lambda e (Slotine 1985)")
     Settings: ClassVar[type] = SlidingModeSettings
+    # K as a share of each joint's stall torque and phi from the layer's bandwidth
+    # K / (phi m_j): dlcc.analysis.tuning turns both into one value per joint
+    TUNING: ClassVar[tuple[Tunable, ...]] = (
+        Tunable("lambda", "controller.sliding-mode.lambda", "1/s", "log", 1.0, "gain ceiling",
+                "1/s to {ceiling}"),
+        Tunable("switching_share", "controller.sliding-mode.switching_gain",
+                "of the stall torque", "log", 0.01, 0.5,
+                "1 % to 50 % of each joint's stall torque"),
+        Tunable("layer_bandwidth", "controller.sliding-mode.boundary_layer", "1/s", "log", 1.0,
+                "layer ceiling", "chattering: {ceiling}"))
     model: RigidBodyModel
     lam: np.ndarray
     switching_gain: np.ndarray
@@ -513,6 +569,11 @@ class AdaptiveMass:
                               "Li 1987): the payload's mass estimated online, its shape known")
     Settings: ClassVar[type] = AdaptiveSettings
     exact_twin: ClassVar[bool] = True
+    TUNING: ClassVar[tuple[Tunable, ...]] = (
+        NATURAL_FREQUENCY, DAMPING_RATIO,
+        Tunable("adaptation_gain", "controller.adaptive.adaptation_gain", "kg^2/J", "log", 1e-2,
+                1e4, "kg^2/J, log scale"))
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ()
     model: RigidBodyModel  # the payload-free controller model
     unit_model: RigidBodyModel  # the same carrying 1 kg of the load (its shape)
     lam: np.ndarray
@@ -665,6 +726,55 @@ class RiccatiSettings:
                 _weight(r, np.diag(1.0 / context.inertia() ** 2)))
 
 
+# The Riccati laws are tuned through their default weights, R = diag(M^(q_0))^-2 and
+# Q = diag(wn^4, wn^2 (4 zeta^2 - 2)) from the outer loop's wn and zeta: for each decoupled
+# joint (M_jj e'' = u) that LQR gain is Kp = wn^2, Kd = 2 zeta wn in 1/s^2, 1/s, so wn is the
+# closed-loop bandwidth (held under the same gain ceiling as every law's rates) and zeta its
+# damping; Q's velocity weight is >= 0 only for zeta >= 1/sqrt 2, below which every zeta gives
+# the same Q (a flat objective), so the box starts there. Two numbers for 2 dof weights plus
+# dof input weights: a search differential evolution covers in tens of DLCC searches, each
+# point a loop of stated bandwidth. Their own q and r must be left out of [controller.LAW]
+# (they would override the weights that wn and zeta set).
+RICCATI_TUNING: tuple[Tunable, ...] = (
+    NATURAL_FREQUENCY,
+    Tunable("damping_ratio", "controller.damping_ratio", "", "linear", 1.0 / np.sqrt(2.0), 2.0,
+            "Q's velocity weight wn^2 (4 zeta^2 - 2) >= 0: each decoupled joint's LQR has "
+            "zeta >= 1/sqrt 2"))
+
+
+def start_pose_riccati(settings: RiccatiSettings, context: LawContext, law: str
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(Q, R, B0, P0): the weights and the CARE's solution of the error dynamics at the start
+    pose at rest (C = 0), refused (LawSettingError) where their closed loop has a mode beyond
+    the Nyquist rate pi / T of the control period (the sampled law cannot hold the loop it
+    was designed for) or modes spread by more than MAX_RICCATI_POLE_SPREAD (beyond the
+    Riccati solvers' precision: the compiled engine's finds no solution)."""
+    n = len(context.kp)
+    q_weight, r_weight = settings.weights(context)
+    a, b = error_dynamics(context.model.mass_matrix(context.q_start), np.zeros((n, n)))
+    p = riccati(a, b, q_weight, r_weight)
+    speeds = np.abs(np.linalg.eigvals(a - b @ np.linalg.solve(r_weight, b.T @ p)))
+    fastest, slowest = float(speeds.max()), float(speeds.min())
+    nyquist = np.pi / context.control_period
+    given = "r" if settings.r is not None else "q"
+    value = getattr(settings, given)
+    value = (np.diag(q_weight) if value is None else np.asarray(value)).tolist()
+    default = "" if settings.q is not None else " (Q by default from Kp and Kd)"
+    if fastest >= nyquist:
+        raise LawSettingError(
+            f"{law}.{given}", value, f"the closed loop at the start pose has a mode at "
+            f"{fastest:.4g} rad/s{default}, beyond the Nyquist rate pi / T = {nyquist:.4g} "
+            f"rad/s (T = {context.control_period:g} s): the sampled law cannot hold it; raise "
+            "r or lower q")
+    if fastest > MAX_RICCATI_POLE_SPREAD * slowest:
+        raise LawSettingError(
+            f"{law}.q", np.diag(q_weight).tolist() if settings.q is None else value,
+            f"the closed loop at the start pose has modes from {slowest:.3g} to {fastest:.3g} "
+            f"rad/s{default}, a ratio above {MAX_RICCATI_POLE_SPREAD:g}: beyond the Riccati "
+            "solvers' precision; weight the position errors more against the speed errors")
+    return q_weight, r_weight, b, p
+
+
 def _feedforward(model: RigidBodyModel, q, qd, qd_d, qdd_d) -> np.ndarray:
     """M^(q) qdd_d + C^(q, qd) qd_d + G^(q) (N m)."""
     return reference_torque(model, q, qd, qd_d, qdd_d)
@@ -679,16 +789,16 @@ class Lqr(_Stateless):
     summary: ClassVar[str] = ("M^ qdd_d + C^ qd_d + G^ - K (e, e'), K constant: the Riccati "
                               "gain of the error dynamics at the start pose at rest")
     Settings: ClassVar[type] = RiccatiSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = RICCATI_TUNING
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ("q", "r")
     model: RigidBodyModel
     gain: np.ndarray  # (dof, 2 dof)
 
     @classmethod
     def build(cls, settings: RiccatiSettings, context: LawContext) -> Lqr:
-        """K from the CARE at (q_0, qd = 0)."""
-        n = len(context.kp)
-        q_weight, r_weight = settings.weights(context)
-        a, b = error_dynamics(context.model.mass_matrix(context.q_start), np.zeros((n, n)))
-        p = riccati(a, b, q_weight, r_weight)
+        """K from the CARE at (q_0, qd = 0); weights whose loop the sampler or the solvers
+        cannot hold are refused (start_pose_riccati)."""
+        _, r_weight, b, p = start_pose_riccati(settings, context, cls.name)
         return cls(model=context.model, gain=np.linalg.solve(r_weight, b.T @ p))
 
     def evaluate(self, q, qd, q_d, qd_d, qdd_d, state):
@@ -710,6 +820,8 @@ class Sdre(_Stateless):
     summary: ClassVar[str] = ("M^ qdd_d + C^ qd_d + G^ - R^-1 B(q)^T P x, P the Riccati solution "
                               "of the error dynamics at every control sample")
     Settings: ClassVar[type] = RiccatiSettings
+    TUNING: ClassVar[tuple[Tunable, ...]] = RICCATI_TUNING
+    TUNING_NEEDS_DEFAULT: ClassVar[tuple[str, ...]] = ("q", "r")
     exact_twin: ClassVar[bool] = False
     model: RigidBodyModel
     state_weight: np.ndarray  # Q (2 dof, 2 dof)
@@ -717,8 +829,9 @@ class Sdre(_Stateless):
 
     @classmethod
     def build(cls, settings: RiccatiSettings, context: LawContext) -> Sdre:
-        """Q and R resolved; nothing else is fixed in advance."""
-        q_weight, r_weight = settings.weights(context)
+        """Q and R resolved (and checked at the start pose at rest, as lqr's:
+        start_pose_riccati); nothing else is fixed in advance."""
+        q_weight, r_weight, _, _ = start_pose_riccati(settings, context, cls.name)
         return cls(model=context.model, state_weight=q_weight, input_weight=r_weight)
 
     def matrices(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
