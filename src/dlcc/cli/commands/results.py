@@ -124,7 +124,7 @@ def controllers(args: argparse.Namespace) -> int:
     if args.tuned:
         from dlcc.analysis.tuning import SETTINGS
 
-        if not args.laws:  # every law dlcc can tune (the Riccati laws' weights are not yet)
+        if not args.laws:  # every law dlcc can tune
             laws = [law for law in laws if law in SETTINGS]
         for law in laws:
             if law not in SETTINGS:
