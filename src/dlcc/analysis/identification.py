@@ -38,6 +38,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,6 +50,14 @@ import pinocchio as pin
 from dlcc.control.motors import MotorLimits
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError
+from dlcc.model import catalog
+from dlcc.model.description import (
+    URDF_FILE_KEY,
+    is_urdf_robot,
+    robot_reference,
+    urdf_file_values,
+    urdf_source,
+)
 from dlcc.protocol import ResultView, plotted
 
 COULOMB_SPEED = 0.01  # rad/s: tanh(qd / this) stands for sign(qd) in the Coulomb column
@@ -97,14 +107,6 @@ def regressor(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> n
     return rows.reshape(n * dof, 13 * dof)
 
 
-def _check_supported(robot: Robot) -> None:
-    description = robot.description
-    if not description.links:
-        raise InputError(description.file, "robot", description.name,
-                         "identification supports TOML (DH) robots (seed6r, twolink, puma560 "
-                         "or your own .toml); URDF and catalog arms are not supported yet")
-
-
 def prior_parameters(robot: Robot) -> np.ndarray:
     """The robot's own parameter vector p (as `parameter_names`): its bodies' inertial
     parameters in joint frames, its armature, and its motors' friction (0 where none)."""
@@ -116,17 +118,28 @@ def prior_parameters(robot: Robot) -> np.ndarray:
                            zeros if motors.coulomb_friction is None else motors.coulomb_friction])
 
 
+def _body_size(robot: Robot, j: int) -> float:
+    """A length of body j (m): its DH row's a and d, or for a URDF arm the translations of
+    its joint's placement and of the next joint's (the link between them)."""
+    links = robot.description.links
+    if links:
+        return max(abs(links[j].a), abs(links[j].d))
+    placements = robot.model.jointPlacements
+    return max(float(np.linalg.norm(placements[k].translation))
+               for k in range(j + 1, min(j + 3, robot.dof + 1)))
+
+
 def prior_scales(robot: Robot, prior: np.ndarray) -> np.ndarray:
     """Each parameter's scale (its prior's standard deviation is PRIOR_SHARE of it): a body's
-    mass, mass times its size, mass times its size squared; the drives' own values with a
+    mass, mass times its size (`_body_size`, or its centre of mass's distance), mass times its
+    size squared; the drives' own values with a
     floor (0.01 kg m^2, 0.1 N m s/rad, 0.1 N m)."""
     dof = robot.dof
     scales = []
     for j in range(dof):
         body = prior[10 * j:10 * j + 10]
         mass = max(body[0], 0.1)
-        link = robot.description.links[j]
-        size = max(abs(link.a), abs(link.d), float(np.linalg.norm(body[1:4])) / mass, 0.1)
+        size = max(_body_size(robot, j), float(np.linalg.norm(body[1:4])) / mass, 0.1)
         scales += [mass, *[mass * size] * 3, *[mass * size**2] * 6]
     drives = prior[10 * dof:].reshape(3, dof)
     for floor, values in zip((0.01, 0.1, 0.1), drives, strict=True):
@@ -253,7 +266,6 @@ def design_excitation(robot: Robot, duration: float, harmonics: int = 5, seed: i
     joint limits, SPEED_MARGIN of qd_max and of ws, TORQUE_MARGIN of the motor bounds)."""
     from scipy.optimize import minimize
 
-    _check_supported(robot)
     if not (duration > 0 and math.isfinite(duration)):
         raise InputError("excitation", "--duration", duration, "must be a positive number of s")
     if not 2 <= harmonics <= 20:
@@ -681,7 +693,6 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     from scipy.optimize import least_squares
 
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
-    _check_supported(robot)
     dof = robot.dof
     if not logs:
         raise InputError("identify", "LOG", [], "needs at least one log")
@@ -716,8 +727,10 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     # the physically consistent solution: log-Cholesky bodies, drives >= 0, prior as MAP
     prior = prior_parameters(robot)
     prior_std = PRIOR_SHARE * prior_scales(robot, prior)
-    a_full = stacked * weight[:, None]
-    b_full = tau * weight
+    # the weighted rows compressed by a QR decomposition: |A p - b|^2 = |R p - Q^T b|^2 +
+    # a constant, so the fit iterates on a (13 dof)-row R instead of the log's rows
+    orthogonal, a_full = np.linalg.qr(stacked * weight[:, None])
+    b_full = orthogonal.T @ (tau * weight)
 
     def unpack(x):
         bodies = [_body_of_theta(x[10 * j:10 * j + 10]) for j in range(dof)]
@@ -755,7 +768,7 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     from dlcc import __version__
 
     return IdentifyResult(
-        robot=robot.name, robot_file=robot.description.file,
+        robot=robot.name, robot_file=robot_reference(robot.description),
         logs=tuple(log.source for log in loaded), names=tuple(names),
         base_names=tuple(base.describe(names)), base_values=beta,
         base_errors=np.sqrt(np.diag(base_cov)), base_covariance=base_cov, values=values,
@@ -772,22 +785,32 @@ def predict_torques(robot: Robot, values: np.ndarray, q: np.ndarray, qd: np.ndar
 
 
 # -- the identified robot file ---------------------------------------------------------------
+def _own_body(robot: Robot, values: np.ndarray, j: int) -> pin.Inertia:
+    """Body j's identified inertia in its joint's frame, less what the robot file adds to it
+    (the tool's own body, on the tool's joint): what the file's link or body holds."""
+    description = robot.description
+    if description.links:
+        from dlcc.dynamics.rigid_body import _dh_fixed
+
+        link = description.links[j]
+        own = _dh_fixed(link).act(pin.Inertia(link.mass, link.com, link.inertia))
+    else:
+        body = description.bodies[j]
+        own = pin.Inertia(body.mass, np.array(body.com), np.array(body.inertia))
+    added = (robot.model.inertias[j + 1].toDynamicParameters() - own.toDynamicParameters())
+    return pin.Inertia.FromDynamicParameters(values[10 * j:10 * j + 10] - added)
+
+
 def _link_values(robot: Robot, values: np.ndarray, j: int):
-    """Link j's mass, centre of mass and inertia about it in its DH frame, from the body's
+    """Link j's mass, centre of mass and inertia about it, in its DH frame for a DH robot
+    and in its joint's frame for a URDF arm (as each file gives them), from the body's
     identified parameters in the joint frame (the tool's own body taken off the last one)."""
     from dlcc.dynamics.rigid_body import _dh_fixed
 
-    description = robot.description
-    body = pin.Inertia.FromDynamicParameters(values[10 * j:10 * j + 10])
-    if j == robot.dof - 1 and description.tool_body.mass > 0:
-        link = description.links[-1]
-        tool = _dh_fixed(link) * pin.SE3(description.tool[:3, :3], description.tool[:3, 3])
-        tb = description.tool_body
-        body = pin.Inertia.FromDynamicParameters(
-            body.toDynamicParameters()
-            - tool.act(pin.Inertia(tb.mass, tb.com, tb.inertia)).toDynamicParameters())
-    in_link = _dh_fixed(description.links[j]).actInv(body)
-    return float(in_link.mass), np.array(in_link.lever), np.array(in_link.inertia)
+    body = _own_body(robot, values, j)
+    if robot.description.links:
+        body = _dh_fixed(robot.description.links[j]).actInv(body)
+    return float(body.mass), np.array(body.lever), np.array(body.inertia)
 
 
 def _fmt(value: float) -> str:
@@ -803,64 +826,113 @@ def _mark(result: IdentifyResult, index: int, unit: str) -> str:
     return f"{state}, SE {result.errors[index]:.3g} {unit}"
 
 
+def _header(result: IdentifyResult, description, kind: str) -> list[str]:
+    """An identified robot file's opening comment and its name, description and source."""
+    q = json.dumps
+    name = description.name.removeprefix(catalog.PREFIX)
+    return [f"# {description.name}, identified by dlcc identify from {len(result.logs)} "
+            "log(s)", f"# ({', '.join(result.logs)}): every {kind}'s mass, centre of mass and "
+            "inertia, the armature and", "# the motors' friction are identified values (or, "
+            "where the data leave them free, the", "# given robot's, marked prior), each with "
+            "its standard error (SE). Condition number", f"# {result.condition:.4g}; residual "
+            "torque RMS per joint " + ", ".join(f"{v:.3g}" for v in result.residual_rms)
+            + " N m.",
+            f"name = {q(name + '-identified')}",
+            f"description = {q(description.description + ' (identified)')}",
+            f"source = {q('dlcc identify of ' + result.robot_file + ': ' + description.source)}",
+            f"gravity = {_vector(description.gravity)}"]
+
+
+def _friction_lines(result: IdentifyResult, key_of: Callable[[str], str]) -> list[str]:
+    """The identified viscous and Coulomb friction, each marked (keys as key_of names)."""
+    dof, lines = result.dof, []
+    for key, offset, unit in (("viscous_friction", 11, "N m s/rad"),
+                              ("coulomb_friction", 12, "N m")):
+        column = result.values[offset * dof:(offset + 1) * dof]
+        notes = "; ".join(f"j{j + 1} {_mark(result, offset * dof + j, unit)}"
+                          for j in range(dof))
+        lines += [f"# {key}: {notes}", f"{key_of(key)} = {_vector(column)}"]
+    return lines
+
+
+def _tool_lines(description) -> list[str]:
+    """The [tool] table: the tool frame and the tool's own body, as the robot has them."""
+    tool, tb = description.tool, description.tool_body
+    lines = ["", "[tool]", f"translation = {_vector(tool[:3, 3])}",
+             f"rpy = {_vector(pin.rpy.matrixToRpy(tool[:3, :3]))}"]
+    if tb.mass > 0 or np.any(tb.inertia):
+        lines += [f"mass = {_fmt(tb.mass)}", f"com = {_vector(tb.com)}",
+                  f"inertia = [{', '.join(_vector(row) for row in tb.inertia)}]"]
+    return lines
+
+
+def _inertial_lines(result: IdentifyResult, robot: Robot, j: int) -> list[str]:
+    """Link j's identified mass, centre of mass, armature and inertia, each marked."""
+    mass, com, inertia = _link_values(robot, result.values, j)
+    base, dof = 10 * j, robot.dof
+    return [f"mass = {_fmt(mass)}   # {_mark(result, base, 'kg')}",
+            "# com from m c = ("
+            + ", ".join(_mark(result, base + k, "kg m") for k in (1, 2, 3)) + ")",
+            f"com = {_vector(com)}",
+            f"armature = {_fmt(result.values[10 * dof + j])}   # "
+            f"{_mark(result, 10 * dof + j, 'kg m^2')}",
+            "# inertia about the com, from the joint-frame inertia ("
+            + ", ".join(f"{n} {_mark(result, base + k, 'kg m^2')}"
+                        for k, n in zip(range(4, 10), INERTIAL_NAMES[4:], strict=True))
+            + ")",
+            f"inertia = [{', '.join(_vector(row) for row in inertia)}]"]
+
+
 def identified_toml(result: IdentifyResult) -> str:
     """The identified robot as a TOML robot file (the given one's format): its links' mass,
     centre of mass and inertia, armature, and the motors' friction replaced by the identified
-    values, each marked identified (or left to the prior) with its standard error."""
+    values, each marked identified (or left to the prior) with its standard error; for a URDF
+    arm, a URDF robot file (`_urdf_identified_toml`)."""
     robot = load_robot(result.robot_file)
-    description, dof = robot.description, robot.dof
+    if is_urdf_robot(result.robot_file):
+        return _urdf_identified_toml(result, robot)
+    description = robot.description
     motors = description.motors
-    values = result.values
-    tool = description.tool
-    rpy = pin.rpy.matrixToRpy(tool[:3, :3])
-
-    def q(text: str) -> str:
-        return json.dumps(text)
-
-    lines = [f"# {description.name}, identified by dlcc identify from {len(result.logs)} "
-             "log(s)", f"# ({', '.join(result.logs)}): every link's mass, centre of mass and "
-             "inertia, the armature and", "# the motors' friction are identified values (or, "
-             "where the data leave them free, the", "# given robot's, marked prior), each with "
-             "its standard error (SE). Condition number", f"# {result.condition:.4g}; residual "
-             "torque RMS per joint " + ", ".join(f"{v:.3g}" for v in result.residual_rms)
-             + " N m.",
-             f"name = {q(description.name + '-identified')}",
-             f"description = {q(description.description + ' (identified)')}",
-             f"source = {q('dlcc identify of ' + description.file + ': ' + description.source)}",
-             f"gravity = {_vector(description.gravity)}", "", "[motors]",
+    lines = [*_header(result, description, "link"), "", "[motors]",
              f"stall_torque = {_vector(motors.stall_torque)}",
              f"no_load_speed = {_vector(motors.no_load_speed)}"]
     if motors.continuous_torque is not None:
         lines.append(f"continuous_torque = {_vector(motors.continuous_torque)}")
-    for key, offset, unit in (("viscous_friction", 11, "N m s/rad"),
-                              ("coulomb_friction", 12, "N m")):
-        column = values[offset * dof:(offset + 1) * dof]
-        notes = "; ".join(f"j{j + 1} {_mark(result, offset * dof + j, unit)}"
-                          for j in range(dof))
-        lines += [f"# {key}: {notes}", f"{key} = {_vector(column)}"]
-    tb = description.tool_body
-    lines += ["", "[tool]", f"translation = {_vector(tool[:3, 3])}", f"rpy = {_vector(rpy)}"]
-    if tb.mass > 0 or np.any(tb.inertia):
-        lines += [f"mass = {_fmt(tb.mass)}", f"com = {_vector(tb.com)}",
-                  f"inertia = [{', '.join(_vector(row) for row in tb.inertia)}]"]
+    lines += [*_friction_lines(result, str), *_tool_lines(description)]
     for j, link in enumerate(description.links):
-        mass, com, inertia = _link_values(robot, values, j)
-        base = 10 * j
         lines += ["", "[[links]]", f"a = {_fmt(link.a)}", f"alpha = {_fmt(link.alpha)}",
                   f"d = {_fmt(link.d)}", f"theta_offset = {_fmt(link.theta_offset)}",
                   f"q_min = {_fmt(description.q_min[j])}", f"q_max = {_fmt(description.q_max[j])}",
-                  f"qd_max = {_fmt(description.qd_max[j])}",
-                  f"mass = {_fmt(mass)}   # {_mark(result, base, 'kg')}",
-                  "# com from m c = ("
-                  + ", ".join(_mark(result, base + k, "kg m") for k in (1, 2, 3)) + ")",
-                  f"com = {_vector(com)}",
-                  f"armature = {_fmt(values[10 * dof + j])}   # "
-                  f"{_mark(result, 10 * dof + j, 'kg m^2')}",
-                  "# inertia about the com, from the joint-frame inertia ("
-                  + ", ".join(f"{n} {_mark(result, base + k, 'kg m^2')}"
-                              for k, n in zip(range(4, 10), INERTIAL_NAMES[4:], strict=True))
-                  + ")",
-                  f"inertia = [{', '.join(_vector(row) for row in inertia)}]"]
+                  f"qd_max = {_fmt(description.qd_max[j])}", *_inertial_lines(result, robot, j)]
+    return "\n".join(lines) + "\n"
+
+
+def _urdf_identified_toml(result: IdentifyResult, robot: Robot) -> str:
+    """The identified URDF arm as a URDF robot file: `urdf` names the given arm's URDF (its
+    catalog name, or the .urdf's absolute path), its choices (tip, locked joints, motors)
+    kept, and each body's mass, centre of mass and inertia (in its joint's frame), armature
+    and the motors' friction set to the identified values, marked as identify marks them;
+    the values a given URDF robot file set, and that identify does not, are kept."""
+    description = robot.description
+    target, motors = urdf_source(result.robot_file)
+    q = json.dumps
+    lines = [*_header(result, description, "body"), f"{URDF_FILE_KEY} = {q(target)}",
+             f"tip = {q(description.tool_parent)}", f"motors = {q(motors)}"]
+    if description.locked_joints:
+        lines.append("locked_joints = { " + ", ".join(
+            f"{q(name)} = {_fmt(value)}" for name, value in description.locked_joints.items())
+            + " }")
+    written = re.compile(r"(links\[\d+\]\.(mass|com|inertia|armature|joint)|motors\.(viscous|"
+                         r"coulomb)_friction|tip|locked_joints|motors|tool(\..*)?|gravity)")
+    kept = {path: value for path, value in urdf_file_values(result.robot_file).items()
+            if not written.fullmatch(path)}
+    if kept:
+        lines.append("# set by the given robot file, kept")
+        lines += [f"{q(path)} = {q(value)}" for path, value in kept.items()]
+    lines += [*_friction_lines(result, lambda key: q(f"motors.{key}")),
+              *_tool_lines(description)]
+    for j, body in enumerate(description.bodies):
+        lines += ["", "[[links]]", f"joint = {q(body.joint)}", *_inertial_lines(result, robot, j)]
     return "\n".join(lines) + "\n"
 
 

@@ -2,11 +2,15 @@
 
 A robot is a TOML file of DH rows (dlcc.model.dh), a URDF file with a motors file beside it,
 or an arm of the example-robot-data package by name ("example-robot-data:ur5",
-dlcc.model.catalog), both URDF kinds loaded by dlcc.model.urdf. Every kind has a *record*: the
-dict its file parses from (TOML) or the same layout extracted from the URDF's model
-(links[i].mass, .com, .inertia, .armature, .q_min, .q_max, .qd_max, motors.stall_torque,
-motors.no_load_speed, gravity, tool); parameter overrides set dotted paths of that record
-before it is validated, so every parameter of any arm is set the same way.
+dlcc.model.catalog), both URDF kinds loaded by dlcc.model.urdf, or a *URDF robot file*: a
+TOML file whose top-level `urdf` names one of those URDF arms (a catalog name, or a .urdf path
+relative to the file) and whose other keys are the arm's choices and set values, as a
+scenario's `robot = { name = ..., ... }` table gives them (`dlcc identify` writes one).
+Every kind has a *record*: the dict its file parses from (TOML) or the same layout extracted
+from the URDF's model (links[i].mass, .com, .inertia, .armature, .q_min, .q_max, .qd_max,
+motors.stall_torque, motors.no_load_speed, gravity, tool); parameter overrides set dotted
+paths of that record before it is validated, so every parameter of any arm is set the same
+way.
 
 Descriptions are immutable: a payload gives a new description (never mutate a robot).
 """
@@ -60,7 +64,7 @@ from dlcc.model.urdf import (  # noqa: F401 (re-exported)
     tip_frame_id,
     urdf_record,
 )
-from dlcc.schema import apply_overrides, path_exists, read_toml, split_path
+from dlcc.schema import Table, apply_overrides, path_exists, read_toml, split_path
 from dlcc.schema.files import MAX_URDF_BYTES, read_bytes
 
 ROBOT_SUFFIX = ".toml"
@@ -68,6 +72,10 @@ ROBOT_SUFFIX = ".toml"
 # as a file) and every parameter `--set robot....` sets (links, motors, tool, gravity)
 ROBOT_TABLE_KEYS = ("name", "tip", "locked_joints", "motors", "links", "tool", "gravity")
 URDF_CHOICES = ("tip", "locked_joints")  # and motors given as a file name
+URDF_FILE_KEY = "urdf"  # a TOML robot file with this top-level key is a URDF robot file
+# a URDF robot file's keys: the URDF, the arm's own name, description and source, then what a
+# scenario's [robot] table sets
+URDF_FILE_KEYS = (URDF_FILE_KEY, "name", "description", "source", *ROBOT_TABLE_KEYS[1:])
 
 
 def bundled_robot_names() -> list[str]:
@@ -113,8 +121,13 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
 def robot_files(name_or_path: str | Path,
                 overrides: Mapping[str, Any] | None = None) -> tuple[Path, ...]:
     """The files a robot is read from: its TOML file, or a URDF and its motors file (dlcc
-    reads no meshes: a URDF's geometry is not loaded)."""
+    reads no meshes: a URDF's geometry is not loaded); a URDF robot file, then its URDF's."""
     path = resolve_robot_path(name_or_path)
+    urdf_file = _urdf_robot_file(name_or_path)
+    if urdf_file is not None:
+        _, values = urdf_file
+        target = _urdf_target(path)
+        return (path, *robot_files(target, {**values, **(overrides or {})}))
     if path.suffix != ".urdf":
         return (path,)
     motors = (overrides or {}).get("motors")
@@ -125,7 +138,48 @@ def robot_files(name_or_path: str | Path,
     return path, path.with_name(path.stem + ".motors.toml")
 
 
+def _urdf_target(path: Path) -> str:
+    """What a URDF robot file's `urdf` names: a catalog name, or the .urdf path (relative to
+    the file's folder); InputError unless it is one of those."""
+    value = read_toml(path).get(URDF_FILE_KEY)
+    if not isinstance(value, str) or not (catalog.is_catalog_name(value)
+                                          or value.endswith(".urdf")):
+        raise InputError(path, URDF_FILE_KEY, value, f"must name a URDF arm: "
+                         f"{catalog.PREFIX}NAME or a .urdf file (relative to this file)")
+    if catalog.is_catalog_name(value):
+        catalog.catalog_arm(value)
+        return value
+    return str(path.parent / value)
+
+
+def _urdf_robot_file(name_or_path: str | Path) -> tuple[UrdfArm, dict[str, Any]] | None:
+    """A URDF robot file's arm (its URDF, with the file's name, description and source) and
+    the values it sets (as robot overrides, a scenario's [robot] table's); None for any other
+    robot."""
+    if is_urdf_robot(name_or_path, files=False):
+        return None
+    path = resolve_robot_path(name_or_path)
+    if path.suffix != ROBOT_SUFFIX or not path_exists(path):
+        return None
+    data = read_toml(path)
+    if URDF_FILE_KEY not in data:
+        return None
+    target = _urdf_target(path)
+    own = Table({k: data[k] for k in ("name", "description", "source") if k in data}, path)
+    base = _urdf_arm(target)
+    arm = UrdfArm(name=own.string("name", path.stem), urdf=base.urdf,
+                  description=own.string("description", base.description),
+                  source=own.string("source", base.source), tip=base.tip, motors=base.motors)
+    own.finish()
+    values = {k: v for k, v in data.items() if k not in (URDF_FILE_KEY, "name", "description",
+                                                          "source")}
+    return arm, _table_overrides(values, path, URDF_FILE_KEYS, "", rows=True)
+
+
 def _urdf_arm(name_or_path: str | Path) -> UrdfArm:
+    urdf_file = _urdf_robot_file(name_or_path)
+    if urdf_file is not None:
+        return urdf_file[0]
     if catalog.is_catalog_name(name_or_path):
         arm = catalog.catalog_arm(str(name_or_path))
         path = catalog.catalog_urdf(arm)
@@ -136,9 +190,52 @@ def _urdf_arm(name_or_path: str | Path) -> UrdfArm:
     return UrdfArm(name=path.stem, urdf=path, source=str(path))
 
 
-def is_urdf_robot(name_or_path: str | Path) -> bool:
-    """Whether a robot name or path is a URDF arm (a .urdf file or a catalog name)."""
-    return catalog.is_catalog_name(name_or_path) or Path(name_or_path).suffix == ".urdf"
+def is_urdf_robot(name_or_path: str | Path, files: bool = True) -> bool:
+    """Whether a robot name or path is a URDF arm (a .urdf file or a catalog name, and with
+    `files` a URDF robot file: a .toml whose top-level `urdf` names one)."""
+    if catalog.is_catalog_name(name_or_path) or Path(name_or_path).suffix == ".urdf":
+        return True
+    if not files:
+        return False
+    try:
+        return _urdf_robot_file(name_or_path) is not None
+    except InputError:  # not readable: its load says why
+        return False
+
+
+def _file_values(name_or_path: str | Path, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The overrides with a URDF robot file's own values under them (the caller's win)."""
+    urdf_file = _urdf_robot_file(name_or_path)
+    return dict(overrides) if urdf_file is None else {**urdf_file[1], **overrides}
+
+
+def urdf_file_values(name_or_path: str | Path) -> dict[str, Any]:
+    """The values a URDF robot file sets (as robot overrides); {} for any other robot."""
+    urdf_file = _urdf_robot_file(name_or_path)
+    return {} if urdf_file is None else dict(urdf_file[1])
+
+
+def urdf_source(name_or_path: str | Path) -> tuple[str, str]:
+    """What a URDF arm is built from: its URDF (a catalog name, or the .urdf file's absolute
+    path) and its motors choice (a motors file's absolute path, or "urdf-limits")."""
+    path = resolve_robot_path(name_or_path)
+    if catalog.is_catalog_name(name_or_path):
+        target = str(name_or_path)
+    else:
+        target = _urdf_target(path) if _urdf_robot_file(name_or_path) else str(path)
+        target = target if catalog.is_catalog_name(target) else str(Path(target).resolve())
+    files = robot_files(name_or_path)
+    index = next(i for i, file in enumerate(files) if file.suffix == ".urdf")
+    motors = str(files[index + 1].resolve()) if len(files) > index + 1 else URDF_LIMITS
+    return target, motors
+
+
+def robot_reference(description: RobotDescription) -> str:
+    """What loads this robot again: its catalog name for a catalog arm, else its file."""
+    if catalog.is_catalog_name(description.name) and description.file == _label(
+            description.name):
+        return description.name
+    return description.file
 
 
 def robot_record(name_or_path: str | Path,
@@ -147,6 +244,7 @@ def robot_record(name_or_path: str | Path,
     overrides applied: its TOML table, or a URDF arm's extracted record."""
     overrides = dict(overrides or {})
     if is_urdf_robot(name_or_path):
+        overrides = _file_values(name_or_path, overrides)
         record, _ = urdf_record(_urdf_arm(name_or_path), overrides)
         values = {k: v for k, v in overrides.items() if not is_choice(k, v)}
         return apply_overrides(_other_forms_replaced(record, values), values,
@@ -178,7 +276,7 @@ def _other_forms_replaced(record: dict, overrides: Mapping[str, Any]) -> dict:
 
 def _label(name_or_path: str | Path) -> str:
     return (f"robot {name_or_path}" if catalog.is_catalog_name(name_or_path)
-            else str(resolve_robot_path(name_or_path)))
+            else str(resolve_robot_path(name_or_path)))  # a URDF robot file: its own path
 
 
 def load_description(name_or_path: str | Path,
@@ -262,6 +360,7 @@ def _cache_key(name_or_path: str | Path, overrides: dict[str, Any]) -> tuple | N
 def _load_description(name_or_path: str | Path, overrides: dict[str, Any]) -> RobotDescription:
     """load_description without its cache."""
     if is_urdf_robot(name_or_path):
+        overrides = _file_values(name_or_path, overrides)
         record, built = urdf_record(_urdf_arm(name_or_path), overrides)
         values = {k: v for k, v in overrides.items() if not is_choice(k, v)}
         label = _label(name_or_path)
@@ -289,29 +388,12 @@ def robot_entry(value: Any, source: str | Path) -> tuple[str, dict[str, Any]]:
     if not isinstance(value, dict):
         raise InputError(source, "robot", value, "must name a robot, or be a table "
                          f"({', '.join(ROBOT_TABLE_KEYS)})")
-    for key in value:
-        head = split_path(key, source)[0]
-        if head not in ROBOT_TABLE_KEYS:
-            close = difflib.get_close_matches(str(head), ROBOT_TABLE_KEYS, n=1)
-            raise InputError(source, f"robot.{key}", value[key],
-                             f"unknown key (allowed here: {', '.join(ROBOT_TABLE_KEYS)})"
-                             + (f"; did you mean {close[0]}?" if close else ""))
     name = value.get("name")
+    overrides = _table_overrides({k: v for k, v in value.items() if k != "name"}, source,
+                                 ROBOT_TABLE_KEYS, "robot.")
     if not isinstance(name, str) or not name:
         raise InputError(source, "robot.name", name, "must name a bundled robot, an "
                          f"{catalog.PREFIX}NAME arm or a .urdf file")
-    overrides: dict[str, Any] = {}
-    for key, item in value.items():
-        if key != "name":
-            overrides.update(_dotted(key, item))
-    motors = overrides.get("motors")
-    if isinstance(motors, str) and not motors.strip():
-        raise InputError(source, "robot.motors", motors, "must name a motors file (.toml, "
-                         f"relative to the scenario's folder) or be {URDF_LIMITS!r}")
-    if isinstance(motors, str) and motors != URDF_LIMITS:
-        local = Path(source).parent / motors
-        if not Path(motors).is_absolute() and path_exists(local):
-            overrides["motors"] = str(local.resolve())
     choices = [key for key in overrides if key in URDF_CHOICES
                or key == "motors" and isinstance(overrides[key], str)]
     if choices and not is_urdf_robot(name):
@@ -321,14 +403,48 @@ def robot_entry(value: Any, source: str | Path) -> tuple[str, dict[str, Any]]:
     return name, overrides
 
 
-def _dotted(path: str, value: Any) -> dict[str, Any]:
-    """A [robot] table entry as dotted override paths (nested tables flattened; a URDF arm's
-    locked_joints table is one value)."""
+def _table_overrides(value: dict, source: str | Path, allowed: Sequence[str], prefix: str,
+                     rows: bool = False) -> dict[str, Any]:
+    """A table of a robot's choices and values (a scenario's [robot] table, a URDF robot
+    file) as robot overrides: each key checked against `allowed` (named in errors with
+    `prefix`), nested tables flattened to dotted paths (with `rows`, an array of tables too:
+    links[i].mass), a relative motors file taken from the source's folder."""
+    for key in value:
+        head = split_path(key, source)[0]
+        if head not in allowed:
+            close = difflib.get_close_matches(str(head), allowed, n=1)
+            raise InputError(source, f"{prefix}{key}", value[key],
+                             f"unknown key (allowed here: {', '.join(allowed)})"
+                             + (f"; did you mean {close[0]}?" if close else ""))
+    overrides: dict[str, Any] = {}
+    for key, item in value.items():
+        overrides.update(_dotted(key, item, rows))
+    motors = overrides.get("motors")
+    if isinstance(motors, str) and not motors.strip():
+        raise InputError(source, f"{prefix}motors", motors, "must name a motors file (.toml, "
+                         f"relative to the {'scenario' if prefix else 'file'}'s folder) or be "
+                         f"{URDF_LIMITS!r}")
+    if isinstance(motors, str) and motors != URDF_LIMITS:
+        local = Path(source).parent / motors
+        if not Path(motors).is_absolute() and path_exists(local):
+            overrides["motors"] = str(local.resolve())
+    return overrides
+
+
+def _dotted(path: str, value: Any, rows: bool = False) -> dict[str, Any]:
+    """A [robot] table entry as dotted override paths (nested tables flattened, with `rows`
+    an array of tables too, row by row; a URDF arm's locked_joints table is one value)."""
+    if (rows and isinstance(value, list) and value
+            and all(isinstance(row, dict) for row in value)):
+        flat: dict[str, Any] = {}
+        for index, row in enumerate(value):
+            flat.update(_dotted(f"{path}[{index}]", row, rows))
+        return flat
     if not isinstance(value, dict) or path == "locked_joints" or not value:
         return {path: value}
-    flat: dict[str, Any] = {}
+    flat = {}
     for key, inner in value.items():
-        flat.update(_dotted(f"{path}.{key}", inner))
+        flat.update(_dotted(f"{path}.{key}", inner, rows))
     return flat
 
 
