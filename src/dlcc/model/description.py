@@ -147,23 +147,33 @@ def _urdf_target(path: Path) -> str:
         raise InputError(path, URDF_FILE_KEY, value, f"must name a URDF arm: "
                          f"{catalog.PREFIX}NAME or a .urdf file (relative to this file)")
     if catalog.is_catalog_name(value):
-        catalog.catalog_arm(value)
+        try:
+            catalog.catalog_arm(value)
+        except InputError as exc:
+            raise InputError(path, URDF_FILE_KEY, value, exc.rule) from None
         return value
     return str(path.parent / value)
 
 
-def _urdf_robot_file(name_or_path: str | Path) -> tuple[UrdfArm, dict[str, Any]] | None:
-    """A URDF robot file's arm (its URDF, with the file's name, description and source) and
-    the values it sets (as robot overrides, a scenario's [robot] table's); None for any other
-    robot."""
+def _urdf_file_data(name_or_path: str | Path) -> dict | None:
+    """A URDF robot file's table (a .toml with a top-level `urdf`); None for another robot."""
     if is_urdf_robot(name_or_path, files=False):
         return None
     path = resolve_robot_path(name_or_path)
     if path.suffix != ROBOT_SUFFIX or not path_exists(path):
         return None
     data = read_toml(path)
-    if URDF_FILE_KEY not in data:
+    return data if URDF_FILE_KEY in data else None
+
+
+def _urdf_robot_file(name_or_path: str | Path) -> tuple[UrdfArm, dict[str, Any]] | None:
+    """A URDF robot file's arm (its URDF, with the file's name, description and source) and
+    the values it sets (as robot overrides, a scenario's [robot] table's); None for any other
+    robot."""
+    data = _urdf_file_data(name_or_path)
+    if data is None:
         return None
+    path = resolve_robot_path(name_or_path)
     target = _urdf_target(path)
     own = Table({k: data[k] for k in ("name", "description", "source") if k in data}, path)
     base = _urdf_arm(target)
@@ -198,7 +208,7 @@ def is_urdf_robot(name_or_path: str | Path, files: bool = True) -> bool:
     if not files:
         return False
     try:
-        return _urdf_robot_file(name_or_path) is not None
+        return _urdf_file_data(name_or_path) is not None
     except InputError:  # not readable: its load says why
         return False
 
