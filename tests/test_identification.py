@@ -25,6 +25,25 @@ MOTION = ident.FourierMotion(  # a fixed exciting motion of twolink, at rest at 
 HIDDEN = {"links[0].mass": 1.2, "links[1].mass": 0.85, "links[1].com": [-0.42, 0.0, 0.0],
           "links[0].armature": 0.04, "links[1].armature": 0.02}
 VISCOUS, COULOMB = np.array([0.3, 0.15]), np.array([0.4, 0.25])
+UR5 = "example-robot-data:ur5"
+# a 10 s exciting motion of the UR5 (dlcc excitation's, coefficients rounded; at rest at t = 0)
+UR5_MOTION = ident._motion(np.array([
+    # q0 (rad), then a and b (rad/s) without their last harmonic (which puts it at rest)
+    0, -0.104, -0.516, -0.165, -0.28, 0.108,
+    -0.198, 0.059, 0.006, -0.132, 0.468, 0.448, -0.421, 0.187,
+    1.03, 0.258, 0.3, -1.153, 0.05, -0.813, -0.281, -0.386,
+    1.554, -0.125, -0.328, -0.8, -0.336, -0.524, -0.252, -0.435,
+    0.211, -0.51, 0.034, 0.597, 0.008, -0.149, 0.45, 0.281,
+    -0.253, -0.026, -0.115, -0.075, -0.492, 0.769, 0.39, -0.061,
+    0.027, 0.366, -0.006, -0.447, -0.315, 0.489, 0.011, -0.638]), 6, 5, 10.0)
+# the hidden UR5: heavier upper arm with its centre of mass moved, lighter forearm, heavier
+# wrist 1, and rotor inertia on every joint (the URDF has none)
+UR5_HIDDEN = {"links[1].mass": 9.2, "links[1].com": [0.01, 0.0, 0.30], "links[2].mass": 2.0,
+              "links[2].com": [0.0, 0.01, 0.22], "links[3].mass": 1.4,
+              "links[0].armature": 0.3, "links[1].armature": 0.3, "links[2].armature": 0.15,
+              "links[3].armature": 0.05, "links[4].armature": 0.05, "links[5].armature": 0.05}
+UR5_VISCOUS = np.array([2.0, 2.0, 1.5, 0.5, 0.5, 0.5])
+UR5_COULOMB = np.array([3.0, 3.0, 2.0, 1.0, 1.0, 1.0])
 
 
 def exciting_log(folder: Path, seed: int = 0, noise_rad: float = 1e-5, noise_nm: float = 0.02,
@@ -161,32 +180,28 @@ def test_bad_logs_are_refused_with_one_line(case, tmp_path, capsys):
     assert len(err) == 1 and str(path) in err[0], err
 
 
-def test_catalog_arms_are_refused_naming_what_is_supported(tmp_path, capsys):
-    log = exciting_log(tmp_path)
-    out = str(tmp_path / "id")
-    assert main(["identify", "example-robot-data:ur5", str(log), "--out", out]) == 2
-    assert "TOML (DH) robots" in capsys.readouterr().err
+def hidden_sets(hidden: dict = HIDDEN) -> list[str]:
+    """--set arguments that make the robot the hidden true arm (twolink's: HIDDEN)."""
+    return [arg for key, value in hidden.items() for arg in ("--set", f"robot.{key}={value}")]
 
 
-def hidden_sets() -> list[str]:
-    """--set arguments that make twolink the hidden true arm (HIDDEN)."""
-    return [arg for key, value in HIDDEN.items() for arg in ("--set", f"robot.{key}={value}")]
-
-
-def follow(folder: Path, plant: str, duration: float = 4.0) -> Path:
-    """The hidden arm following MOTION (a joint table) in a plant, its sensors noisy; the
-    run's folder."""
-    t = np.arange(0.0, duration + 1e-9, 0.005)
-    q, qd, qdd = MOTION.sample(t)
+def follow(folder: Path, plant: str, duration: float = 4.0, robot: str = "twolink",
+           motion: ident.FourierMotion = MOTION, hidden: dict = HIDDEN,
+           viscous: np.ndarray = VISCOUS, coulomb: np.ndarray = COULOMB) -> Path:
+    """The hidden arm following a motion (a joint table) in a plant (MuJoCo's with the
+    friction), its sensors noisy; the run's folder."""
     from dlcc.schema.joint_log import rate_columns
 
-    write_csv(folder / "motion.csv", [TIME_COLUMN, *joint_columns(2), *rate_columns(2)],
+    dof = len(motion.q0)
+    t = np.arange(0.0, duration + 1e-9, 0.005)
+    q, qd, qdd = motion.sample(t)
+    write_csv(folder / "motion.csv", [TIME_COLUMN, *joint_columns(dof), *rate_columns(dof)],
               np.column_stack([t, q, qd, qdd]))
-    friction = (f"viscous_friction = {VISCOUS.tolist()}\ncoulomb_friction = "
-                f"{COULOMB.tolist()}\n" if plant == "mujoco" else "")
+    friction = (f"viscous_friction = {np.asarray(viscous).tolist()}\ncoulomb_friction = "
+                f"{np.asarray(coulomb).tolist()}\n" if plant == "mujoco" else "")
     (folder / "follow.toml").write_text(f"""name = "follow"
 description = "hidden arm follows the motion"
-robot = "twolink"
+robot = "{robot}"
 payload_kg = 0.0
 step = 0.001
 error_bound_m = 1.0
@@ -204,26 +219,30 @@ seed = 3
 """)
     run = folder / f"run-{plant}"
     with contextlib.redirect_stdout(io.StringIO()):
-        assert main(["simulate", str(folder / "follow.toml"), *hidden_sets(), "--no-plots",
-                     "--out", str(run)]) == 0
+        assert main(["simulate", str(folder / "follow.toml"), *hidden_sets(hidden),
+                     "--no-plots", "--out", str(run)]) == 0
     return run
 
 
-def measured(run: Path, folder: Path, noise_rad: float = 1e-5) -> Path:
+def measured(run: Path, folder: Path, noise_rad: float = 1e-5, noise_nm: float = 0.0) -> Path:
     """The run's positions with encoder noise (the scenario's position_noise) and its applied
-    torques, as a measured joint log (no speeds: identify differentiates)."""
+    torques (with noise_nm N m of torque-sensor noise), as a measured joint log (no speeds:
+    identify differentiates)."""
     table = np.loadtxt(run / "timeseries.csv", delimiter=",", skiprows=1)
     header = (run / "timeseries.csv").read_text().splitlines()[0].split(",")
     col = {n: i for i, n in enumerate(header)}
+    dof = sum(1 for n in header if n.startswith("tau_applied"))
     t = table[:, 0]
-    q = table[:, [col["q1_rad"], col["q2_rad"]]]
-    tau = table[:, [col["tau_applied1_nm"], col["tau_applied2_nm"]]]
-    q = q + np.random.default_rng(9).normal(scale=noise_rad, size=q.shape)
+    q = table[:, [col[f"q{j + 1}_rad"] for j in range(dof)]]
+    tau = table[:, [col[f"tau_applied{j + 1}_nm"] for j in range(dof)]]
+    rng = np.random.default_rng(9)
+    q = q + rng.normal(scale=noise_rad, size=q.shape)
     # the plant held row i's torque over [t_i, t_i+1]: the torque a sensor would read at t_i,
     # amid the two steps a central difference spans, is their mean (as for run folders)
     tau[1:] = 0.5 * (tau[1:] + tau[:-1])
-    return write_csv(folder / "measured.csv", [TIME_COLUMN, *joint_columns(2),
-                                               *torque_columns(2)], np.column_stack([t, q, tau]))
+    tau = tau + rng.normal(scale=noise_nm, size=tau.shape) if noise_nm else tau
+    return write_csv(folder / "measured.csv", [TIME_COLUMN, *joint_columns(dof),
+                                               *torque_columns(dof)], np.column_stack([t, q, tau]))
 
 
 @pytest.mark.slow
@@ -245,6 +264,8 @@ def test_hidden_arm_in_dlcc_plant_is_recovered_and_predicts_another_motion(tmp_p
     with contextlib.redirect_stdout(io.StringIO()):
         assert main(["simulate", "twolink-ptp", *hidden_sets(), "--no-plots",
                      "--out", str(tmp_path / "other")]) == 0
+    error, _ = base_errors_against_truth(result, "twolink", HIDDEN)
+    assert np.all(np.abs(error) <= 3.0 * result.base_errors), error / result.base_errors
     other = ident.read_torque_log(tmp_path / "other", 2)
     predicted = ident.predict_torques(TWOLINK, result.values, other.q, other.qd, other.qdd)
     rms = np.sqrt(np.mean((predicted - other.tau) ** 2, axis=0))
@@ -253,12 +274,15 @@ def test_hidden_arm_in_dlcc_plant_is_recovered_and_predicts_another_motion(tmp_p
 
 @pytest.mark.slow
 def test_hidden_arm_in_mujoco_with_friction_is_recovered(tmp_path):
-    """MuJoCo plant with viscous and Coulomb friction: friction within 5 % from a 4 s log."""
+    """MuJoCo plant with viscous and Coulomb friction: friction within 5 % from a 4 s log,
+    every base parameter within 3 of its (Newey-West) standard errors."""
     run = follow(tmp_path, "mujoco")
     result = ident.identify(TWOLINK, [measured(run, tmp_path)])
     viscous, coulomb = result.values[22:24], result.values[24:26]
     np.testing.assert_allclose(viscous, VISCOUS, rtol=0.05)
     np.testing.assert_allclose(coulomb, COULOMB, rtol=0.05)
+    error, _ = base_errors_against_truth(result, "twolink", HIDDEN, VISCOUS, COULOMB)
+    assert np.all(np.abs(error) <= 3.0 * result.base_errors), error / result.base_errors
 
 
 def test_posterior_draws_are_rigid_bodies_and_spread_as_the_covariance(tmp_path):
@@ -272,3 +296,85 @@ def test_posterior_draws_are_rigid_bodies_and_spread_as_the_covariance(tmp_path)
 
     spec = load_study(study)
     assert spec.point_count == 2
+
+
+def base_errors_against_truth(result: ident.IdentifyResult, robot_name: str, hidden: dict,
+                              viscous=None, coulomb=None) -> tuple[np.ndarray, np.ndarray]:
+    """The consistent solution's base parameters less the hidden arm's, and the hidden ones."""
+    robot = load_robot(robot_name)
+    truth = ident.prior_parameters(load_robot(robot_name, overrides=hidden))
+    dof = robot.dof
+    if viscous is not None:
+        truth[11 * dof:12 * dof], truth[12 * dof:] = viscous, coulomb
+    matrix = ident.base_parameters(robot).matrix
+    return matrix @ result.values - matrix @ truth, matrix @ truth
+
+
+@pytest.mark.slow
+def test_hidden_ur5_in_dlcc_plant_is_recovered_and_its_file_runs(tmp_path):
+    """A catalog arm: the UR5 hidden in dlcc's plant (no friction) follows 10 s of the
+    exciting motion, logged with 1e-5 rad encoder and 0.05 N m torque noise; every base
+    parameter is within 3 of its standard errors and within 2 % + 1e-3 kg m (first moments)
+    or 5 % + 2e-3 kg m^2 (inertias, armature) of the hidden arm's; identified.toml (a URDF
+    robot file) has the identified dynamics and runs in capacity and simulate."""
+    run = follow(tmp_path, "dlcc", 10.0, UR5, UR5_MOTION, UR5_HIDDEN)
+    log = measured(run, tmp_path, noise_nm=0.05)
+    out = tmp_path / "id"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["identify", UR5, str(log), "--out", str(out)]) == 0
+    result = ident.IdentifyResult.load(out)
+    error, truth = base_errors_against_truth(result, UR5, UR5_HIDDEN)
+    assert np.all(np.abs(error) <= 3.0 * result.base_errors), error / result.base_errors
+    for name, e, t in zip(result.base_names, error, truth, strict=True):
+        share, floor = (0.02, 1e-3) if name.startswith(("m", "mc")) else (0.05, 2e-3)
+        assert abs(e) <= share * abs(t) + floor, (name, e, t)
+    robot = load_robot(out / "identified.toml")
+    assert robot.description.urdf_path is not None and robot.name == "ur5-identified"
+    rng = np.random.default_rng(2)
+    q, qd, qdd = (rng.normal(size=(3, 6)) for _ in range(3))
+    rigid = result.values.copy()
+    rigid[66:] = 0.0  # the robot file's dynamics are rigid-body and armature
+    got = np.array([robot.inverse_dynamics(*row) for row in zip(q, qd, qdd, strict=True)])
+    np.testing.assert_allclose(got, ident.predict_torques(robot, rigid, q, qd, qdd), atol=1e-8)
+    text = (out / "identified.toml").read_text()
+    assert 'urdf = "example-robot-data:ur5"' in text and "identified, SE" in text
+    for command in ("capacity", "simulate"):
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert main([command, "ur5-pick", "--set", f'robot="{out}/identified.toml"',
+                         "--no-plots", "--out", str(tmp_path / command)]) == 0
+
+
+@pytest.mark.slow
+def test_hidden_ur5_in_mujoco_with_friction_is_recovered(tmp_path):
+    """The UR5 hidden in MuJoCo with viscous and Coulomb friction: friction within 10 %, the
+    gravity moments within 1 %, every base parameter within 4.5 standard errors (MuJoCo's
+    frictionloss is not the fit's tanh Coulomb term: a bias beside the noise)."""
+    run = follow(tmp_path, "mujoco", 10.0, UR5, UR5_MOTION, UR5_HIDDEN, UR5_VISCOUS,
+                 UR5_COULOMB)
+    result = ident.identify(UR5, [measured(run, tmp_path, noise_nm=0.05)])
+    np.testing.assert_allclose(result.values[66:72], UR5_VISCOUS, rtol=0.10)
+    np.testing.assert_allclose(result.values[72:78], UR5_COULOMB, rtol=0.10)
+    error, truth = base_errors_against_truth(result, UR5, UR5_HIDDEN, UR5_VISCOUS,
+                                             UR5_COULOMB)
+    assert np.all(np.abs(error) <= 4.5 * result.base_errors), error / result.base_errors
+    for name, e, t in zip(result.base_names, error, truth, strict=True):
+        if name.startswith(("mcz_2", "mcz_3")):
+            assert abs(e) <= 0.01 * abs(t), (name, e, t)
+
+
+def test_a_catalog_arm_gets_an_exciting_motion_it_can_follow(tmp_path):
+    """design_excitation on the UR5 (few iterations): within its limits, at rest at both
+    ends; the scenario written names the catalog arm and loads."""
+    ur5 = load_robot(UR5)
+    found = ident.design_excitation(ur5, 2.0, harmonics=2, samples=12, max_iterations=2)
+    d = ur5.description
+    assert np.all(found.q >= d.q_min) and np.all(found.q <= d.q_max)
+    assert np.all(np.abs(found.qd) <= d.qd_max)
+    np.testing.assert_allclose(found.qd[[0, -1]], 0.0, atol=1e-9)
+    assert found.peak_torque_use <= ident.TORQUE_MARGIN + 0.05
+    from dlcc.cli.commands.identify import _reference
+    from dlcc.simulation.scenario import load_scenario
+
+    ident.write_excitation(found, _reference(ur5), tmp_path)
+    scenario = load_scenario(tmp_path / "excitation.toml")
+    assert scenario.robot == UR5

@@ -15,7 +15,8 @@ regressor stacked over random samples gives its rank r; the first r pivoted colu
 independent parameters, each of which combines with the dependent columns (beta = pi_I +
 K pi_D, K = R11^-1 R12); the others are not identifiable alone. Least squares on the base
 regressor (rows weighted by each joint's residual spread) gives beta, its covariance and
-standard errors.
+standard errors: a Newey-West (Bartlett) sandwich, the lag from the residuals' own
+autocorrelation, since neither the low-passed noise nor a model's error is white.
 
 Physical consistency: each body's pseudo-inertia J = [[Sigma, h], [h^T, m]] (Sigma =
 tr(I)/2 1 - I) is written J = U U^T with U upper triangular of positive diagonal, the
@@ -75,6 +76,8 @@ PRIOR_SHARE = 1.0  # the prior's standard deviation, a share of each parameter's
 FILTER_ORDER = 4  # zero-phase Butterworth (scipy.signal.filtfilt): order and cut-off
 DEFAULT_CUTOFF_HZ = 20.0
 DECIMATE_PER_CUTOFF = 10  # samples kept per period of the cut-off (200 Hz at 20 Hz)
+# the Newey-West lag: twice the first lag where the residuals' autocorrelation is below this
+AUTOCORRELATION_FLOOR = 0.05
 IDENTIFIED_SHARE = 0.1  # a value whose SE is below this share of its prior's: "identified"
 TORQUE_MARGIN = 0.7  # the exciting motion uses at most this share of the motors' bounds
 SPEED_MARGIN = 0.8  # ... of the speed limits
@@ -522,6 +525,38 @@ def is_physical(body: np.ndarray, tolerance: float = 0.0) -> bool:
     return bool(np.min(np.linalg.eigvalsh(_pseudo_inertia(body))) > -tolerance)
 
 
+def residual_lag(residual: np.ndarray, counts: list[int], dof: int) -> int:
+    """The Newey-West lag (samples) for residuals (rows sample by sample, joint fastest; logs
+    of `counts` samples one after the other): twice the first lag at which their
+    autocorrelation, the mean over joints and logs, falls below AUTOCORRELATION_FLOOR (the
+    Bartlett weights fall linearly, so twice the span keeps most of it), at most a quarter of
+    the shortest log."""
+    logs = np.split(residual.reshape(-1, dof), np.cumsum(counts)[:-1])
+    longest = max(1, min(counts) // 4)
+    power = [np.sum(r**2, axis=0) + 1e-300 for r in logs]
+    for lag in range(1, longest + 1):
+        correlation = np.mean([np.sum(r[lag:] * r[:-lag], axis=0) / p
+                               for r, p in zip(logs, power, strict=True)])
+        if correlation < AUTOCORRELATION_FLOOR:
+            return min(2 * lag, longest)
+    return longest
+
+
+def long_run_meat(rows: np.ndarray, residual: np.ndarray, counts: list[int], dof: int,
+                  lag: int) -> np.ndarray:
+    """The Newey-West estimate of the scores' long-run covariance (the sandwich's meat, which
+    is rows^T rows for white unit-variance residuals): per log, the scores g_t = sum_j
+    A_tj r_tj, then sum_l (1 - l / (lag + 1)) (G_l + G_l^T), G_l = sum_t g_t g_(t-l)^T."""
+    scores = (rows * residual[:, None]).reshape(-1, dof, rows.shape[1]).sum(axis=1)
+    meat = np.zeros((rows.shape[1], rows.shape[1]))
+    for g in np.split(scores, np.cumsum(counts)[:-1]):
+        meat += g.T @ g
+        for step in range(1, min(lag, len(g) - 1) + 1):
+            cross = g[step:].T @ g[:-step]
+            meat += (1.0 - step / (lag + 1)) * (cross + cross.T)
+    return meat
+
+
 @dataclass(frozen=True, eq=False)
 class IdentifyResult(ResultView):
     """What `dlcc identify` found: the base parameters (their combinations, least-squares
@@ -547,6 +582,7 @@ class IdentifyResult(ResultView):
     condition: float
     samples: int
     cutoff_hz: float
+    se_lag: int = 0  # the Newey-West lag (samples) of the standard errors; 0: white residuals
     provenance: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -578,6 +614,8 @@ class IdentifyResult(ResultView):
             "filter": f"zero-phase Butterworth (scipy.signal.filtfilt), order {FILTER_ORDER}",
             "condition_number": self.condition, "condition_limit": MAX_CONDITION,
             "coulomb_speed_rad_s": COULOMB_SPEED,
+            "standard_errors": f"Newey-West (Bartlett weights), lag {self.se_lag} samples",
+            "standard_error_lag": self.se_lag,
             "base_parameters": [{"combination": n, "value": float(v), "standard_error": float(e)}
                                 for n, v, e in zip(self.base_names, self.base_values,
                                                    self.base_errors, strict=True)],
@@ -612,6 +650,7 @@ class IdentifyResult(ResultView):
                 noise_rms=np.array(record["base_fit_residual_rms_nm"], dtype=float),
                 condition=float(record["condition_number"]), samples=int(record["samples"]),
                 cutoff_hz=float(record["cutoff_hz"]),
+                se_lag=int(record.get("standard_error_lag", 0)),
                 provenance={k: record[k] for k in ("dlcc_version",) if k in record})
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(source, str(exc), None, "not a dlcc identify record") from None
@@ -721,7 +760,14 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     weight = 1.0 / spread[joint_of_row]
     a_base = base_w * weight[:, None]
     beta, *_ = np.linalg.lstsq(a_base, tau * weight, rcond=None)
-    base_cov = np.linalg.inv(a_base.T @ a_base)
+    # standard errors robust to correlated residuals (Newey-West, Bartlett weights, the lag
+    # from the residuals' own autocorrelation): the filtered noise and any model error (MuJoCo's
+    # frictionloss against the tanh Coulomb term) are not white
+    counts = [len(log.t) for log in loaded]
+    base_residual = (tau - base_w @ beta) * weight
+    lag = residual_lag(base_residual, counts, dof)
+    bread = np.linalg.inv(a_base.T @ a_base)
+    base_cov = bread @ long_run_meat(a_base, base_residual, counts, dof, lag) @ bread
     noise_rms = np.sqrt(np.mean((tau - base_w @ beta).reshape(-1, dof) ** 2, axis=0))
 
     # the physically consistent solution: log-Cholesky bodies, drives >= 0, prior as MAP
@@ -760,8 +806,11 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
                              bounds=(lower, np.full(13 * dof, np.inf)), method="trf",
                              ftol=FIT_TOLERANCE, max_nfev=100 * len(x0))
     values = unpack(solution.x)
-    precision = a_full.T @ a_full + np.diag(1.0 / prior_std**2)
-    covariance = np.linalg.inv(precision)
+    prior_precision = np.diag(1.0 / prior_std**2)
+    inverse = np.linalg.inv(a_full.T @ a_full + prior_precision)
+    meat = long_run_meat(stacked * weight[:, None], (tau - stacked @ values) * weight, counts,
+                         dof, lag)
+    covariance = inverse @ (meat + prior_precision) @ inverse
     errors = np.sqrt(np.diag(covariance))
     fitted = (stacked @ values).reshape(-1, dof)
     residual_rms = np.sqrt(np.mean((tau.reshape(-1, dof) - fitted) ** 2, axis=0))
@@ -774,7 +823,7 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
         base_errors=np.sqrt(np.diag(base_cov)), base_covariance=base_cov, values=values,
         errors=errors, prior=prior, covariance=covariance,
         identified=errors < IDENTIFIED_SHARE * prior_std, residual_rms=residual_rms,
-        noise_rms=noise_rms, condition=condition, samples=len(tau) // dof,
+        noise_rms=noise_rms, condition=condition, samples=len(tau) // dof, se_lag=lag,
         cutoff_hz=cutoff_hz, provenance={"dlcc_version": __version__})
 
 
