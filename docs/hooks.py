@@ -95,6 +95,7 @@ def cli_reference() -> str:
 KINDS = {  # the function that makes a root Table -> the kind of file it reads
     "scenario_fields": "scenario", "urdf_record": "scenario", "parse_description": "robot",
     "_motor_file": "motors", "parse_study": "study", "parse_urdf_record": "urdf",
+    "_urdf_robot_file": "urdf-file",
 }
 TYPED = ("string", "boolean", "number", "integer", "array", "sub", "subs")
 
@@ -267,7 +268,29 @@ def _loads() -> list[Callable[[], object]]:
         calls.append(lambda overrides=overrides: dlcc.load_scenario("twolink-ptp", overrides))
     for name in bundled_studies():
         calls.append(lambda name=name: dlcc.load_study(name))
+    calls.append(_urdf_robot_file_load)
     return calls
+
+
+URDF_ROBOT_FILE = """urdf = "example-robot-data:{arm}"
+tip = "tool0"
+[[links]]
+armature = 0.1
+"""
+
+
+def _urdf_robot_file_load() -> object:
+    """Load two URDF robot files (none is bundled; two, so the defaults that depend on the
+    file say so): the reader of their own keys, traced."""
+    import tempfile
+
+    import dlcc
+
+    with tempfile.TemporaryDirectory() as folder:
+        for arm in ("ur5", "ur10"):
+            path = Path(folder) / f"my-{arm}.toml"
+            path.write_text(URDF_ROBOT_FILE.format(arm=arm))
+            dlcc.load_robot(path)
 
 
 @cache
@@ -287,6 +310,8 @@ FILE_TITLES = {
     "motors": "Motors files (`<stem>.motors.toml` beside a URDF)",
     "study": "Study files (`src/dlcc/studies/*.toml`)",
     "urdf": "A URDF arm's record (the paths `--set robot.*`, studies and `threshold` take)",
+    "urdf-file": "URDF robot files (TOML with a top-level `urdf`; their other keys as a "
+                 "scenario's `[robot]` table and the record above give them)",
 }
 
 

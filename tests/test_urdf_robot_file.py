@@ -124,3 +124,14 @@ def test_a_scenario_robot_table_sets_values_over_the_files(tmp_path):
     with contextlib.redirect_stdout(io.StringIO()) as printed:
         assert main(["inspect", str(path), "--set", "links[0].mass=5.0"]) == 0
     assert "my-ur5" in printed.getvalue()
+
+
+def test_the_generated_file_reference_lists_a_urdf_robot_files_keys():
+    """docs/hooks.py traces the URDF robot file's reader: its own keys are in the reference."""
+    from test_readme import _hooks
+
+    hooks = _hooks()
+    keys = hooks.traced_keys()["urdf-file"][""]
+    assert {"urdf", "name", "description", "source"} <= set(keys)
+    assert keys["urdf"].required
+    assert "URDF robot files" in hooks.file_reference()

@@ -175,7 +175,9 @@ def _urdf_robot_file(name_or_path: str | Path) -> tuple[UrdfArm, dict[str, Any]]
         return None
     path = resolve_robot_path(name_or_path)
     target = _urdf_target(path)
-    own = Table({k: data[k] for k in ("name", "description", "source") if k in data}, path)
+    own = Table({k: data[k] for k in (URDF_FILE_KEY, "name", "description", "source")
+                 if k in data}, path)
+    own.string(URDF_FILE_KEY)  # checked by _urdf_target
     base = _urdf_arm(target)
     arm = UrdfArm(name=own.string("name", path.stem), urdf=base.urdf,
                   description=own.string("description", base.description),
