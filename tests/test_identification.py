@@ -346,20 +346,22 @@ def test_hidden_ur5_in_dlcc_plant_is_recovered_and_its_file_runs(tmp_path):
 
 @pytest.mark.slow
 def test_hidden_ur5_in_mujoco_with_friction_is_recovered(tmp_path):
-    """The UR5 hidden in MuJoCo with viscous and Coulomb friction: friction within 10 %, the
-    gravity moments within 1 %, every base parameter within 4.5 standard errors (MuJoCo's
-    frictionloss is not the fit's tanh Coulomb term: a bias beside the noise)."""
+    """The UR5 hidden in MuJoCo with viscous and Coulomb friction: friction within 2 %,
+    armature within 2 %, the gravity moments within 0.1 %, every base parameter within 3 of
+    its standard errors (the rows near zero speed, where MuJoCo's frictionloss is not the
+    fit's tanh, are left out)."""
     run = follow(tmp_path, "mujoco", 10.0, UR5, UR5_MOTION, UR5_HIDDEN, UR5_VISCOUS,
                  UR5_COULOMB)
     result = ident.identify(UR5, [measured(run, tmp_path, noise_nm=0.05)])
-    np.testing.assert_allclose(result.values[66:72], UR5_VISCOUS, rtol=0.10)
-    np.testing.assert_allclose(result.values[72:78], UR5_COULOMB, rtol=0.10)
+    np.testing.assert_allclose(result.values[66:72], UR5_VISCOUS, rtol=0.02)
+    np.testing.assert_allclose(result.values[72:78], UR5_COULOMB, rtol=0.02)
     error, truth = base_errors_against_truth(result, UR5, UR5_HIDDEN, UR5_VISCOUS,
                                              UR5_COULOMB)
-    assert np.all(np.abs(error) <= 4.5 * result.base_errors), error / result.base_errors
+    assert np.all(np.abs(error) <= 3.0 * result.base_errors), error / result.base_errors
     for name, e, t in zip(result.base_names, error, truth, strict=True):
-        if name.startswith(("mcz_2", "mcz_3")):
-            assert abs(e) <= 0.01 * abs(t), (name, e, t)
+        if name.startswith(("mcz_2", "mcz_3", "armature")):
+            share = 0.001 if name.startswith("mcz") else 0.02
+            assert abs(e) <= share * abs(t), (name, e, t)
 
 
 def test_a_catalog_arm_gets_an_exciting_motion_it_can_follow(tmp_path):

@@ -14,7 +14,8 @@ Base parameters (Gautier and Khalil): a QR decomposition with column pivoting of
 regressor stacked over random samples gives its rank r; the first r pivoted columns are the
 independent parameters, each of which combines with the dependent columns (beta = pi_I +
 K pi_D, K = R11^-1 R12); the others are not identifiable alone. Least squares on the base
-regressor (rows weighted by each joint's residual spread) gives beta, its covariance and
+regressor (rows weighted by each joint's residual spread; a joint's rows while it moves slower
+than MIN_SPEED left out, where dry friction is not the model's tanh) gives beta, its covariance and
 standard errors: a Newey-West (Bartlett) sandwich, the lag from the residuals' own
 autocorrelation, since neither the low-passed noise nor a model's error is white.
 
@@ -62,6 +63,7 @@ from dlcc.model.description import (
 from dlcc.protocol import ResultView, plotted
 
 COULOMB_SPEED = 0.01  # rad/s: tanh(qd / this) stands for sign(qd) in the Coulomb column
+MIN_SPEED = 0.05  # rad/s: a joint's rows while it moves slower are left out of the fit
 INERTIAL_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 DRIVE_NAMES = ("armature", "viscous", "coulomb")
 RANK_TOLERANCE = 1e-8  # |R_kk| / |R_00| below this: column k depends on the ones before
@@ -206,7 +208,10 @@ def base_parameters(robot: Robot, seed: int = 0) -> BaseParameters:
 
 
 def column_scaled_condition(matrix: np.ndarray) -> float:
-    """The condition number of a regressor with its columns scaled to unit norm."""
+    """The condition number of a regressor with its columns scaled to unit norm (inf with
+    fewer rows than columns)."""
+    if matrix.shape[0] < matrix.shape[1]:
+        return math.inf
     norms = np.linalg.norm(matrix, axis=0)
     norms[norms == 0.0] = 1.0
     singular = np.linalg.svd(matrix / norms, compute_uv=False)
@@ -614,6 +619,7 @@ class IdentifyResult(ResultView):
             "filter": f"zero-phase Butterworth (scipy.signal.filtfilt), order {FILTER_ORDER}",
             "condition_number": self.condition, "condition_limit": MAX_CONDITION,
             "coulomb_speed_rad_s": COULOMB_SPEED,
+            "rows_left_out_below_rad_s": MIN_SPEED,
             "standard_errors": f"Newey-West (Bartlett weights), lag {self.se_lag} samples",
             "standard_error_lag": self.se_lag,
             "base_parameters": [{"combination": n, "value": float(v), "standard_error": float(e)}
@@ -745,19 +751,27 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     names = parameter_names(dof)
     base = base_parameters(robot)
     base_w = stacked[:, base.independent]
-    condition = column_scaled_condition(base_w)
+    # the rows of joint j while it moves slower than MIN_SPEED are left out (weight 0): there
+    # the Coulomb term's tanh and a real drive's dry friction (stiction, MuJoCo's frictionloss
+    # constraint) part ways, a model error that would bias every parameter
+    kept = (np.abs(np.concatenate([log.qd.ravel() for log in loaded])) >= MIN_SPEED) * 1.0
+    condition = column_scaled_condition(base_w[kept > 0])
     sources = ", ".join(log.source for log in loaded)
-    if np.linalg.matrix_rank(base_w) < base_w.shape[1] or condition > max_condition:
+    if np.linalg.matrix_rank(base_w[kept > 0]) < base_w.shape[1] or condition > max_condition:
         raise InputError(sources, "condition number", f"{condition:.4g}",
                          f"the log does not excite the arm enough to identify it (at most "
                          f"{max_condition:g}; follow an exciting motion: dlcc excitation)")
     # weighted least squares on the base parameters (rows of joint j weighted by 1 / s_j)
     joint_of_row = np.tile(np.arange(dof), len(tau) // dof)
-    beta0, *_ = np.linalg.lstsq(base_w, tau, rcond=None)
-    residual = (tau - base_w @ beta0).reshape(-1, dof)
-    spread = np.sqrt(np.mean(residual**2, axis=0))
+    beta0, *_ = np.linalg.lstsq(base_w * kept[:, None], tau * kept, rcond=None)
+
+    def rms(residual: np.ndarray) -> np.ndarray:  # per joint, over the rows kept
+        counts = np.maximum(kept.reshape(-1, dof).sum(axis=0), 1.0)
+        return np.sqrt(np.sum((residual * kept).reshape(-1, dof) ** 2, axis=0) / counts)
+
+    spread = rms(tau - base_w @ beta0)
     spread = np.maximum(spread, 1e-6 * max(float(np.max(spread)), 1e-12))
-    weight = 1.0 / spread[joint_of_row]
+    weight = kept / spread[joint_of_row]
     a_base = base_w * weight[:, None]
     beta, *_ = np.linalg.lstsq(a_base, tau * weight, rcond=None)
     # standard errors robust to correlated residuals (Newey-West, Bartlett weights, the lag
@@ -768,7 +782,7 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     lag = residual_lag(base_residual, counts, dof)
     bread = np.linalg.inv(a_base.T @ a_base)
     base_cov = bread @ long_run_meat(a_base, base_residual, counts, dof, lag) @ bread
-    noise_rms = np.sqrt(np.mean((tau - base_w @ beta).reshape(-1, dof) ** 2, axis=0))
+    noise_rms = rms(tau - base_w @ beta)
 
     # the physically consistent solution: log-Cholesky bodies, drives >= 0, prior as MAP
     prior = prior_parameters(robot)
@@ -812,8 +826,7 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
                          dof, lag)
     covariance = inverse @ (meat + prior_precision) @ inverse
     errors = np.sqrt(np.diag(covariance))
-    fitted = (stacked @ values).reshape(-1, dof)
-    residual_rms = np.sqrt(np.mean((tau.reshape(-1, dof) - fitted) ** 2, axis=0))
+    residual_rms = rms(tau - stacked @ values)
     from dlcc import __version__
 
     return IdentifyResult(
