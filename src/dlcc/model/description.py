@@ -65,7 +65,7 @@ from dlcc.model.urdf import (  # noqa: F401 (re-exported)
     urdf_record,
 )
 from dlcc.schema import Table, apply_overrides, path_exists, read_toml, split_path
-from dlcc.schema.files import MAX_URDF_BYTES, read_bytes
+from dlcc.schema.files import MAX_TOML_BYTES, MAX_URDF_BYTES, parse_toml, read_bytes, read_text
 
 ROBOT_SUFFIX = ".toml"
 # a scenario's [robot] table: the arm's name, a URDF arm's choices (tip, locked_joints, motors
@@ -125,8 +125,7 @@ def robot_files(name_or_path: str | Path,
     path = resolve_robot_path(name_or_path)
     urdf_file = _urdf_robot_file(name_or_path)
     if urdf_file is not None:
-        _, values = urdf_file
-        target = _urdf_target(path)
+        _, values, target = urdf_file
         return (path, *robot_files(target, {**values, **(overrides or {})}))
     if path.suffix != ".urdf":
         return (path,)
@@ -138,10 +137,9 @@ def robot_files(name_or_path: str | Path,
     return path, path.with_name(path.stem + ".motors.toml")
 
 
-def _urdf_target(path: Path) -> str:
-    """What a URDF robot file's `urdf` names: a catalog name, or the .urdf path (relative to
-    the file's folder); InputError unless it is one of those."""
-    value = read_toml(path).get(URDF_FILE_KEY)
+def _urdf_target(path: Path, value: Any) -> str:
+    """What a URDF robot file's `urdf` value names: a catalog name, or the .urdf path
+    (relative to the file's folder); InputError unless it is one of those."""
     if not isinstance(value, str) or not (catalog.is_catalog_name(value)
                                           or value.endswith(".urdf")):
         raise InputError(path, URDF_FILE_KEY, value, f"must name a URDF arm: "
@@ -162,19 +160,26 @@ def _urdf_file_data(name_or_path: str | Path) -> dict | None:
     path = resolve_robot_path(name_or_path)
     if path.suffix != ROBOT_SUFFIX or not path_exists(path):
         return None
-    data = read_toml(path)
+    text = read_text(path, MAX_TOML_BYTES)
+    if not _URDF_KEY_LINE.search(text):  # no line can set it: not parsed (a DH robot, cheaply)
+        return None
+    data = parse_toml(text, path)
     return data if URDF_FILE_KEY in data else None
 
 
-def _urdf_robot_file(name_or_path: str | Path) -> tuple[UrdfArm, dict[str, Any]] | None:
-    """A URDF robot file's arm (its URDF, with the file's name, description and source) and
-    the values it sets (as robot overrides, a scenario's [robot] table's); None for any other
-    robot."""
+_URDF_KEY_LINE = re.compile(rf"^[ \t]*[\"']?{URDF_FILE_KEY}[\"']?[ \t]*=", re.M)
+
+
+def _urdf_robot_file(name_or_path: str | Path
+                     ) -> tuple[UrdfArm, dict[str, Any], str] | None:
+    """A URDF robot file's arm (its URDF, with the file's name, description and source), the
+    values it sets (as robot overrides, a scenario's [robot] table's) and what its `urdf`
+    names (`_urdf_target`); None for any other robot."""
     data = _urdf_file_data(name_or_path)
     if data is None:
         return None
     path = resolve_robot_path(name_or_path)
-    target = _urdf_target(path)
+    target = _urdf_target(path, data[URDF_FILE_KEY])
     own = Table({k: data[k] for k in (URDF_FILE_KEY, "name", "description", "source")
                  if k in data}, path)
     own.string(URDF_FILE_KEY)  # checked by _urdf_target
@@ -185,7 +190,7 @@ def _urdf_robot_file(name_or_path: str | Path) -> tuple[UrdfArm, dict[str, Any]]
     own.finish()
     values = {k: v for k, v in data.items() if k not in (URDF_FILE_KEY, "name", "description",
                                                           "source")}
-    return arm, _table_overrides(values, path, URDF_FILE_KEYS, "", rows=True)
+    return arm, _table_overrides(values, path, URDF_FILE_KEYS, "", rows=True), target
 
 
 def _urdf_arm(name_or_path: str | Path) -> UrdfArm:
@@ -234,7 +239,8 @@ def urdf_source(name_or_path: str | Path) -> tuple[str, str]:
     if catalog.is_catalog_name(name_or_path):
         target = str(name_or_path)
     else:
-        target = _urdf_target(path) if _urdf_robot_file(name_or_path) else str(path)
+        urdf_file = _urdf_robot_file(name_or_path)
+        target = str(path) if urdf_file is None else urdf_file[2]
         target = target if catalog.is_catalog_name(target) else str(Path(target).resolve())
     files = robot_files(name_or_path)
     index = next(i for i, file in enumerate(files) if file.suffix == ".urdf")
