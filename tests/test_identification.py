@@ -42,6 +42,24 @@ UR5_HIDDEN = {"links[1].mass": 9.2, "links[1].com": [0.01, 0.0, 0.30], "links[2]
               "links[2].com": [0.0, 0.01, 0.22], "links[3].mass": 1.4,
               "links[0].armature": 0.3, "links[1].armature": 0.3, "links[2].armature": 0.15,
               "links[3].armature": 0.05, "links[4].armature": 0.05, "links[5].armature": 0.05}
+# a 10 s exciting motion of seed6r (dlcc excitation's, coefficients rounded)
+SEED6R_MOTION = ident._motion(np.array([
+    # q0 (rad), then a and b (rad/s) without their last harmonic
+    0.023, 1.165, 0.878, -0.081, 0.261, 0.104,
+    -0.431, 0.192, 0.072, 0.105, 0.521, -0.077, -0.179, -0.164,
+    0.223, 0.001, -0.01, -0.171, -0.925, -0.848, -0.575, -1.404,
+    -0.157, 0.085, 0.112, 0.209, -0.629, 0.23, 0.284, -0.287,
+    -0.152, 0.073, -0.124, -0.19, 0.007, 0.228, -0.177, -0.12,
+    0.217, -0.39, 0.044, 0.076, 0.435, 0.35, 1.327, 0.099,
+    -1.063, -0.005, 0.789, -0.492, -1.207, 0.605, -0.053, 0.363]), 6, 5, 10.0)
+# the hidden seed6r: link 2 15 % heavier with its centre of mass moved 2 cm, link 3 10 %
+# lighter, link 4 20 % heavier, armature 20 % more + 0.01 kg m^2
+SEED6R_HIDDEN = {"links[1].mass": 6.9, "links[2].mass": 3.6, "links[1].com": [-0.291, 0.02, 0.02],
+                 "links[3].mass": 1.44, "links[0].armature": 1.21, "links[1].armature": 1.81,
+                 "links[2].armature": 1.81, "links[3].armature": 0.226,
+                 "links[4].armature": 0.226, "links[5].armature": 0.226}
+SEED6R_VISCOUS = np.array([3.0, 3.0, 2.0, 0.5, 0.5, 0.5])
+SEED6R_COULOMB = np.array([4.0, 4.0, 3.0, 1.0, 1.0, 1.0])
 UR5_VISCOUS = np.array([2.0, 2.0, 1.5, 0.5, 0.5, 0.5])
 UR5_COULOMB = np.array([3.0, 3.0, 2.0, 1.0, 1.0, 1.0])
 
@@ -380,3 +398,18 @@ def test_a_catalog_arm_gets_an_exciting_motion_it_can_follow(tmp_path):
     ident.write_excitation(found, _reference(ur5), tmp_path)
     scenario = load_scenario(tmp_path / "excitation.toml")
     assert scenario.robot == UR5
+
+
+@pytest.mark.slow
+def test_hidden_seed6r_in_mujoco_is_recovered_within_its_standard_errors(tmp_path):
+    """seed6r hidden in MuJoCo with friction, 10 s of its exciting motion with 1e-5 rad and
+    0.05 N m of noise: friction within 5 %, every base parameter within 3.5 of its (Newey-West)
+    standard errors (with the white-noise covariance the largest miss is over 4)."""
+    run = follow(tmp_path, "mujoco", 10.0, "seed6r", SEED6R_MOTION, SEED6R_HIDDEN,
+                 SEED6R_VISCOUS, SEED6R_COULOMB)
+    result = ident.identify("seed6r", [measured(run, tmp_path, noise_nm=0.05)])
+    np.testing.assert_allclose(result.values[66:72], SEED6R_VISCOUS, rtol=0.05)
+    np.testing.assert_allclose(result.values[72:78], SEED6R_COULOMB, rtol=0.05)
+    error, _ = base_errors_against_truth(result, "seed6r", SEED6R_HIDDEN, SEED6R_VISCOUS,
+                                         SEED6R_COULOMB)
+    assert np.all(np.abs(error) <= 3.5 * result.base_errors), error / result.base_errors
