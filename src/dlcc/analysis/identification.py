@@ -766,8 +766,8 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     beta0, *_ = np.linalg.lstsq(base_w * kept[:, None], tau * kept, rcond=None)
 
     def rms(residual: np.ndarray) -> np.ndarray:  # per joint, over the rows kept
-        counts = np.maximum(kept.reshape(-1, dof).sum(axis=0), 1.0)
-        return np.sqrt(np.sum((residual * kept).reshape(-1, dof) ** 2, axis=0) / counts)
+        used = np.maximum(kept.reshape(-1, dof).sum(axis=0), 1.0)
+        return np.sqrt(np.sum((residual * kept).reshape(-1, dof) ** 2, axis=0) / used)
 
     spread = rms(tau - base_w @ beta0)
     spread = np.maximum(spread, 1e-6 * max(float(np.max(spread)), 1e-12))
