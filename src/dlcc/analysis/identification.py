@@ -14,8 +14,10 @@ Base parameters (Gautier and Khalil): a QR decomposition with column pivoting of
 regressor stacked over random samples gives its rank r; the first r pivoted columns are the
 independent parameters, each of which combines with the dependent columns (beta = pi_I +
 K pi_D, K = R11^-1 R12); the others are not identifiable alone. Least squares on the base
-regressor (rows weighted by each joint's residual spread) gives beta, its covariance and
-standard errors.
+regressor (rows weighted by each joint's residual spread; a joint's rows while it moves slower
+than MIN_SPEED left out, where dry friction is not the model's tanh) gives beta, its covariance and
+standard errors: a Newey-West (Bartlett) sandwich, the lag from the residuals' own
+autocorrelation, since neither the low-passed noise nor a model's error is white.
 
 Physical consistency: each body's pseudo-inertia J = [[Sigma, h], [h^T, m]] (Sigma =
 tr(I)/2 1 - I) is written J = U U^T with U upper triangular of positive diagonal, the
@@ -38,6 +40,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,9 +52,18 @@ import pinocchio as pin
 from dlcc.control.motors import MotorLimits
 from dlcc.dynamics.robot import Robot, load_robot
 from dlcc.errors import InputError
+from dlcc.model import catalog
+from dlcc.model.description import (
+    URDF_FILE_KEY,
+    is_urdf_robot,
+    robot_reference,
+    urdf_file_values,
+    urdf_source,
+)
 from dlcc.protocol import ResultView, plotted
 
 COULOMB_SPEED = 0.01  # rad/s: tanh(qd / this) stands for sign(qd) in the Coulomb column
+MIN_SPEED = 0.05  # rad/s: a joint's rows while it moves slower are left out of the fit
 INERTIAL_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 DRIVE_NAMES = ("armature", "viscous", "coulomb")
 RANK_TOLERANCE = 1e-8  # |R_kk| / |R_00| below this: column k depends on the ones before
@@ -65,6 +78,8 @@ PRIOR_SHARE = 1.0  # the prior's standard deviation, a share of each parameter's
 FILTER_ORDER = 4  # zero-phase Butterworth (scipy.signal.filtfilt): order and cut-off
 DEFAULT_CUTOFF_HZ = 20.0
 DECIMATE_PER_CUTOFF = 10  # samples kept per period of the cut-off (200 Hz at 20 Hz)
+# the Newey-West lag: twice the first lag where the residuals' autocorrelation is below this
+AUTOCORRELATION_FLOOR = 0.05
 IDENTIFIED_SHARE = 0.1  # a value whose SE is below this share of its prior's: "identified"
 TORQUE_MARGIN = 0.7  # the exciting motion uses at most this share of the motors' bounds
 SPEED_MARGIN = 0.8  # ... of the speed limits
@@ -97,14 +112,6 @@ def regressor(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> n
     return rows.reshape(n * dof, 13 * dof)
 
 
-def _check_supported(robot: Robot) -> None:
-    description = robot.description
-    if not description.links:
-        raise InputError(description.file, "robot", description.name,
-                         "identification supports TOML (DH) robots (seed6r, twolink, puma560 "
-                         "or your own .toml); URDF and catalog arms are not supported yet")
-
-
 def prior_parameters(robot: Robot) -> np.ndarray:
     """The robot's own parameter vector p (as `parameter_names`): its bodies' inertial
     parameters in joint frames, its armature, and its motors' friction (0 where none)."""
@@ -116,17 +123,28 @@ def prior_parameters(robot: Robot) -> np.ndarray:
                            zeros if motors.coulomb_friction is None else motors.coulomb_friction])
 
 
+def _body_size(robot: Robot, j: int) -> float:
+    """A length of body j (m): its DH row's a and d, or for a URDF arm the translations of
+    its joint's placement and of the next joint's (the link between them)."""
+    links = robot.description.links
+    if links:
+        return max(abs(links[j].a), abs(links[j].d))
+    placements = robot.model.jointPlacements
+    return max(float(np.linalg.norm(placements[k].translation))
+               for k in range(j + 1, min(j + 3, robot.dof + 1)))
+
+
 def prior_scales(robot: Robot, prior: np.ndarray) -> np.ndarray:
     """Each parameter's scale (its prior's standard deviation is PRIOR_SHARE of it): a body's
-    mass, mass times its size, mass times its size squared; the drives' own values with a
+    mass, mass times its size (`_body_size`, or its centre of mass's distance), mass times its
+    size squared; the drives' own values with a
     floor (0.01 kg m^2, 0.1 N m s/rad, 0.1 N m)."""
     dof = robot.dof
     scales = []
     for j in range(dof):
         body = prior[10 * j:10 * j + 10]
         mass = max(body[0], 0.1)
-        link = robot.description.links[j]
-        size = max(abs(link.a), abs(link.d), float(np.linalg.norm(body[1:4])) / mass, 0.1)
+        size = max(_body_size(robot, j), float(np.linalg.norm(body[1:4])) / mass, 0.1)
         scales += [mass, *[mass * size] * 3, *[mass * size**2] * 6]
     drives = prior[10 * dof:].reshape(3, dof)
     for floor, values in zip((0.01, 0.1, 0.1), drives, strict=True):
@@ -190,7 +208,10 @@ def base_parameters(robot: Robot, seed: int = 0) -> BaseParameters:
 
 
 def column_scaled_condition(matrix: np.ndarray) -> float:
-    """The condition number of a regressor with its columns scaled to unit norm."""
+    """The condition number of a regressor with its columns scaled to unit norm (inf with
+    fewer rows than columns)."""
+    if matrix.shape[0] < matrix.shape[1]:
+        return math.inf
     norms = np.linalg.norm(matrix, axis=0)
     norms[norms == 0.0] = 1.0
     singular = np.linalg.svd(matrix / norms, compute_uv=False)
@@ -253,7 +274,6 @@ def design_excitation(robot: Robot, duration: float, harmonics: int = 5, seed: i
     joint limits, SPEED_MARGIN of qd_max and of ws, TORQUE_MARGIN of the motor bounds)."""
     from scipy.optimize import minimize
 
-    _check_supported(robot)
     if not (duration > 0 and math.isfinite(duration)):
         raise InputError("excitation", "--duration", duration, "must be a positive number of s")
     if not 2 <= harmonics <= 20:
@@ -510,6 +530,38 @@ def is_physical(body: np.ndarray, tolerance: float = 0.0) -> bool:
     return bool(np.min(np.linalg.eigvalsh(_pseudo_inertia(body))) > -tolerance)
 
 
+def residual_lag(residual: np.ndarray, counts: list[int], dof: int) -> int:
+    """The Newey-West lag (samples) for residuals (rows sample by sample, joint fastest; logs
+    of `counts` samples one after the other): twice the first lag at which their
+    autocorrelation, the mean over joints and logs, falls below AUTOCORRELATION_FLOOR (the
+    Bartlett weights fall linearly, so twice the span keeps most of it), at most a quarter of
+    the shortest log."""
+    logs = np.split(residual.reshape(-1, dof), np.cumsum(counts)[:-1])
+    longest = max(1, min(counts) // 4)
+    power = [np.sum(r**2, axis=0) + 1e-300 for r in logs]
+    for lag in range(1, longest + 1):
+        correlation = np.mean([np.sum(r[lag:] * r[:-lag], axis=0) / p
+                               for r, p in zip(logs, power, strict=True)])
+        if correlation < AUTOCORRELATION_FLOOR:
+            return min(2 * lag, longest)
+    return longest
+
+
+def long_run_meat(rows: np.ndarray, residual: np.ndarray, counts: list[int], dof: int,
+                  lag: int) -> np.ndarray:
+    """The Newey-West estimate of the scores' long-run covariance (the sandwich's meat, which
+    is rows^T rows for white unit-variance residuals): per log, the scores g_t = sum_j
+    A_tj r_tj, then sum_l (1 - l / (lag + 1)) (G_l + G_l^T), G_l = sum_t g_t g_(t-l)^T."""
+    scores = (rows * residual[:, None]).reshape(-1, dof, rows.shape[1]).sum(axis=1)
+    meat = np.zeros((rows.shape[1], rows.shape[1]))
+    for g in np.split(scores, np.cumsum(counts)[:-1]):
+        meat += g.T @ g
+        for step in range(1, min(lag, len(g) - 1) + 1):
+            cross = g[step:].T @ g[:-step]
+            meat += (1.0 - step / (lag + 1)) * (cross + cross.T)
+    return meat
+
+
 @dataclass(frozen=True, eq=False)
 class IdentifyResult(ResultView):
     """What `dlcc identify` found: the base parameters (their combinations, least-squares
@@ -535,6 +587,7 @@ class IdentifyResult(ResultView):
     condition: float
     samples: int
     cutoff_hz: float
+    se_lag: int = 0  # the Newey-West lag (samples) of the standard errors; 0: white residuals
     provenance: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -566,6 +619,9 @@ class IdentifyResult(ResultView):
             "filter": f"zero-phase Butterworth (scipy.signal.filtfilt), order {FILTER_ORDER}",
             "condition_number": self.condition, "condition_limit": MAX_CONDITION,
             "coulomb_speed_rad_s": COULOMB_SPEED,
+            "rows_left_out_below_rad_s": MIN_SPEED,
+            "standard_errors": f"Newey-West (Bartlett weights), lag {self.se_lag} samples",
+            "standard_error_lag": self.se_lag,
             "base_parameters": [{"combination": n, "value": float(v), "standard_error": float(e)}
                                 for n, v, e in zip(self.base_names, self.base_values,
                                                    self.base_errors, strict=True)],
@@ -600,6 +656,7 @@ class IdentifyResult(ResultView):
                 noise_rms=np.array(record["base_fit_residual_rms_nm"], dtype=float),
                 condition=float(record["condition_number"]), samples=int(record["samples"]),
                 cutoff_hz=float(record["cutoff_hz"]),
+                se_lag=int(record.get("standard_error_lag", 0)),
                 provenance={k: record[k] for k in ("dlcc_version",) if k in record})
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(source, str(exc), None, "not a dlcc identify record") from None
@@ -681,7 +738,6 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     from scipy.optimize import least_squares
 
     robot = robot if isinstance(robot, Robot) else load_robot(robot)
-    _check_supported(robot)
     dof = robot.dof
     if not logs:
         raise InputError("identify", "LOG", [], "needs at least one log")
@@ -695,29 +751,46 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
     names = parameter_names(dof)
     base = base_parameters(robot)
     base_w = stacked[:, base.independent]
-    condition = column_scaled_condition(base_w)
+    # the rows of joint j while it moves slower than MIN_SPEED are left out (weight 0): there
+    # the Coulomb term's tanh and a real drive's dry friction (stiction, MuJoCo's frictionloss
+    # constraint) part ways, a model error that would bias every parameter
+    kept = (np.abs(np.concatenate([log.qd.ravel() for log in loaded])) >= MIN_SPEED) * 1.0
+    condition = column_scaled_condition(base_w[kept > 0])
     sources = ", ".join(log.source for log in loaded)
-    if np.linalg.matrix_rank(base_w) < base_w.shape[1] or condition > max_condition:
+    if np.linalg.matrix_rank(base_w[kept > 0]) < base_w.shape[1] or condition > max_condition:
         raise InputError(sources, "condition number", f"{condition:.4g}",
                          f"the log does not excite the arm enough to identify it (at most "
                          f"{max_condition:g}; follow an exciting motion: dlcc excitation)")
     # weighted least squares on the base parameters (rows of joint j weighted by 1 / s_j)
     joint_of_row = np.tile(np.arange(dof), len(tau) // dof)
-    beta0, *_ = np.linalg.lstsq(base_w, tau, rcond=None)
-    residual = (tau - base_w @ beta0).reshape(-1, dof)
-    spread = np.sqrt(np.mean(residual**2, axis=0))
+    beta0, *_ = np.linalg.lstsq(base_w * kept[:, None], tau * kept, rcond=None)
+
+    def rms(residual: np.ndarray) -> np.ndarray:  # per joint, over the rows kept
+        used = np.maximum(kept.reshape(-1, dof).sum(axis=0), 1.0)
+        return np.sqrt(np.sum((residual * kept).reshape(-1, dof) ** 2, axis=0) / used)
+
+    spread = rms(tau - base_w @ beta0)
     spread = np.maximum(spread, 1e-6 * max(float(np.max(spread)), 1e-12))
-    weight = 1.0 / spread[joint_of_row]
+    weight = kept / spread[joint_of_row]
     a_base = base_w * weight[:, None]
     beta, *_ = np.linalg.lstsq(a_base, tau * weight, rcond=None)
-    base_cov = np.linalg.inv(a_base.T @ a_base)
-    noise_rms = np.sqrt(np.mean((tau - base_w @ beta).reshape(-1, dof) ** 2, axis=0))
+    # standard errors robust to correlated residuals (Newey-West, Bartlett weights, the lag
+    # from the residuals' own autocorrelation): the filtered noise and any model error (MuJoCo's
+    # frictionloss against the tanh Coulomb term) are not white
+    counts = [len(log.t) for log in loaded]
+    base_residual = (tau - base_w @ beta) * weight
+    lag = residual_lag(base_residual, counts, dof)
+    bread = np.linalg.inv(a_base.T @ a_base)
+    base_cov = bread @ long_run_meat(a_base, base_residual, counts, dof, lag) @ bread
+    noise_rms = rms(tau - base_w @ beta)
 
     # the physically consistent solution: log-Cholesky bodies, drives >= 0, prior as MAP
     prior = prior_parameters(robot)
     prior_std = PRIOR_SHARE * prior_scales(robot, prior)
-    a_full = stacked * weight[:, None]
-    b_full = tau * weight
+    # the weighted rows compressed by a QR decomposition: |A p - b|^2 = |R p - Q^T b|^2 +
+    # a constant, so the fit iterates on a (13 dof)-row R instead of the log's rows
+    orthogonal, a_full = np.linalg.qr(stacked * weight[:, None])
+    b_full = orthogonal.T @ (tau * weight)
 
     def unpack(x):
         bodies = [_body_of_theta(x[10 * j:10 * j + 10]) for j in range(dof)]
@@ -747,21 +820,23 @@ def identify(robot: Robot | str | Path, logs: list[str | Path] | list[TorqueLog]
                              bounds=(lower, np.full(13 * dof, np.inf)), method="trf",
                              ftol=FIT_TOLERANCE, max_nfev=100 * len(x0))
     values = unpack(solution.x)
-    precision = a_full.T @ a_full + np.diag(1.0 / prior_std**2)
-    covariance = np.linalg.inv(precision)
+    prior_precision = np.diag(1.0 / prior_std**2)
+    inverse = np.linalg.inv(a_full.T @ a_full + prior_precision)
+    meat = long_run_meat(stacked * weight[:, None], (tau - stacked @ values) * weight, counts,
+                         dof, lag)
+    covariance = inverse @ (meat + prior_precision) @ inverse
     errors = np.sqrt(np.diag(covariance))
-    fitted = (stacked @ values).reshape(-1, dof)
-    residual_rms = np.sqrt(np.mean((tau.reshape(-1, dof) - fitted) ** 2, axis=0))
+    residual_rms = rms(tau - stacked @ values)
     from dlcc import __version__
 
     return IdentifyResult(
-        robot=robot.name, robot_file=robot.description.file,
+        robot=robot.name, robot_file=robot_reference(robot.description),
         logs=tuple(log.source for log in loaded), names=tuple(names),
         base_names=tuple(base.describe(names)), base_values=beta,
         base_errors=np.sqrt(np.diag(base_cov)), base_covariance=base_cov, values=values,
         errors=errors, prior=prior, covariance=covariance,
         identified=errors < IDENTIFIED_SHARE * prior_std, residual_rms=residual_rms,
-        noise_rms=noise_rms, condition=condition, samples=len(tau) // dof,
+        noise_rms=noise_rms, condition=condition, samples=len(tau) // dof, se_lag=lag,
         cutoff_hz=cutoff_hz, provenance={"dlcc_version": __version__})
 
 
@@ -772,22 +847,32 @@ def predict_torques(robot: Robot, values: np.ndarray, q: np.ndarray, qd: np.ndar
 
 
 # -- the identified robot file ---------------------------------------------------------------
+def _own_body(robot: Robot, values: np.ndarray, j: int) -> pin.Inertia:
+    """Body j's identified inertia in its joint's frame, less what the robot file adds to it
+    (the tool's own body, on the tool's joint): what the file's link or body holds."""
+    description = robot.description
+    if description.links:
+        from dlcc.dynamics.rigid_body import _dh_fixed
+
+        link = description.links[j]
+        own = _dh_fixed(link).act(pin.Inertia(link.mass, link.com, link.inertia))
+    else:
+        body = description.bodies[j]
+        own = pin.Inertia(body.mass, np.array(body.com), np.array(body.inertia))
+    added = (robot.model.inertias[j + 1].toDynamicParameters() - own.toDynamicParameters())
+    return pin.Inertia.FromDynamicParameters(values[10 * j:10 * j + 10] - added)
+
+
 def _link_values(robot: Robot, values: np.ndarray, j: int):
-    """Link j's mass, centre of mass and inertia about it in its DH frame, from the body's
+    """Link j's mass, centre of mass and inertia about it, in its DH frame for a DH robot
+    and in its joint's frame for a URDF arm (as each file gives them), from the body's
     identified parameters in the joint frame (the tool's own body taken off the last one)."""
     from dlcc.dynamics.rigid_body import _dh_fixed
 
-    description = robot.description
-    body = pin.Inertia.FromDynamicParameters(values[10 * j:10 * j + 10])
-    if j == robot.dof - 1 and description.tool_body.mass > 0:
-        link = description.links[-1]
-        tool = _dh_fixed(link) * pin.SE3(description.tool[:3, :3], description.tool[:3, 3])
-        tb = description.tool_body
-        body = pin.Inertia.FromDynamicParameters(
-            body.toDynamicParameters()
-            - tool.act(pin.Inertia(tb.mass, tb.com, tb.inertia)).toDynamicParameters())
-    in_link = _dh_fixed(description.links[j]).actInv(body)
-    return float(in_link.mass), np.array(in_link.lever), np.array(in_link.inertia)
+    body = _own_body(robot, values, j)
+    if robot.description.links:
+        body = _dh_fixed(robot.description.links[j]).actInv(body)
+    return float(body.mass), np.array(body.lever), np.array(body.inertia)
 
 
 def _fmt(value: float) -> str:
@@ -803,64 +888,113 @@ def _mark(result: IdentifyResult, index: int, unit: str) -> str:
     return f"{state}, SE {result.errors[index]:.3g} {unit}"
 
 
+def _header(result: IdentifyResult, description, kind: str) -> list[str]:
+    """An identified robot file's opening comment and its name, description and source."""
+    q = json.dumps
+    name = description.name.removeprefix(catalog.PREFIX)
+    return [f"# {description.name}, identified by dlcc identify from {len(result.logs)} "
+            "log(s)", f"# ({', '.join(result.logs)}): every {kind}'s mass, centre of mass and "
+            "inertia, the armature and", "# the motors' friction are identified values (or, "
+            "where the data leave them free, the", "# given robot's, marked prior), each with "
+            "its standard error (SE). Condition number", f"# {result.condition:.4g}; residual "
+            "torque RMS per joint " + ", ".join(f"{v:.3g}" for v in result.residual_rms)
+            + " N m.",
+            f"name = {q(name + '-identified')}",
+            f"description = {q(description.description + ' (identified)')}",
+            f"source = {q('dlcc identify of ' + result.robot_file + ': ' + description.source)}",
+            f"gravity = {_vector(description.gravity)}"]
+
+
+def _friction_lines(result: IdentifyResult, key_of: Callable[[str], str]) -> list[str]:
+    """The identified viscous and Coulomb friction, each marked (keys as key_of names)."""
+    dof, lines = result.dof, []
+    for key, offset, unit in (("viscous_friction", 11, "N m s/rad"),
+                              ("coulomb_friction", 12, "N m")):
+        column = result.values[offset * dof:(offset + 1) * dof]
+        notes = "; ".join(f"j{j + 1} {_mark(result, offset * dof + j, unit)}"
+                          for j in range(dof))
+        lines += [f"# {key}: {notes}", f"{key_of(key)} = {_vector(column)}"]
+    return lines
+
+
+def _tool_lines(description) -> list[str]:
+    """The [tool] table: the tool frame and the tool's own body, as the robot has them."""
+    tool, tb = description.tool, description.tool_body
+    lines = ["", "[tool]", f"translation = {_vector(tool[:3, 3])}",
+             f"rpy = {_vector(pin.rpy.matrixToRpy(tool[:3, :3]))}"]
+    if tb.mass > 0 or np.any(tb.inertia):
+        lines += [f"mass = {_fmt(tb.mass)}", f"com = {_vector(tb.com)}",
+                  f"inertia = [{', '.join(_vector(row) for row in tb.inertia)}]"]
+    return lines
+
+
+def _inertial_lines(result: IdentifyResult, robot: Robot, j: int) -> list[str]:
+    """Link j's identified mass, centre of mass, armature and inertia, each marked."""
+    mass, com, inertia = _link_values(robot, result.values, j)
+    base, dof = 10 * j, robot.dof
+    return [f"mass = {_fmt(mass)}   # {_mark(result, base, 'kg')}",
+            "# com from m c = ("
+            + ", ".join(_mark(result, base + k, "kg m") for k in (1, 2, 3)) + ")",
+            f"com = {_vector(com)}",
+            f"armature = {_fmt(result.values[10 * dof + j])}   # "
+            f"{_mark(result, 10 * dof + j, 'kg m^2')}",
+            "# inertia about the com, from the joint-frame inertia ("
+            + ", ".join(f"{n} {_mark(result, base + k, 'kg m^2')}"
+                        for k, n in zip(range(4, 10), INERTIAL_NAMES[4:], strict=True))
+            + ")",
+            f"inertia = [{', '.join(_vector(row) for row in inertia)}]"]
+
+
 def identified_toml(result: IdentifyResult) -> str:
     """The identified robot as a TOML robot file (the given one's format): its links' mass,
     centre of mass and inertia, armature, and the motors' friction replaced by the identified
-    values, each marked identified (or left to the prior) with its standard error."""
+    values, each marked identified (or left to the prior) with its standard error; for a URDF
+    arm, a URDF robot file (`_urdf_identified_toml`)."""
     robot = load_robot(result.robot_file)
-    description, dof = robot.description, robot.dof
+    if is_urdf_robot(result.robot_file):
+        return _urdf_identified_toml(result, robot)
+    description = robot.description
     motors = description.motors
-    values = result.values
-    tool = description.tool
-    rpy = pin.rpy.matrixToRpy(tool[:3, :3])
-
-    def q(text: str) -> str:
-        return json.dumps(text)
-
-    lines = [f"# {description.name}, identified by dlcc identify from {len(result.logs)} "
-             "log(s)", f"# ({', '.join(result.logs)}): every link's mass, centre of mass and "
-             "inertia, the armature and", "# the motors' friction are identified values (or, "
-             "where the data leave them free, the", "# given robot's, marked prior), each with "
-             "its standard error (SE). Condition number", f"# {result.condition:.4g}; residual "
-             "torque RMS per joint " + ", ".join(f"{v:.3g}" for v in result.residual_rms)
-             + " N m.",
-             f"name = {q(description.name + '-identified')}",
-             f"description = {q(description.description + ' (identified)')}",
-             f"source = {q('dlcc identify of ' + description.file + ': ' + description.source)}",
-             f"gravity = {_vector(description.gravity)}", "", "[motors]",
+    lines = [*_header(result, description, "link"), "", "[motors]",
              f"stall_torque = {_vector(motors.stall_torque)}",
              f"no_load_speed = {_vector(motors.no_load_speed)}"]
     if motors.continuous_torque is not None:
         lines.append(f"continuous_torque = {_vector(motors.continuous_torque)}")
-    for key, offset, unit in (("viscous_friction", 11, "N m s/rad"),
-                              ("coulomb_friction", 12, "N m")):
-        column = values[offset * dof:(offset + 1) * dof]
-        notes = "; ".join(f"j{j + 1} {_mark(result, offset * dof + j, unit)}"
-                          for j in range(dof))
-        lines += [f"# {key}: {notes}", f"{key} = {_vector(column)}"]
-    tb = description.tool_body
-    lines += ["", "[tool]", f"translation = {_vector(tool[:3, 3])}", f"rpy = {_vector(rpy)}"]
-    if tb.mass > 0 or np.any(tb.inertia):
-        lines += [f"mass = {_fmt(tb.mass)}", f"com = {_vector(tb.com)}",
-                  f"inertia = [{', '.join(_vector(row) for row in tb.inertia)}]"]
+    lines += [*_friction_lines(result, str), *_tool_lines(description)]
     for j, link in enumerate(description.links):
-        mass, com, inertia = _link_values(robot, values, j)
-        base = 10 * j
         lines += ["", "[[links]]", f"a = {_fmt(link.a)}", f"alpha = {_fmt(link.alpha)}",
                   f"d = {_fmt(link.d)}", f"theta_offset = {_fmt(link.theta_offset)}",
                   f"q_min = {_fmt(description.q_min[j])}", f"q_max = {_fmt(description.q_max[j])}",
-                  f"qd_max = {_fmt(description.qd_max[j])}",
-                  f"mass = {_fmt(mass)}   # {_mark(result, base, 'kg')}",
-                  "# com from m c = ("
-                  + ", ".join(_mark(result, base + k, "kg m") for k in (1, 2, 3)) + ")",
-                  f"com = {_vector(com)}",
-                  f"armature = {_fmt(values[10 * dof + j])}   # "
-                  f"{_mark(result, 10 * dof + j, 'kg m^2')}",
-                  "# inertia about the com, from the joint-frame inertia ("
-                  + ", ".join(f"{n} {_mark(result, base + k, 'kg m^2')}"
-                              for k, n in zip(range(4, 10), INERTIAL_NAMES[4:], strict=True))
-                  + ")",
-                  f"inertia = [{', '.join(_vector(row) for row in inertia)}]"]
+                  f"qd_max = {_fmt(description.qd_max[j])}", *_inertial_lines(result, robot, j)]
+    return "\n".join(lines) + "\n"
+
+
+def _urdf_identified_toml(result: IdentifyResult, robot: Robot) -> str:
+    """The identified URDF arm as a URDF robot file: `urdf` names the given arm's URDF (its
+    catalog name, or the .urdf's absolute path), its choices (tip, locked joints, motors)
+    kept, and each body's mass, centre of mass and inertia (in its joint's frame), armature
+    and the motors' friction set to the identified values, marked as identify marks them;
+    the values a given URDF robot file set, and that identify does not, are kept."""
+    description = robot.description
+    target, motors = urdf_source(result.robot_file)
+    q = json.dumps
+    lines = [*_header(result, description, "body"), f"{URDF_FILE_KEY} = {q(target)}",
+             f"tip = {q(description.tool_parent)}", f"motors = {q(motors)}"]
+    if description.locked_joints:
+        lines.append("locked_joints = { " + ", ".join(
+            f"{q(name)} = {_fmt(value)}" for name, value in description.locked_joints.items())
+            + " }")
+    written = re.compile(r"(links\[\d+\]\.(mass|com|inertia|armature|joint)|motors\.(viscous|"
+                         r"coulomb)_friction|tip|locked_joints|motors|tool(\..*)?|gravity)")
+    kept = {path: value for path, value in urdf_file_values(result.robot_file).items()
+            if not written.fullmatch(path)}
+    if kept:
+        lines.append("# set by the given robot file, kept")
+        lines += [f"{q(path)} = {q(value)}" for path, value in kept.items()]
+    lines += [*_friction_lines(result, lambda key: q(f"motors.{key}")),
+              *_tool_lines(description)]
+    for j, body in enumerate(description.bodies):
+        lines += ["", "[[links]]", f"joint = {q(body.joint)}", *_inertial_lines(result, robot, j)]
     return "\n".join(lines) + "\n"
 
 
