@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from dlcc.errors import InputError
 from dlcc.schema import (
@@ -13,8 +16,10 @@ from dlcc.schema import (
     check_array,
     check_number,
     parse_decimal,
+    parse_toml,
     read_bytes,
     read_toml,
+    toml_value,
 )
 
 
@@ -166,3 +171,21 @@ def test_a_path_typo_names_the_unknown_key_and_the_allowed_ones():
     with pytest.raises(InputError) as caught:  # a row past the end still says how many
         _ = load_scenario("twolink-ptp", {"robot.links[5].armature": 0.1}).robot_assumptions
     assert "has no row 5 (it has 2)" in str(caught.value)
+
+
+TOML_LEAVES = (st.booleans() | st.integers(-2**63, 2**63 - 1) | st.floats(allow_nan=False)
+               | st.text())
+TOML_VALUES = st.recursive(TOML_LEAVES, lambda inner: st.lists(inner, max_size=4)
+                           | st.dictionaries(st.text(), inner, max_size=4), max_leaves=12)
+
+
+@given(TOML_VALUES)
+def test_a_value_written_as_toml_reads_back_equal(value):
+    """Every value dlcc writes into a TOML file (identified.toml keeps a given file's values
+    this way) reads back equal: infinities, quotes, control characters and nesting included
+    (json.dumps wrote an infinite joint limit as Infinity, which TOML refuses)."""
+    assert parse_toml(f"x = {toml_value(value)}", "test")["x"] == value
+
+
+def test_nan_written_as_toml_reads_back_as_nan():
+    assert math.isnan(parse_toml(f"x = {toml_value(math.nan)}", "test")["x"])

@@ -38,7 +38,6 @@ position and speed limits and the motors' speed-dependent torque bounds (Eqs. 22
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from collections.abc import Callable
@@ -61,6 +60,7 @@ from dlcc.model.description import (
     urdf_source,
 )
 from dlcc.protocol import ResultView, plotted
+from dlcc.schema import toml_value
 
 COULOMB_SPEED = 0.01  # rad/s: tanh(qd / this) stands for sign(qd) in the Coulomb column
 MIN_SPEED = 0.05  # rad/s: a joint's rows while it moves slower are left out of the fit
@@ -346,7 +346,7 @@ def write_excitation(excitation: Excitation, robot_name: str, out: Path,
     header = [TIME_COLUMN, *joint_columns(dof), *rate_columns(dof)]
     table = np.column_stack([excitation.t, excitation.q, excitation.qd, excitation.qdd])
     csv_path = write_csv(out / "excitation.csv", header, table)
-    robot_value = json.dumps(robot_name)
+    robot_value = toml_value(robot_name)
     scenario = f"""# An exciting motion for identifying {robot_name} (dlcc excitation): a periodic
 # Fourier-series joint motion (Swevers et al. 1997), at rest at both ends, optimised for the
 # condition number of the base regressor ({excitation.condition:.4g}, columns scaled) within the
@@ -890,7 +890,7 @@ def _mark(result: IdentifyResult, index: int, unit: str) -> str:
 
 def _header(result: IdentifyResult, description, kind: str) -> list[str]:
     """An identified robot file's opening comment and its name, description and source."""
-    q = json.dumps
+    q = toml_value
     name = description.name.removeprefix(catalog.PREFIX)
     return [f"# {description.name}, identified by dlcc identify from {len(result.logs)} "
             "log(s)", f"# ({', '.join(result.logs)}): every {kind}'s mass, centre of mass and "
@@ -977,7 +977,7 @@ def _urdf_identified_toml(result: IdentifyResult, robot: Robot) -> str:
     the values a given URDF robot file set, and that identify does not, are kept."""
     description = robot.description
     target, motors = urdf_source(result.robot_file)
-    q = json.dumps
+    q = toml_value
     lines = [*_header(result, description, "body"), f"{URDF_FILE_KEY} = {q(target)}",
              f"tip = {q(description.tool_parent)}", f"motors = {q(motors)}"]
     if description.locked_joints:
@@ -990,7 +990,7 @@ def _urdf_identified_toml(result: IdentifyResult, robot: Robot) -> str:
             if not written.fullmatch(path)}
     if kept:
         lines.append("# set by the given robot file, kept")
-        lines += [f"{q(path)} = {q(value)}" for path, value in kept.items()]
+        lines += [f"{q(path)} = {toml_value(value)}" for path, value in kept.items()]
     lines += [*_friction_lines(result, lambda key: q(f"motors.{key}")),
               *_tool_lines(description)]
     for j, body in enumerate(description.bodies):
@@ -1048,12 +1048,12 @@ def write_uncertainty_study(result: IdentifyResult, identify_dir: Path, scenario
     from dlcc.io.output import write_text
 
     paths = sample_robots(result, samples, identify_dir / "samples", seed)
-    values = ", ".join(json.dumps(str(p.resolve())) for p in paths)
+    values = ", ".join(toml_value(str(p.resolve())) for p in paths)
     text = f"""# The DLCC of {scenario} with the identification's uncertainty: {samples} robots
 # drawn from the posterior of dlcc identify (identify.json's covariance, seed {seed}).
 name = "identified-uncertainty"
-description = "DLCC of {scenario} over {samples} draws of the identified robot"
-scenario = {json.dumps(scenario)}
+description = {toml_value(f"DLCC of {scenario} over {samples} draws of the identified robot")}
+scenario = {toml_value(scenario)}
 type = "grid"
 compute = "capacity"
 

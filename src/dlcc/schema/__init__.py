@@ -28,6 +28,7 @@ from dlcc.schema.files import (
     read_bytes,
     read_text,
     read_toml,
+    toml_value,
 )
 from dlcc.schema.joint_log import (
     TIME_COLUMN,
@@ -55,5 +56,5 @@ __all__ = [
     "check_interval", "check_number", "check_toml_tree",
     "check_tolerance", "is_number", "joint_columns", "load_joint_log", "parse_decimal",
     "parse_toml", "path_exists", "rate_columns", "read_bytes", "read_text", "read_toml",
-    "resolve_bundled", "split_path",
+    "resolve_bundled", "split_path", "toml_value",
 ]

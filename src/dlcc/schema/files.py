@@ -89,6 +89,41 @@ def parse_toml(text: str, source: str | Path) -> dict[str, Any]:
     return data
 
 
+def toml_value(value: Any) -> str:
+    """A value as TOML text (what parse_toml reads back equal): a string as a basic string, a
+    float with its shortest exact digits (inf, -inf and nan as TOML spells them; JSON cannot),
+    a list as an array, a dict as an inline table."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)  # 'inf', '-inf', 'nan' are TOML floats
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(item) for item in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{_toml_string(str(key))} = {toml_value(item)}"
+                                for key, item in value.items()) + " }"
+    raise TypeError(f"no TOML form for {type(value).__name__}")
+
+
+def _toml_string(text: str) -> str:
+    """A TOML basic string: quote and backslash escaped, control characters (U+0000-U+001F,
+    U+007F, which TOML refuses raw) as \\uXXXX, every other character as itself (JSON's
+    surrogate-pair escapes of characters beyond U+FFFF are not TOML)."""
+    out = []
+    for char in text:
+        if char in '"\\':
+            out.append("\\" + char)
+        elif char < " " or char == "\x7f":
+            out.append(f"\\u{ord(char):04x}")
+        else:
+            out.append(char)
+    return '"' + "".join(out) + '"'
+
+
 def _too_deep(source: str | Path, field: str) -> InputError:
     return InputError(source, field, "...", f"arrays or tables nested too deeply (at most "
                       f"{MAX_TOML_DEPTH} levels)")
