@@ -69,6 +69,7 @@ from dlcc.protocol import ResultView, plotted, reports_progress
 from dlcc.provenance import KEYS as PROVENANCE_KEYS
 from dlcc.provenance import Provenance
 from dlcc.records import json_float
+from dlcc.schema import toml_value
 from dlcc.simulation.scenario import Scenario, load_scenario
 
 SCHEMA = RecordSchema(
@@ -280,15 +281,13 @@ def default_parameters(scenario: Scenario, law: str) -> dict[str, float] | None:
 
 def snippet_of(law: str, overrides: dict) -> str:
     """The tuned settings as TOML to paste into the scenario's [controller] tables."""
-    top = [f'law = "{law}"']
+    top = [f"law = {toml_value(law)}"]
     tables: dict[str, list[str]] = {}
     for path, value in overrides.items():
-        if path in ("controller.law", "controller.model_payload"):
-            top.append(f'{path.split(".")[1]} = "{value}"') if path != "controller.law" else None
+        if path == "controller.law":
             continue
         parts = path.split(".")
-        text = (f"[{', '.join(f'{v:g}' for v in value)}]" if isinstance(value, list)
-                else f"{value:g}")
+        text = toml_value(value)  # every digit: the snippet carries the tuned DLCC exactly
         if len(parts) == 2:
             top.append(f"{parts[1]} = {text}")
         else:
