@@ -19,6 +19,7 @@
 #include <pinocchio/serialization.hpp>
 
 #include "closed_loop.hpp"
+#include "metrics.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -259,6 +260,93 @@ OutArray riccati(const Array2& a, const Array2& b, const Array2& q, const Array2
   return to_numpy(std::move(out), n);
 }
 
+
+// A (rows, cols) array's data, or invalid_argument naming it.
+const double* shaped(const Array2& a, size_t rows, size_t cols, const char* name) {
+  if (a.shape(0) != rows || a.shape(1) != cols)
+    throw std::invalid_argument(std::string(name) + ": expected shape (" + std::to_string(rows) +
+                                ", " + std::to_string(cols) + "), got (" +
+                                std::to_string(a.shape(0)) + ", " + std::to_string(a.shape(1)) +
+                                ")");
+  return a.data();
+}
+
+const double* sized(const Array1& a, size_t size, const char* name) {
+  if (a.shape(0) != size)
+    throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(size) +
+                                " values, got " + std::to_string(a.shape(0)));
+  return a.data();
+}
+
+nb::list float_list(const std::vector<double>& values) {
+  nb::list out;
+  for (double value : values) out.append(nb::float_(value));
+  return out;
+}
+
+// The fields of dlcc.simulation.metrics.Metrics (by name, with their Python types) of one run
+// (cpp/metrics.hpp; compute_metrics is its Python twin).
+nb::dict metrics(const Array1& t, const Array2& q, const Array2& q_d, const Array2& qd,
+                 const Array2& tau_command, const Array2& tool, const Array2& tool_desired,
+                 const Array1& stall_torque, const Array1& slope,
+                 std::optional<Array1> q_min, std::optional<Array1> q_max) {
+  const size_t n = t.shape(0), dof = q.shape(1);
+  dlcc::RunArrays run;
+  run.samples = static_cast<std::ptrdiff_t>(n);
+  run.dof = static_cast<std::ptrdiff_t>(dof);
+  run.t = t.data();
+  run.q = shaped(q, n, dof, "q");
+  run.q_desired = shaped(q_d, n, dof, "q_d");
+  run.qd = shaped(qd, n, dof, "qd");
+  run.tau_command = shaped(tau_command, n, dof, "tau_command");
+  run.tool = shaped(tool, n, 3, "tool");
+  run.tool_desired = shaped(tool_desired, n, 3, "tool_desired");
+  run.stall_torque = sized(stall_torque, dof, "stall_torque");
+  run.slope = sized(slope, dof, "slope");
+  if (q_min.has_value() != q_max.has_value())
+    throw std::invalid_argument("q_min and q_max: give both or neither");
+  if (q_min) {
+    run.q_min = sized(*q_min, dof, "q_min");
+    run.q_max = sized(*q_max, dof, "q_max");
+  }
+  dlcc::RunMetrics m;
+  {
+    nb::gil_scoped_release unlocked;
+    m = dlcc::measure_run(run);
+  }
+  nb::dict out;
+  out["max_error_m"] = m.max_error;
+  out["max_error_time_s"] = m.max_error_time;
+  out["final_error_m"] = m.final_error;
+  out["rms_error_m"] = m.rms_error;
+  out["max_joint_error_rad"] = float_list(m.max_joint_error);
+  out["final_joint_error_rad"] = float_list(m.final_joint_error);
+  const auto& use = m.torque_use;
+  out["max_torque_ratio"] = use.per_joint[static_cast<size_t>(use.joint)];
+  out["max_torque_ratio_per_joint"] = float_list(use.per_joint);
+  out["max_torque_ratio_joint"] = static_cast<int64_t>(use.joint + 1);
+  out["max_torque_ratio_time_s"] = t.data()[use.sample];
+  nb::list saturated_joints;
+  for (size_t j = 0; j < dof; ++j)
+    if (m.beyond_joints[j]) saturated_joints.append(nb::int_(static_cast<int64_t>(j + 1)));
+  out["saturated"] = nb::len(saturated_joints) > 0;
+  out["saturated_time_s"] = static_cast<double>(m.beyond_samples) * m.dt;
+  out["saturated_joints"] = saturated_joints;
+  out["max_command_step_nm"] = float_list(m.max_command_step);
+  out["position_limit_excess_rad"] = nb::none();
+  out["position_limit_joint"] = nb::none();
+  out["position_limit_time_s"] = nb::none();
+  if (m.position_checked) {
+    const auto& excess = m.position_excess;
+    out["position_limit_excess_rad"] = float_list(excess.per_joint);
+    if (excess.per_joint[static_cast<size_t>(excess.joint)] > 0.0) {  // beyond a limit
+      out["position_limit_joint"] = static_cast<int64_t>(excess.joint + 1);
+      out["position_limit_time_s"] = t.data()[excess.sample];
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 NB_MODULE(_kernel, m) {
@@ -270,4 +358,9 @@ NB_MODULE(_kernel, m) {
   m.def("riccati", &riccati, "a"_a, "b"_a, "q"_a, "r"_a, "warm"_a,
         "The SDRE law's CARE solver (cpp/riccati.hpp): P with A^T P + P A - P B R^-1 B^T P + Q "
         "= 0, Newton-Kleinman from `warm` (a (0, 0) array: from the sign function).");
+  m.def("metrics", &metrics, "t"_a, "q"_a, "q_d"_a, "qd"_a, "tau_command"_a, "tool"_a,
+        "tool_desired"_a, "stall_torque"_a, "slope"_a, "q_min"_a.none() = nb::none(),
+        "q_max"_a.none() = nb::none(),
+        "The measures of one run as dlcc.simulation.metrics.Metrics' fields (cpp/metrics.hpp): "
+        "compute_metrics compiled, bit for bit.");
 }

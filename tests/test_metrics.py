@@ -1,8 +1,12 @@
-"""Performance measures on hand-built runs: Eq. 24 error, its statistics, torque use."""
+"""Performance measures on hand-built runs: Eq. 24 error, its statistics, torque use; and
+their compiled twin (dlcc.simulation.kernel.compiled_metrics, which runs on the kernel engines
+measure with) against compute_metrics, bit for bit, on random and on simulated runs."""
 
 from __future__ import annotations
 
 from unittest import mock
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -12,7 +16,10 @@ from hypothesis.extra.numpy import arrays
 
 from dlcc.control.motors import MotorLimits
 from dlcc.simulation import metrics
+from dlcc.simulation.kernel import compiled_metrics
 from dlcc.simulation.metrics import cartesian_error, compute_metrics, position_limit_excess
+from dlcc.simulation.runner import prepare, run
+from dlcc.simulation.scenario import PlantSpec, bundled_scenarios, load_scenario
 
 US = np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0])
 WS = np.array([1.0, 2.0, 3.0, 4.0, 5.0, 6.0])
@@ -159,21 +166,24 @@ def straightforward_metrics(t, q, q_d, qd, tau_command, tool, tool_desired, limi
 
 
 def assert_same_bits(fast, expected: dict) -> None:
-    """Every field equal, NaN where NaN, and of the same Python type (JSON sees it)."""
+    """Every field equal, NaN where NaN, zeros of the same sign, and of the same Python type
+    (JSON sees it)."""
     got = fast.as_dict()
     assert got.keys() == expected.keys()
     for key, value in expected.items():
         assert type(got[key]) is type(value), key
-        np.testing.assert_array_equal(np.asarray(got[key], dtype=float),
-                                      np.asarray(value, dtype=float), err_msg=key)
+        found, wanted = (np.asarray(v, dtype=float) for v in (got[key], value))
+        np.testing.assert_array_equal(found, wanted, err_msg=key)
+        np.testing.assert_array_equal(np.signbit(found) & ~np.isnan(found),
+                                      np.signbit(wanted) & ~np.isnan(wanted), err_msg=key)
         if isinstance(value, list):
             assert all(type(a) is type(b) for a, b in zip(got[key], value, strict=True)), key
 
 
 @pytest.mark.parametrize("name", ["paper-ptp", "twolink-ptp"])
 def test_metrics_of_a_simulated_run_are_the_straightforward_ones(name):
-    from dlcc.simulation.runner import prepare, run
-
+    """run() measures on the compiled twin (the kernel ran the loop): still the
+    straightforward numbers."""
     prepared = prepare(name)
     for payload in (0.0, 2.0, 20.0):  # 20 kg: saturated, and far beyond the error bound
         r = run(prepared, payload_kg=payload)
@@ -212,8 +222,6 @@ def test_metrics_with_ties_infinities_and_nans_are_the_straightforward_ones(tau,
 def test_metrics_block_by_block_are_those_of_the_whole_run(block):
     """The measures work in blocks of samples: maxima, their first sample and joint, counts
     and command steps across block edges are those of the whole run, bit for bit."""
-    from dlcc.simulation.runner import prepare, run
-
     prepared = prepare("twolink-ptp")
     r = run(prepared, payload_kg=20.0)  # saturated: ties at the bound, steps at its edges
     q_d = r.q_d.copy()
@@ -234,3 +242,118 @@ def test_metrics_of_one_sample_leave_their_inputs_alone():
     m = compute_metrics(np.zeros(1), q, q_d, zeros, zeros, tool, tool, LIMITS)
     assert m.max_joint_error_rad == [0.25] * 6
     assert q_d.tolist() == [[0.5] * 6] and q.tolist() == [[0.25] * 6]
+
+
+# --- the compiled twin ---------------------------------------------------------------------
+
+def twin_arguments(result, prepared) -> tuple:
+    """compute_metrics' arguments for a simulated run."""
+    return (result.t, result.q, result.q_d, result.qd, result.tau_command,
+            result.tool_position, result.tool_position_desired, prepared.limits,
+            prepared.position_limits)
+
+
+# Values that tie (0, +-1, the stall torques), sit on a bound (+-20 at rest on joint 2), are
+# signed zeros, overflow (1e300 squared), or are infinite or NaN; and ordinary ones.
+rough = st.one_of(st.sampled_from([0.0, -0.0, 1.0, -1.0, 1.5, 20.0, -20.0, 60.0, 1e300,
+                                   np.inf, -np.inf, np.nan]), st.floats(-80.0, 80.0))
+
+
+@st.composite
+def random_runs(draw) -> tuple:
+    """compute_metrics' arguments: 1-14 samples of 1-7 joints, rough values everywhere (the
+    time grid included), motor limits with zero, infinite and NaN entries, position limits
+    or none."""
+    n, dof = draw(st.integers(1, 14)), draw(st.integers(1, 7))
+    matrix = arrays(np.float64, (n, dof), elements=rough)
+    tool = arrays(np.float64, (n, 3), elements=st.one_of(
+        st.sampled_from([0.0, -0.0, 0.5, -0.5, 1e300, np.inf, np.nan]), st.floats(-2.0, 2.0)))
+    t = draw(st.one_of(st.just(np.arange(n) * 0.1), arrays(np.float64, n, elements=rough)))
+    motor = arrays(np.float64, dof, elements=st.one_of(
+        st.sampled_from([0.0, 10.0, 20.0, np.inf, np.nan]), st.floats(0.0, 100.0)))
+    limits = MotorLimits(stall_torque=draw(motor), slope=draw(motor))
+    position = draw(st.none() | st.tuples(
+        arrays(np.float64, dof, elements=st.sampled_from([-1.0, -1.5, 0.0, -np.inf, np.nan])),
+        arrays(np.float64, dof, elements=st.sampled_from([1.0, 1.5, 0.0, -0.0, np.inf]))))
+    return (t, draw(matrix), draw(matrix), draw(matrix), draw(matrix), draw(tool), draw(tool),
+            limits, position)
+
+
+@settings(deadline=None, max_examples=300)
+@given(arguments=random_runs())
+def test_compiled_metrics_are_the_twins_on_random_runs(arguments):
+    """Ties in time and across joints name the first sample, then joint; a NaN anywhere wins
+    (np.argmax); a NaN use is not beyond the bound; the RMS sums in numpy's pairwise order:
+    every field the Python twin's, bit for bit and type for type."""
+    with np.errstate(all="ignore"):
+        expected = compute_metrics(*arguments).as_dict()
+    assert_same_bits(compiled_metrics(*arguments), expected)
+
+
+@pytest.mark.parametrize("samples", [1, 2, 7, 8, 9, 127, 128, 129, 4501, 20000])
+def test_compiled_rms_is_numpy_mean_to_the_bit(samples):
+    """Errors spanning twelve orders of magnitude: the compiled sum of e^2 follows numpy's
+    pairwise order (blocks of 128 on eight accumulators), so sqrt(mean) is np.mean's."""
+    rng = np.random.default_rng(samples)
+    tool = rng.standard_normal((samples, 3)) * 10.0 ** rng.integers(-6, 6, (samples, 1))
+    zeros = np.zeros((samples, 2))
+    m = compiled_metrics(np.arange(samples) * 1e-3, zeros, zeros, zeros, zeros, tool,
+                         np.zeros((samples, 3)), MotorLimits(np.ones(2), np.ones(2)))
+    assert m.rms_error_m == float(np.sqrt(np.mean(cartesian_error(tool, 0.0 * tool) ** 2)))
+
+
+def test_compiled_metrics_refuse_arrays_of_other_shapes():
+    """One line naming the array and the shape it needs; no samples: refused, as numpy's
+    argmax of nothing is."""
+    t, q, tool = np.arange(5) * 0.1, np.zeros((5, 2)), np.zeros((5, 3))
+    limits = MotorLimits(np.ones(2), np.ones(2))
+    with pytest.raises(ValueError, match=r"q_d: expected shape \(5, 2\), got \(4, 2\)"):
+        compiled_metrics(t, q, q[:4], q, q, tool, tool, limits)
+    with pytest.raises(ValueError, match="tool_desired: expected shape"):
+        compiled_metrics(t, q, q, q, q, tool, tool[:, :2], limits)
+    with pytest.raises(ValueError, match="broadcast"):  # a limit per joint
+        compiled_metrics(t, q, q, q, q, tool, tool, limits, (np.zeros(2), np.zeros(3)))
+    with pytest.raises(ValueError, match="at least one sample"):
+        compiled_metrics(t[:0], q[:0], q[:0], q[:0], q[:0], tool[:0], tool[:0], limits)
+
+
+def test_compiled_metrics_leave_their_inputs_alone_and_read_any_layout():
+    """Reversed and strided views and float32 arrays are read as numpy reads them."""
+    rng = np.random.default_rng(3)
+    t = np.arange(40) * 0.1
+    q, q_d, qd, tau = (rng.standard_normal((40, 12))[:, ::2] for _ in range(4))
+    tool = rng.standard_normal((40, 3))
+    keep = [a.copy() for a in (q, q_d, qd, tau, tool)]
+    limits = MotorLimits(US, US / WS)
+    arguments = (t, q, q_d[::-1], qd.astype(np.float32), tau, tool, tool[::-1], limits,
+                 (-0.5 * np.ones(6), 0.5 * np.ones(6)))
+    assert_same_bits(compiled_metrics(*arguments), compute_metrics(*arguments).as_dict())
+    for before, after in zip(keep, (q, q_d, qd, tau, tool), strict=True):
+        np.testing.assert_array_equal(before, after)
+
+
+def table_scenario(tmp_path):
+    """A two-link joint-table scenario (a table file beside it)."""
+    t = np.linspace(0.0, 2.0, 401)
+    q = 0.4 * (1.0 - np.cos(np.pi * t / 2.0))
+    rows = "\n".join(f"{a:.6f},{b:.9f},{-b:.9f}" for a, b in zip(t, q, strict=True))
+    (tmp_path / "q.csv").write_text("t_s,q1_rad,q2_rad\n" + rows + "\n")
+    path = tmp_path / "table.toml"
+    path.write_text('name = "table"\nrobot = "twolink"\n[controller]\nnatural_frequency = '
+                    '15.0\n[trajectory]\ntype = "table"\nfile = "q.csv"\n')
+    return load_scenario(path)
+
+
+@pytest.mark.parametrize("name", [*sorted(bundled_scenarios()), "joint table"])
+@pytest.mark.filterwarnings("ignore:.*triangle inequality:UserWarning")
+def test_compiled_metrics_of_every_bundled_scenario_are_the_twins(name, tmp_path):
+    """Every bundled scenario (point-to-point, circle, hold; on dlcc's plant, which the kernel
+    runs) and a joint table, at its payload and at 20 kg (saturating, missing its bound): the
+    metrics run() gives (compiled) are compute_metrics' of the same arrays, bit for bit."""
+    scenario = table_scenario(tmp_path) if name == "joint table" else load_scenario(name)
+    prepared = prepare(dataclasses.replace(scenario, plant=PlantSpec(), integrator="rk4"))
+    assert prepared.scenario.loop_engine == "auto"  # measured by the compiled twin
+    for payload in (None, 20.0):
+        result = run(prepared, payload_kg=payload)
+        assert_same_bits(result.metrics, compute_metrics(*twin_arguments(result, prepared))
+                         .as_dict())

@@ -6,6 +6,10 @@ above 1 the motor cannot deliver the command (saturation).
 Joint position limits: how far (rad) the simulated arm went beyond [q_min, q_max]. dlcc's own
 plant does not enforce them (a reference inside them is checked before simulating); the MuJoCo
 plant does, as a soft constraint, so it may go slightly past them.
+
+compute_metrics is also the Python twin of the compiled measures (cpp/metrics.hpp, called by
+dlcc.simulation.kernel.compiled_metrics), which measure every run the compiled kernel runs:
+the same fields bit for bit (tests/test_metrics.py compares them on random and simulated runs).
 """
 
 from __future__ import annotations

@@ -511,19 +511,25 @@ def mujoco_friction(spec: ClosedLoopSpec) -> tuple[np.ndarray | None, np.ndarray
             total(None if drive is None else drive.coulomb, spec.plant.coulomb_friction))
 
 
+def on_kernel(spec: ClosedLoopSpec, engine: str) -> bool:
+    """Whether run_spec runs the spec on the compiled kernel (fixed-step on a compiled
+    engine), whose module then measures the run too."""
+    return spec.integration.integrator != "adaptive" and engine in ("auto", "generated",
+                                                                     "compiled")
+
+
 def run_spec(spec: ClosedLoopSpec, engine: str,
              progress: Callable[[int, int], None] | None = None) -> Trace:
     """Simulate a resolved closed loop on an engine: "generated" or "compiled" (the compiled
     loop on generated or on Pinocchio's library dynamics), "python" (its twin), or "auto"
     (generated, or compiled where no C compiler is at hand). Adaptive integration always runs
     in Python."""
-    if spec.integration.integrator == "adaptive":
-        return run_adaptive(spec)
-    if engine in ("auto", "generated", "compiled"):
-        from dlcc.simulation.kernel import run_compiled
+    if not on_kernel(spec, engine):
+        return (run_adaptive(spec) if spec.integration.integrator == "adaptive"
+                else run_fixed_step(spec, python_plant(spec), progress=progress))
+    from dlcc.simulation.kernel import run_compiled
 
-        return run_compiled(spec, progress=progress, dynamics=engine)
-    return run_fixed_step(spec, python_plant(spec), progress=progress)
+    return run_compiled(spec, progress=progress, dynamics=engine)
 
 
 def run(prepared: Prepared, payload_kg: float | None = None,
@@ -536,8 +542,8 @@ def run(prepared: Prepared, payload_kg: float | None = None,
     """
     scenario = prepared.scenario
     spec = closed_loop_spec(prepared, payload_kg, controller)
-    # InputError where the engine choice does not fit the scenario
-    trace = run_spec(spec, scenario.loop_engine, progress)
+    engine = scenario.loop_engine  # InputError where the choice does not fit the scenario
+    trace = run_spec(spec, engine, progress)
     reference = prepared.reference
     payload = payload_of(scenario, payload_kg)
     plant_model = spec.plant_model
@@ -546,8 +552,11 @@ def run(prepared: Prepared, payload_kg: float | None = None,
             else plant_model.tool_positions(trace.q))
     tool_desired = prepared.tool_desired[:n]
     tau_min, tau_max = prepared.limits.bounds(trace.qd)
-    metrics = compute_metrics(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command,
-                              tool, tool_desired, prepared.limits, prepared.position_limits)
+    measure = compute_metrics  # the Python twin, where the run did not need the kernel
+    if on_kernel(spec, engine):
+        from dlcc.simulation.kernel import compiled_metrics as measure
+    metrics = measure(trace.t, trace.q, reference.q[:n], trace.qd, trace.tau_command, tool,
+                      tool_desired, prepared.limits, prepared.position_limits)
     return SimulationResult(
         scenario=scenario.name, robot=scenario.robot, robot_overrides=scenario.robot_overrides,
         payload_kg=payload, payload_shape=scenario.payload, law=spec.law.name,
