@@ -42,28 +42,64 @@ struct RunArrays {
   const double* q_max = nullptr;
 };
 
-// The largest of a (samples, dof) array seen row by row: per-joint maxima (NaN-propagating)
-// and the (sample, joint) np.argmax names.
+// The maximum of one column (a joint's history) as numpy's max gives it: NaN where the column
+// holds one. One dependent max per value (no index kept: see first_sample).
+struct ColumnMax {
+  double largest = -std::numeric_limits<double>::infinity();  // ignoring NaN
+  bool nan = false;
+
+  void offer(double value) {
+    largest = value > largest ? value : largest;
+    nan |= std::isnan(value);
+  }
+  double maximum() const { return nan ? std::numeric_limits<double>::quiet_NaN() : largest; }
+};
+
+template <class Value>
+ColumnMax column_max(std::ptrdiff_t begin, std::ptrdiff_t end, Value value) {
+  ColumnMax out;
+  for (std::ptrdiff_t k = begin; k < end; ++k) out.offer(value(k));
+  return out;
+}
+
+// The first k in [0, end) whose value(k) is `target` (a NaN where target is NaN; end if none).
+template <class Value>
+std::ptrdiff_t first_sample(std::ptrdiff_t end, Value value, double target) {
+  const bool nan = std::isnan(target);
+  for (std::ptrdiff_t k = 0; k < end; ++k) {
+    const double v = value(k);
+    if (nan ? std::isnan(v) : v == target) return k;
+  }
+  return end;
+}
+
+// The largest of a (samples, dof) array value(k, j), from its columns' maxima: per-joint
+// maxima and the (sample, joint) np.argmax of the array names, the first in time order (then
+// joint order) of the largest value, or of the NaNs where there are any. Only the columns that
+// hold it are searched again for its first sample.
 struct Largest {
   std::vector<double> per_joint;
   std::ptrdiff_t sample = 0, joint = 0;
 
-  // Values are offered in row-major order: (sample, joint) = (0, 0), (0, 1), ...
-  void offer(std::ptrdiff_t k, std::ptrdiff_t j, double value) {
-    if (k == 0) {
-      per_joint.push_back(value);
-    } else if (!(std::isnan(per_joint[j]) || per_joint[j] >= value)) {
-      per_joint[j] = value;  // larger, or the first NaN of this joint
+  Largest() = default;
+  template <class Value>
+  Largest(const std::vector<ColumnMax>& columns, std::ptrdiff_t samples, Value value) {
+    double target = -std::numeric_limits<double>::infinity();
+    for (const ColumnMax& c : columns) {
+      per_joint.push_back(c.maximum());
+      if (!std::isnan(target) && (std::isnan(per_joint.back()) || per_joint.back() > target))
+        target = per_joint.back();
     }
-    if (k == 0 && j == 0) {
-      best_ = value;
-    } else if (!std::isnan(best_) && (std::isnan(value) || value > best_)) {
-      best_ = value, sample = k, joint = j;
+    sample = samples;
+    for (std::ptrdiff_t j = 0; j < static_cast<std::ptrdiff_t>(columns.size()); ++j) {
+      const double m = per_joint[static_cast<size_t>(j)];
+      if (!(std::isnan(target) ? std::isnan(m) : m == target)) continue;
+      const std::ptrdiff_t k = first_sample(
+          sample, [&](std::ptrdiff_t i) { return value(i, j); }, target);
+      if (k < sample) sample = k, joint = j;  // earlier in time (ties: the lower joint)
     }
+    if (sample == samples) sample = 0;  // only -inf: the first
   }
-
- private:
-  double best_ = 0.0;
 };
 
 struct RunMetrics {
@@ -107,79 +143,95 @@ inline double numpy_maximum(double a, double b) { return (a > b || std::isnan(a)
 // that bound is zero or of the wrong sign, or where a command outside the band would not
 // exceed 1; a zero command is zero use.
 inline double torque_use(double tau, double stall_torque, double slope, double speed) {
+  constexpr double infinity = std::numeric_limits<double>::infinity();
   const auto [low, high] = motor_bounds(stall_torque, slope, speed);
   const double bound = tau >= 0.0 ? high : low;
-  const double sign = tau > 0.0 ? 1.0 : tau < 0.0 ? -1.0 : tau == 0.0 ? 0.0 : tau;
-  double ratio = bound * sign > 0.0 ? tau / bound : std::numeric_limits<double>::infinity();
-  if (tau == 0.0) ratio = 0.0;
-  if ((tau > high || tau < low) && ratio <= 1.0) ratio = std::numeric_limits<double>::infinity();
-  return ratio;
+  // bound * sign(tau) > 0, written without the product (exact: sign is +-1, else 0 or NaN,
+  // which never compare > 0) and with bitwise operators, so no branch depends on the data.
+  const bool same_side = ((tau > 0.0) & (bound > 0.0)) | ((tau < 0.0) & (bound < 0.0));
+  double ratio = same_side ? tau / bound : infinity;
+  ratio = tau == 0.0 ? 0.0 : ratio;
+  return (((tau > high) | (tau < low)) & (ratio <= 1.0)) ? infinity : ratio;
 }
 
-// All measures of one run (at least one sample and one joint).
+// All measures of one run (at least one sample and one joint). Each measure is one loop over
+// a joint's history (stride dof), its running maxima in registers (column_max; the first sample of the largest is searched for afterwards).
 inline RunMetrics measure_run(const RunArrays& run) {
   const std::ptrdiff_t n = run.samples, dof = run.dof;
   if (n < 1 || dof < 1) throw std::invalid_argument("metrics: need at least one sample and joint");
   RunMetrics out;
+  const size_t joints = static_cast<size_t>(dof);
 
   // Eq. 24: e = ||p_d - p||, its largest (first in time; the first NaN), last and RMS.
-  std::vector<double> squares(static_cast<size_t>(n));
-  std::ptrdiff_t worst = 0;
-  double worst_error = 0.0;
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
+  const auto error_at = [&](std::ptrdiff_t k) {
     const double* p = run.tool + 3 * k;
     const double* p_d = run.tool_desired + 3 * k;
     const double dx = p_d[0] - p[0], dy = p_d[1] - p[1], dz = p_d[2] - p[2];
-    const double square = (dx * dx + dy * dy) + dz * dz;
-    const double error = std::sqrt(square);
-    if (k == 0 || (!std::isnan(worst_error) && (std::isnan(error) || error > worst_error)))
-      worst = k, worst_error = error;
-    out.final_error = error;
-    squares[static_cast<size_t>(k)] = error * error;  // error**2, as np.mean(error**2) sums
-  }
-  out.max_error = worst_error;
-  out.max_error_time = run.t[worst];
+    return std::sqrt((dx * dx + dy * dy) + dz * dz);
+  };
+  std::vector<double> squares(static_cast<size_t>(n));
+  const ColumnMax error = column_max(0, n, [&](std::ptrdiff_t k) {
+    const double e = error_at(k);
+    squares[static_cast<size_t>(k)] = e * e;  // error**2, as np.mean(error**2) sums
+    return e;
+  });
+  const Largest worst({error}, n, [&](std::ptrdiff_t k, std::ptrdiff_t) { return error_at(k); });
+  out.max_error = worst.per_joint[0];
+  out.max_error_time = run.t[worst.sample];
+  out.final_error = error_at(n - 1);
   out.rms_error = std::sqrt(pairwise_sum(squares.data(), n) / static_cast<double>(n));
 
-  // Joint errors |q - q_d|, torque use, command steps, position excess: one pass, row-major.
-  out.max_joint_error.assign(static_cast<size_t>(dof), 0.0);
-  out.final_joint_error.assign(static_cast<size_t>(dof), 0.0);
-  out.beyond_joints.assign(static_cast<size_t>(dof), false);
-  out.max_command_step.assign(static_cast<size_t>(dof), 0.0);
-  out.position_checked = run.q_min != nullptr && run.q_max != nullptr;
-  out.torque_use.per_joint.reserve(static_cast<size_t>(dof));
-  out.position_excess.per_joint.reserve(static_cast<size_t>(dof));
-  for (std::ptrdiff_t k = 0; k < n; ++k) {
-    const std::ptrdiff_t row = k * dof;
-    bool beyond = false;
-    for (std::ptrdiff_t j = 0; j < dof; ++j) {
-      const size_t jj = static_cast<size_t>(j);
-      const double q = run.q[row + j];
-      const double joint_error = std::fabs(q - run.q_desired[row + j]);
-      double& largest_error = out.max_joint_error[jj];
-      if (k == 0 || !(std::isnan(largest_error) || largest_error >= joint_error))
-        largest_error = joint_error;
-      if (k == n - 1) out.final_joint_error[jj] = joint_error;
-
-      const double tau = run.tau_command[row + j];
-      const double use = torque_use(tau, run.stall_torque[j], run.slope[j], run.qd[row + j]);
-      out.torque_use.offer(k, j, use);
-      if (use > 1.0) beyond = true, out.beyond_joints[jj] = true;  // a NaN is not beyond
-
-      if (k > 0) {
-        const double step = std::fabs(tau - run.tau_command[row - dof + j]);
-        double& largest_step = out.max_command_step[jj];
-        if (k == 1 || !(std::isnan(largest_step) || largest_step >= step)) largest_step = step;
-      }
-
-      if (out.position_checked) {
-        const double above = numpy_maximum(q - run.q_max[j], run.q_min[j] - q);
-        out.position_excess.offer(k, j, numpy_maximum(above, 0.0));
-      }
-    }
-    if (beyond) ++out.beyond_samples;
+  // Joint errors |q - q_d|: largest and last.
+  for (std::ptrdiff_t j = 0; j < dof; ++j) {
+    const auto joint_error = [&](std::ptrdiff_t k) {
+      return std::fabs(run.q[k * dof + j] - run.q_desired[k * dof + j]);
+    };
+    out.max_joint_error.push_back(column_max(0, n, joint_error).maximum());
+    out.final_joint_error.push_back(joint_error(n - 1));
   }
+
+  // Torque use; a sample counts as saturated where some joint's use is beyond 1 (a NaN is
+  // not beyond), a joint where its largest use but NaN is.
+  const auto use_at = [&](std::ptrdiff_t k, std::ptrdiff_t j) {
+    return torque_use(run.tau_command[k * dof + j], run.stall_torque[j], run.slope[j],
+                      run.qd[k * dof + j]);
+  };
+  std::vector<unsigned char> beyond(static_cast<size_t>(n), 0);
+  std::vector<ColumnMax> use(joints);
+  for (std::ptrdiff_t j = 0; j < dof; ++j) {
+    use[static_cast<size_t>(j)] = column_max(0, n, [&](std::ptrdiff_t k) {
+      const double ratio = use_at(k, j);
+      beyond[static_cast<size_t>(k)] |= static_cast<unsigned char>(ratio > 1.0);
+      return ratio;
+    });
+    out.beyond_joints.push_back(use[static_cast<size_t>(j)].largest > 1.0);
+  }
+  out.torque_use = Largest(use, n, use_at);
+  for (unsigned char over : beyond) out.beyond_samples += over;
   out.dt = n > 1 ? run.t[1] - run.t[0] : 0.0;
+
+  // The largest sample-to-sample change of the command (0 for one sample).
+  for (std::ptrdiff_t j = 0; j < dof; ++j) {
+    const double* tau = run.tau_command + j;
+    const ColumnMax c = column_max(1, n, [&](std::ptrdiff_t k) {
+      return std::fabs(tau[k * dof] - tau[(k - 1) * dof]);
+    });
+    out.max_command_step.push_back(n > 1 ? c.maximum() : 0.0);
+  }
+
+  // Beyond the joint position limits: maximum(maximum(q - q_max, q_min - q), 0).
+  out.position_checked = run.q_min != nullptr && run.q_max != nullptr;
+  if (out.position_checked) {
+    const auto excess_at = [&](std::ptrdiff_t k, std::ptrdiff_t j) {
+      const double q = run.q[k * dof + j];
+      return numpy_maximum(numpy_maximum(q - run.q_max[j], run.q_min[j] - q), 0.0);
+    };
+    std::vector<ColumnMax> excess(joints);
+    for (std::ptrdiff_t j = 0; j < dof; ++j)
+      excess[static_cast<size_t>(j)] =
+          column_max(0, n, [&](std::ptrdiff_t k) { return excess_at(k, j); });
+    out.position_excess = Largest(excess, n, excess_at);
+  }
   return out;
 }
 
