@@ -13,9 +13,11 @@ loop, metrics, provenance) against the generated loop alone (runner.run_spec, an
 own call) and against a plain Python RK4 loop on Pinocchio doing the same work (per 1 ms step
 one `pin.rnea`, the FL law, and four `pin.aba`, the RK4 stages, the command clipped to the
 motor bounds at each stage): issue 28's targets are simulate <= 1.15 x the loop and >= 15 x
-faster than the plain loop. CPU time (less disturbed by other work on the cores), medians and
-bests of alternating repeats. Then what simulate spends around the loop, phase by phase, with
-the page faults of each (fresh memory).
+faster than the plain loop; and, in the same alternation, simulate measuring its run with the
+Python twin of the metrics (compute_metrics, as before the compiled measures of
+cpp/metrics.hpp). CPU time (less disturbed by other work on the cores), medians and bests of
+alternating repeats. Then what simulate spends around the loop, phase by phase, with the page
+faults of each (fresh memory).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ import pinocchio as pin
 
 import dlcc
 from dlcc.simulation import kernel
+from dlcc.simulation.metrics import compute_metrics
 from dlcc.simulation.runner import closed_loop_spec, prepare, run, run_spec
 from dlcc.simulation.scenario import load_scenario
 
@@ -87,6 +90,17 @@ def plain_python_loop(spec) -> np.ndarray:
     return log
 
 
+def simulate_with_python_metrics(name: str):
+    """dlcc.simulate(name) as before the compiled metrics: the runner measuring the run with
+    the Python twin (compute_metrics) where it would call kernel.compiled_metrics."""
+    compiled = kernel.compiled_metrics
+    kernel.compiled_metrics = compute_metrics
+    try:
+        return dlcc.simulate(name)
+    finally:
+        kernel.compiled_metrics = compiled
+
+
 def simulate_against_loops(name: str, repeats: int) -> None:
     """dlcc.simulate(name) against the generated loop alone and the plain Python loop."""
     scenario = load_scenario(name)
@@ -97,6 +111,7 @@ def simulate_against_loops(name: str, repeats: int) -> None:
     calls = {"kernel.run (the loop)": lambda: compiled.run(encoded, None),
              "run_spec (loop as run)": lambda: run_spec(spec, "generated"),
              "dlcc.simulate(name)": lambda: dlcc.simulate(name),
+             "simulate, Python metrics": lambda: simulate_with_python_metrics(name),
              "plain Python loop": lambda: plain_python_loop(spec)}
     result = dlcc.simulate(name)
     plain = plain_python_loop(spec)
@@ -117,9 +132,11 @@ def simulate_against_loops(name: str, repeats: int) -> None:
         print(f"  {label:24s} best {best[label] * 1e3:7.2f} ms  median {median[label] * 1e3:7.2f}"
               " ms")
     simulate = "dlcc.simulate(name)"
-    for loop in ("kernel.run (the loop)", "run_spec (loop as run)"):
-        print(f"  simulate / {loop}: {median[simulate] / median[loop]:.3f} x (median), "
-              f"{best[simulate] / best[loop]:.3f} x (best)")
+    for measured in (simulate, "simulate, Python metrics"):
+        for loop in ("kernel.run (the loop)", "run_spec (loop as run)"):
+            print(f"  {measured} / {loop}: {median[measured] / median[loop]:.3f} x (median), "
+                  f"{best[measured] / best[loop]:.3f} x (best)")
+    assert simulate_with_python_metrics(name).metrics == result.metrics  # the same numbers
     print(f"  plain Python loop / simulate: {median['plain Python loop'] / median[simulate]:.1f} x"
           f" (median), {best['plain Python loop'] / best[simulate]:.1f} x (best); target >= 15")
 
@@ -132,7 +149,6 @@ def simulate_phases(name: str, repeats: int) -> None:
 
     from dlcc.model.description import motor_sources
     from dlcc.provenance import Provenance
-    from dlcc.simulation.metrics import compute_metrics
 
     scenario = load_scenario(name)
     prepared = prepare(scenario)
@@ -142,6 +158,8 @@ def simulate_phases(name: str, repeats: int) -> None:
     encoded = kernel.encode_spec(spec, spec.plant_model.dof, libraries)
     trace = kernel.run_compiled(spec, dynamics="auto")
     reference, robot = prepared.reference, prepared.robot.description
+    measured = (trace.t, trace.q, reference.q, trace.qd, trace.tau_command, trace.tool_position,
+                prepared.tool_desired, prepared.limits, prepared.position_limits)
     phases = {
         "load_scenario (remembered)": lambda: load_scenario(name),
         "prepare (remembered)": lambda: prepare(scenario),
@@ -149,10 +167,8 @@ def simulate_phases(name: str, repeats: int) -> None:
         "generated_libraries": lambda: kernel.generated_libraries(spec),
         "encode_spec": lambda: kernel.encode_spec(spec, spec.plant_model.dof, libraries),
         "kernel.run (the loop)": lambda: compiled.run(encoded, None),
-        "metrics": lambda: compute_metrics(
-            trace.t, trace.q, reference.q, trace.qd, trace.tau_command,
-            trace.tool_position, prepared.tool_desired, prepared.limits,
-            prepared.position_limits),
+        "metrics (compiled)": lambda: kernel.compiled_metrics(*measured),
+        "metrics (Python twin)": lambda: compute_metrics(*measured),
         "torque bounds": lambda: prepared.limits.bounds(trace.qd),
         "provenance": lambda: Provenance.of(
             scenario, "fl", assumptions=robot.assumptions,
