@@ -4,9 +4,8 @@ measure with) against compute_metrics, bit for bit, on random and on simulated r
 
 from __future__ import annotations
 
-from unittest import mock
-
 import dataclasses
+from unittest import mock
 
 import numpy as np
 import pytest
