@@ -35,6 +35,13 @@ target_link_libraries(_kernel PRIVATE pinocchio::pinocchio_default ${CMAKE_DL_LI
 # No fused multiply-add contraction: the loop must round like its Python twin (numpy does not
 # fuse), also on targets where FMA is baseline (aarch64).
 target_compile_options(_kernel PRIVATE -ffp-contract=off)
+# dlcc's version as pyproject.toml writes it (scikit-build-core passes it; the metadata's one
+# source): dlcc.dynamics.generated names its libraries by it without importlib.metadata's 15 ms.
+# Empty where the build does not say (then the Python side reads the metadata).
+if(NOT DEFINED SKBUILD_PROJECT_VERSION_FULL)
+  set(SKBUILD_PROJECT_VERSION_FULL "")
+endif()
+target_compile_definitions(_kernel PRIVATE DLCC_VERSION="${SKBUILD_PROJECT_VERSION_FULL}")
 # Installed as site-packages/dlcc/_kernel*.so; Pinocchio's libraries are in
 # site-packages/cmeel.prefix/lib (importing pinocchio first loads them too).
 set_target_properties(_kernel PROPERTIES INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib")

@@ -352,6 +352,9 @@ nb::dict metrics(const Array1& t, const Array2& q, const Array2& q_d, const Arra
 NB_MODULE(_kernel, m) {
   m.doc() = "dlcc's compiled closed loop (see dlcc.kernel for the Python face)";
   m.attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  // dlcc's version this module was built as (pyproject.toml's, through scikit-build-core;
+  // empty where the build did not give it)
+  m.attr("DLCC_VERSION") = DLCC_VERSION;
   m.def("run", &run, "spec"_a, "progress"_a.none() = nb::none(),
         "Fixed-step closed loop of a resolved spec (a dict from dlcc.simulation.kernel); see "
         "cpp/closed_loop.hpp.");

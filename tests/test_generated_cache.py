@@ -296,6 +296,62 @@ def test_the_library_carries_its_key_and_dlccs_version(genuine):
     assert version.decode() == generated._dlcc_version() != "unknown"
 
 
+def test_the_versions_in_the_key_are_the_metadatas_read_without_importlib_metadata():
+    """dlcc's version comes from the compiled kernel (baked in from pyproject.toml by the
+    build), CasADi's from its dist-info beside the package: the metadata's own strings, and a
+    process naming a library imports neither importlib.metadata (15 ms) nor CasADi (0.4 s)."""
+    from importlib import metadata
+
+    assert generated._dlcc_version() == metadata.version("dlcc")
+    assert generated._casadi_version() == metadata.version("casadi")
+    code = textwrap.dedent("""
+        import sys
+        from dlcc.dynamics import generated
+        from dlcc.dynamics.robot import load_robot
+        key = generated._library_key(generated.geometry_key(load_robot("twolink"), 1e-12),
+                                     generated.PARAMETRIC_FUNCTIONS, True)
+        print(len(key), generated._dlcc_version(), generated._casadi_version(),
+              "importlib.metadata" in sys.modules, "casadi" in sys.modules)
+    """)
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True, timeout=120)
+    assert done.stdout.split() == ["64", metadata.version("dlcc"), metadata.version("casadi"),
+                                   "False", "False"]
+
+
+@pytest.mark.parametrize("which", ["_dlcc_version", "_casadi_version"])
+def test_the_key_changes_with_dlccs_and_casadis_version(monkeypatch, which):
+    """Another release of either names another library (generated again)."""
+    def key() -> str:
+        generated._library_key.cache_clear()
+        return generated._library_key("geometry", generated.PARAMETRIC_FUNCTIONS, True)
+
+    before, version = key(), getattr(generated, which)()
+    monkeypatch.setattr(generated, which, lambda: version + ".post1")
+    try:
+        assert key() != before
+    finally:
+        monkeypatch.undo()
+        assert key() == before
+
+
+def test_a_casadi_version_is_read_only_from_a_single_record_beside_the_package(tmp_path):
+    """The Version field of the one casadi dist-info beside the package (its header only);
+    two records (a botched upgrade) or none: None, and the metadata's version is taken."""
+    package = tmp_path / "casadi"
+    package.mkdir()
+    assert generated._version_beside(package) is None
+    for version in ("1.0", "2.0"):
+        (tmp_path / f"casadi-{version}.dist-info").mkdir()
+        (tmp_path / f"casadi-{version}.dist-info" / "METADATA").write_text(
+            f"Metadata-Version: 2.1\nName: casadi\nVersion: {version}\n\nVersion: 9\n")
+    assert generated._version_beside(package) is None
+    shutil.rmtree(tmp_path / "casadi-2.0.dist-info")
+    assert generated._version_beside(package) == "1.0"
+    (tmp_path / "casadi-1.0.dist-info" / "METADATA").write_text("Name: casadi\n\nVersion: 9\n")
+    assert generated._version_beside(package) is None
+
+
 def test_a_file_changed_after_verification_is_verified_again(xdg, genuine):
     """In one process: the verified path is remembered with the file's signature; a file
     replaced since is checked again (here: rebuilt)."""

@@ -8,11 +8,12 @@ multiply-add allowed: results agree with the portable build to round-off, not bi
 DLCC_GENERATED_NATIVE=0 (or native=False) gives the portable build (-O3 -ffp-contract=off: the
 baseline instruction set, no fused multiply-add, as in Pinocchio's wheel). The library is named
 by a hash of everything that makes it: the model archive, tool frame and `zero_below` (the
-symbolic build's key), the CasADi and dlcc releases, the flags, the platform and, for the
-native build, the CPU's feature flags; a later call, in this process or another, loads it
-again without compiling. Concurrent workers are safe: one holds a file
-lock while it compiles, into a temporary folder renamed into place, and the others then load
-the finished library.
+symbolic build's key), the CasADi and dlcc releases (their metadata's, read without
+importlib.metadata: the kernel's build carries dlcc's, CasADi's dist-info its own), the
+flags, the platform and, for the native build, the CPU's feature flags; a later call, in
+this process or another, loads it again without compiling. Concurrent workers are safe:
+one holds a file lock while it compiles, into a temporary folder renamed into place, and the
+others then load the finished library.
 
 Cache folder: $XDG_CACHE_HOME/dlcc/generated, or ~/.cache/dlcc/generated. Compiler: $CC if
 set, else the first of cc, gcc, clang on PATH; none raises `dlcc.errors.CompilerUnavailable`
@@ -64,6 +65,7 @@ import errno
 import fcntl
 import functools
 import hashlib
+import importlib.util
 import json
 import os
 import platform
@@ -77,7 +79,6 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -219,13 +220,57 @@ def library_key(symbolic: SymbolicDynamics | ParametricDynamics,
 
 @functools.cache
 def _casadi_version() -> str:
-    """The installed CasADi release, read from its metadata (importing it takes 0.4 s)."""
+    """The installed CasADi release, read neither by importing it (0.4 s) nor through
+    importlib.metadata (15 ms with its import): the Version of the one casadi dist-info
+    beside the casadi package Python imports (a wheel installs both into one folder); the
+    metadata's where there is no such single record."""
+    spec = importlib.util.find_spec("casadi")
+    if spec is not None and spec.submodule_search_locations:
+        version = _version_beside(Path(next(iter(spec.submodule_search_locations))))
+        if version is not None:
+            return version
+    from importlib import metadata
+
     return metadata.version("casadi")
+
+
+def _version_beside(package: Path) -> str | None:
+    """The Version field of the one `<package>-*.dist-info` record in the folder holding the
+    package (symbolic links resolved), from its METADATA's header (before the first blank
+    line); None where there is no such record, more than one, or no Version in it."""
+    package = package.resolve()
+    records = list(package.parent.glob(f"{package.name}-*.dist-info"))
+    if len(records) != 1:
+        return None
+    try:
+        with open(records[0] / "METADATA", encoding="utf-8") as record:
+            for line in record:
+                if not line.strip():
+                    break
+                name, _, value = line.partition(":")
+                if name.strip().lower() == "version":
+                    return value.strip()
+    except (OSError, UnicodeDecodeError):
+        pass
+    return None
 
 
 @functools.cache
 def _dlcc_version() -> str:
-    """dlcc's release, as its metadata gives it (carried by every library it builds)."""
+    """dlcc's release (carried by every library it builds): the one the compiled kernel was
+    built as (pyproject.toml's, baked in by the build: see CMakeLists.txt), which spares
+    importlib.metadata's 15 ms; else its metadata's ("unknown" where dlcc is not installed)."""
+    try:
+        import pinocchio  # noqa: F401 (loads libpinocchio before the module that links it)
+
+        from dlcc import _kernel
+
+        if _kernel.DLCC_VERSION:
+            return _kernel.DLCC_VERSION
+    except (ImportError, AttributeError):  # no kernel, or one built before it said
+        pass
+    from importlib import metadata
+
     try:
         return metadata.version("dlcc")
     except metadata.PackageNotFoundError:  # run from a source tree without installing
