@@ -44,8 +44,10 @@ def test_cartesian_error_is_a_distance(p, p_d):
     assert np.all(e >= 0)
 
 
-def constructed_run(tau: np.ndarray | None = None, qd: np.ndarray | None = None):
-    """Ten samples 0.1 s apart; the tool misses its target by 0, 1, ..., along -x, then 2."""
+def constructed_run(tau: np.ndarray | None = None, qd: np.ndarray | None = None,
+                    measure=compute_metrics):
+    """Ten samples 0.1 s apart; the tool misses its target by 0, 1, ..., along -x, then 2;
+    measured by `measure` (compute_metrics' arguments)."""
     t = np.arange(10) * 0.1
     e = np.array([0.0, 1.0, 2.0, 3.0, 7.0, 3.0, 2.0, 1.0, 0.5, 2.0]) * 1e-3
     desired = np.tile([0.5, 0.2, 0.3], (10, 1))
@@ -56,7 +58,7 @@ def constructed_run(tau: np.ndarray | None = None, qd: np.ndarray | None = None)
     q[9, 2] = 0.05
     qd = np.zeros((10, 6)) if qd is None else qd
     tau = np.zeros((10, 6)) if tau is None else tau
-    return e, compute_metrics(t, q, q_d, qd, tau, tool, desired, LIMITS)
+    return e, measure(t, q, q_d, qd, tau, tool, desired, LIMITS)
 
 
 def test_error_statistics():
@@ -329,6 +331,18 @@ def test_compiled_metrics_leave_their_inputs_alone_and_read_any_layout():
     assert_same_bits(compiled_metrics(*arguments), compute_metrics(*arguments).as_dict())
     for before, after in zip(keep, (q, q_d, qd, tau, tool), strict=True):
         np.testing.assert_array_equal(before, after)
+
+
+def test_a_kernel_built_before_the_compiled_metrics_measures_with_the_twin(monkeypatch):
+    """Sources newer than the built module (no `metrics` in it): the Python twin's Metrics,
+    not an AttributeError in every run."""
+    from types import SimpleNamespace
+
+    from dlcc.simulation import kernel
+
+    _, expected = constructed_run()
+    monkeypatch.setattr(kernel, "load_kernel", lambda: SimpleNamespace(run=None))
+    assert constructed_run(measure=compiled_metrics)[1] == expected
 
 
 def table_scenario(tmp_path):

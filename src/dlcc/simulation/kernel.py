@@ -40,7 +40,7 @@ from dlcc.errors import (
 )
 from dlcc.outcomes import RunStatus
 from dlcc.simulation.closedloop import Trace, divergence_message
-from dlcc.simulation.metrics import Metrics
+from dlcc.simulation.metrics import Metrics, compute_metrics
 from dlcc.simulation.spec import ClosedLoopSpec
 
 _MODULE: ModuleType | None = None
@@ -239,11 +239,16 @@ def compiled_metrics(t: np.ndarray, q: np.ndarray, q_d: np.ndarray, qd: np.ndarr
                      position_limits: tuple[np.ndarray, np.ndarray] | None = None) -> Metrics:
     """dlcc.simulation.metrics.compute_metrics (its Python twin) in the compiled module
     (cpp/metrics.hpp): the same Metrics from the same arguments, bit for bit, in a tenth of
-    the time (one pass over the arrays where numpy makes dozens of calls)."""
+    the time (one pass over the arrays where numpy makes dozens of calls). A kernel built
+    before it had them (sources updated, module not rebuilt) measures with the twin."""
+    measure = getattr(load_kernel(), "metrics", None)
+    if measure is None:
+        return compute_metrics(t, q, q_d, qd, tau_command, tool, tool_desired, limits,
+                               position_limits)
     dof = q.shape[1]
     low, high = (None, None) if position_limits is None else (
         _vector(bound, dof) for bound in position_limits)
-    return Metrics(**load_kernel().metrics(
+    return Metrics(**measure(
         t, q, q_d, qd, tau_command, tool, tool_desired, _vector(limits.stall_torque, dof),
         _vector(limits.slope, dof), low, high))
 
