@@ -13,6 +13,7 @@ does not pay for Pinocchio, SciPy, MuJoCo, Dask or matplotlib until something ne
 
 from __future__ import annotations
 
+import sys
 from importlib import import_module
 from typing import TYPE_CHECKING
 
@@ -90,14 +91,19 @@ __all__ = ["CapacityResult", "Comparison", "ConstraintCapacity", "ControllersRes
 def __getattr__(name: str):
     """Import the heavy parts (Pinocchio, numpy) on first use, so `dlcc` starts fast and a
     Ctrl-C during start-up reaches the CLI handler; `__version__` is the installed
-    distribution's (pyproject.toml is the one place it is written)."""
+    distribution's (pyproject.toml is the one place it is written): as the compiled kernel
+    was built with it where the kernel is loaded already (sparing importlib.metadata's 15 ms),
+    else from the distribution's metadata."""
     if name == "__version__":
-        from importlib import metadata
+        kernel = sys.modules.get("dlcc._kernel")
+        value = getattr(kernel, "DLCC_VERSION", "") if kernel is not None else ""
+        if not value:  # not loaded, or a kernel built before it carried the version
+            from importlib import metadata
 
-        try:
-            value = metadata.version("dlcc")
-        except metadata.PackageNotFoundError:  # run from a source tree without installing
-            value = "unknown"
+            try:
+                value = metadata.version("dlcc")
+            except metadata.PackageNotFoundError:  # a source tree, not installed
+                value = "unknown"
         globals()[name] = value
         return value
     if name in _LAZY:

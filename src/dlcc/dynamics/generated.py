@@ -257,24 +257,18 @@ def _version_beside(package: Path) -> str | None:
 
 @functools.cache
 def _dlcc_version() -> str:
-    """dlcc's release (carried by every library it builds): the one the compiled kernel was
-    built as (pyproject.toml's, baked in by the build: see CMakeLists.txt), which spares
-    importlib.metadata's 15 ms; else its metadata's ("unknown" where dlcc is not installed)."""
+    """dlcc's release (carried by every library it builds): `dlcc.__version__`, read with the
+    compiled kernel loaded (the version it was built as, pyproject.toml's, baked in by the
+    build: see CMakeLists.txt), which spares importlib.metadata's 15 ms."""
     try:
         import pinocchio  # noqa: F401 (loads libpinocchio before the module that links it)
 
-        from dlcc import _kernel
-
-        if _kernel.DLCC_VERSION:
-            return _kernel.DLCC_VERSION
-    except (ImportError, AttributeError):  # no kernel, or one built before it said
+        from dlcc import _kernel  # noqa: F401 (loaded: dlcc.__version__ reads it)
+    except ImportError:  # no kernel: the metadata's
         pass
-    from importlib import metadata
+    from dlcc import __version__
 
-    try:
-        return metadata.version("dlcc")
-    except metadata.PackageNotFoundError:  # run from a source tree without installing
-        return "unknown"
+    return __version__
 
 
 @functools.cache
