@@ -61,13 +61,18 @@ def timed(argv: list[str], out: Path, env: dict[str, str]) -> tuple[float, float
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+# what dlcc.cli.main asks of the BLAS pool before numpy loads (its _one_blas_thread)
+ONE_THREAD = "import os; os.environ.setdefault('OPENBLAS_NUM_THREADS', '1'); "
+
 # One `dlcc capacity paper-ptp --no-plots` in a child process, its CPU time phase by phase:
 # numpy and Pinocchio, the CLI, the modules the command imports, then the command itself
-# (which imports the rest it needs: the generated-library cache and importlib.metadata).
+# (which imports the rest it needs: the generated-library cache). The BLAS thread pool is
+# asked for one thread first, as dlcc.cli.main does before numpy loads (its _one_blas_thread).
 BREAKDOWN = """
 import sys, time
 cpu = time.process_time
 marks = [("interpreter start-up", cpu())]
+import os; os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
 import numpy, pinocchio
 marks.append(("import numpy, pinocchio", cpu()))
 from dlcc.cli import main
@@ -114,7 +119,8 @@ def main() -> None:
         prefixes["against: "] = shlex.split(args.against)
     runs: dict[str, list[str]] = {
         "import dlcc.cli": [sys.executable, "-c", "import dlcc.cli"],
-        "import numpy, pinocchio": [sys.executable, "-c", "import numpy, pinocchio"]}
+        "import numpy, pinocchio": [sys.executable, "-c",
+                                    ONE_THREAD + "import numpy, pinocchio"]}
     for label, prefix in prefixes.items():
         for name, command in COMMANDS.items():
             runs[label + name] = [*prefix, *command]

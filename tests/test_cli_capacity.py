@@ -6,10 +6,14 @@ import contextlib
 import csv
 import io
 import json
+import os
+import subprocess
+import sys
 from importlib import resources
 
 import matplotlib.image as mpimg
 import pytest
+from stage_hook import STAGE_CAP_S
 
 import dlcc.analysis.capacity_search as capacity_module
 from dlcc.analysis.evaluation import Evaluation
@@ -297,3 +301,33 @@ def test_the_readme_shows_what_the_demo_prints(tmp_path, monkeypatch, capsys):
             assert any(p.startswith(line[:-3]) for p in printed), line
         else:
             assert line in printed, line
+
+
+BLAS_PROBE = """import os, sys
+from dlcc.cli import main
+status = main(sys.argv[1:])
+import numpy  # loaded by the command (its OpenBLAS started with the environment it saw)
+print(os.environ.get("OPENBLAS_NUM_THREADS"), len(os.listdir("/proc/self/task")))
+sys.exit(status)
+"""
+
+
+@pytest.mark.parametrize(("argv", "given", "threads"), [
+    (["inspect", "twolink"], None, "1"),  # dlcc's own small matrices: one BLAS thread
+    (["inspect", "twolink"], "2", "2"),  # the user's choice stands
+    (["identify", "twolink", "no-such-log"], None, None),  # large least squares
+])
+def test_the_cli_runs_blas_on_one_thread_unless_told_or_identifying(argv, given, threads):
+    """OpenBLAS's threads only cost CPU on dlcc's 6-12-row matrices (and oversubscribe the
+    cores beside --workers): the CLI asks for one, so the process runs one thread; a user's
+    OPENBLAS_NUM_THREADS stands, and identify keeps BLAS's own pool for its least squares."""
+    env = {k: v for k, v in os.environ.items() if k not in
+           ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    done = subprocess.run([sys.executable, "-c", BLAS_PROBE, *argv], env=env, text=True,
+                          capture_output=True, timeout=STAGE_CAP_S)
+    seen, tasks = done.stdout.splitlines()[-1].split()
+    assert seen == str(threads)
+    if threads == "1":
+        assert tasks == "1"  # no pool threads started: the process is one thread

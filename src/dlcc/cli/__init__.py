@@ -56,6 +56,24 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'dlcc.cli' has no attribute {name!r}")
 
 
+# The BLAS thread pool: dlcc's matrices are small (a law's 6-12 rows, a step's), so OpenBLAS's
+# threads only cost CPU (0.07-0.1 s to start in each process, measured on `capacity
+# paper-ptp --no-plots`: 0.37 -> 0.27 s) and oversubscribe the cores beside --workers
+# processes. One thread, unless the user chose (a variable below set) or the command solves
+# large least squares (identify's stacked regressor: QR of 60,000 x 78 1.4x faster on 2).
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+LARGE_LINEAR_ALGEBRA = ("excitation", "identify")
+
+
+def _one_blas_thread(command: str | None) -> None:
+    """Ask for one BLAS thread (see BLAS_THREAD_VARIABLES) before numpy loads OpenBLAS; a
+    process whose numpy is loaded already keeps its pool and its environment."""
+    if ("numpy" in sys.modules or command in LARGE_LINEAR_ALGEBRA
+            or any(name in os.environ for name in BLAS_THREAD_VARIABLES)):
+        return
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # inherited by --workers processes too
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"dlcc: warning: {message}", file=sys.stderr)
 
@@ -73,6 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         reach("importing")
         words = sys.argv[1:] if argv is None else argv
+        _one_blas_thread(command_of(words))
         args = build_parser(only=command_of(words)).parse_args(argv)
         warnings.showwarning = _show_warning
         return args.run(args)
