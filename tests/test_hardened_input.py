@@ -607,3 +607,17 @@ def test_a_subnormal_law_divisor_is_refused(law, key, rule, tmp_path, capsys):
     refused(capsys, ["simulate", "twolink-ptp", "--set", f"controller.law={law}", "--set",
                      f"controller.{key}=1e-320", "--no-plots", "--out", str(tmp_path / "o")],
             f"controller.{key}", rule)
+
+
+def test_a_reader_that_leaves_ends_the_command_quietly():
+    """`dlcc robots | head -1`: the reader closes the pipe before dlcc has written; dlcc stops
+    with SIGPIPE's shell status (141) and says nothing (it said "dlcc: error: [Errno 32]
+    Broken pipe")."""
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first line
+    try:
+        done = subprocess.run([sys.executable, "-m", "dlcc.cli", "robots"], stdout=write,
+                              stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(write)
+    assert done.returncode == 141 and done.stderr == ""

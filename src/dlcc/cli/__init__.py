@@ -2,7 +2,8 @@
 
 Exit status: 0 success; 2 bad input (the message names file, field, value and rule);
 3 a simulation diverged; 4 the compiled kernel cannot be loaded (the message says what to
-reinstall); 5 the optimal-control problem was not solved (IPOPT's status says why); 130
+reinstall); 5 the optimal-control problem was not solved (IPOPT's status says why); 141 the
+output's reader left (`dlcc robots | head`: quietly, as a shell's SIGPIPE); 130
 interrupted (Ctrl-C at any moment: one line, no traceback; once the results are published,
 the line names their folder and says the figures were not drawn).
 
@@ -25,6 +26,7 @@ from importlib import import_module
 from dlcc.cli.parser import build_parser, command_of
 from dlcc.cli.skeleton import (
     EXIT_BAD_INPUT,
+    EXIT_BROKEN_PIPE,
     EXIT_DIVERGED,
     EXIT_INTERRUPTED,
     EXIT_NO_KERNEL,
@@ -74,6 +76,16 @@ def _one_blas_thread(command: str | None) -> None:
     os.environ["OPENBLAS_NUM_THREADS"] = "1"  # inherited by --workers processes too
 
 
+def _quiet_stdout() -> None:
+    """The rest of the output (and the interpreter's last flush) into /dev/null: its reader
+    is gone, and saying so would be a second broken pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # stdout is no file (a caller in Python replaced it)
+        pass
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"dlcc: warning: {message}", file=sys.stderr)
 
@@ -98,6 +110,9 @@ def main(argv: list[str] | None = None) -> int:
     except (InputError, UnreachableError) as exc:
         print(f"dlcc: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except BrokenPipeError:  # the reader of the output left (`dlcc robots | head`)
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
     except OSError as exc:  # a file system or network failure outside dlcc's own checks
         print(f"dlcc: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

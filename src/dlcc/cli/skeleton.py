@@ -29,6 +29,7 @@ EXIT_DIVERGED = 3
 EXIT_NO_KERNEL = 4
 EXIT_NOT_SOLVED = 5
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what a shell reports for `yes | head`'s yes
 
 
 # The default output folder of each command: dlcc-out/<scenario name><suffix>, so no two
