@@ -25,7 +25,6 @@ import threading
 import warnings
 from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -64,7 +63,7 @@ from dlcc.model.urdf import (  # noqa: F401 (re-exported)
     tip_frame_id,
     urdf_record,
 )
-from dlcc.schema import Table, apply_overrides, path_exists, read_toml, split_path
+from dlcc.schema import Table, apply_overrides, bundled_index, path_exists, read_toml, split_path
 from dlcc.schema.files import MAX_TOML_BYTES, MAX_URDF_BYTES, parse_toml, read_bytes, read_text
 
 ROBOT_SUFFIX = ".toml"
@@ -78,22 +77,23 @@ URDF_FILE_KEY = "urdf"  # a TOML robot file with this top-level key is a URDF ro
 URDF_FILE_KEYS = (URDF_FILE_KEY, "name", "description", "source", *ROBOT_TABLE_KEYS[1:])
 
 
+def _bundled_robot_paths() -> dict[str, Path]:
+    """The robot files bundled with dlcc by name (motors files left out), from the package
+    folder's one listing per process (schema.bundled_index)."""
+    return {name: path for name, path in bundled_index("dlcc.robots").items()
+            if not name.endswith(".motors")}
+
+
 def bundled_robot_names() -> list[str]:
     """Names of the robots bundled with dlcc (TOML files; catalog arms not included)."""
-    return sorted(entry.name[: -len(ROBOT_SUFFIX)]
-                  for entry in resources.files("dlcc.robots").iterdir()
-                  if entry.name.endswith(ROBOT_SUFFIX) and not entry.name.endswith(".motors.toml"))
+    return sorted(_bundled_robot_paths())
 
 
 def bundled_robots() -> dict[str, str]:
     """Names of the robots dlcc loads by name (bundled files, then the example-robot-data
     arms), with their one-line descriptions."""
-    names = {}
-    for entry in sorted(resources.files("dlcc.robots").iterdir(), key=lambda p: p.name):
-        if entry.name.endswith(ROBOT_SUFFIX) and not entry.name.endswith(".motors.toml"):
-            with resources.as_file(entry) as path:
-                data = read_toml(path)
-            names[entry.name[: -len(ROBOT_SUFFIX)]] = str(data.get("description", ""))
+    names = {name: str(read_toml(path).get("description", ""))
+             for name, path in sorted(_bundled_robot_paths().items())}
     for name, arm in catalog.catalog().items():
         names[name] = f"{arm.description} [URDF of {catalog.PACKAGE}]"
     return names
@@ -109,13 +109,12 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
         raise InputError("robot", "name", "", "must name a bundled robot or a .toml/.urdf file")
     if candidate.suffix in (".toml", ".urdf") or path_exists(candidate):
         return candidate  # read_toml / read_text say what is wrong with it, if anything
-    if str(name_or_path) not in bundled_robot_names():
+    bundled = _bundled_robot_paths()
+    if str(name_or_path) not in bundled:
         known = ", ".join(bundled_robot_names() + list(catalog.catalog()))
         raise InputError("robot", "name", str(name_or_path), f"not a bundled robot ({known}) "
                          "nor an existing .toml/.urdf file")
-    entry = resources.files("dlcc.robots") / f"{name_or_path}{ROBOT_SUFFIX}"
-    with resources.as_file(entry) as path:
-        return Path(path)
+    return bundled[str(name_or_path)]
 
 
 def robot_files(name_or_path: str | Path,
