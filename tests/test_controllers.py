@@ -100,6 +100,7 @@ def test_the_optimal_bound_is_named_for_exact_tracking(compared):
     line = next(row for row in text.splitlines() if "optimal" in row)
     assert "optimal bound for exact tracking" in line and "upper" not in text
     assert "a law may exceed it by using the error allowance" in text
+    assert max(map(len, text.splitlines())) <= 100  # wrapped as the terminal shows it
 
 
 def test_a_law_exceeds_the_exact_tracking_bound_by_using_the_error_allowance():

@@ -10,6 +10,7 @@ binds (the error bound or a motor).
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
@@ -220,9 +221,13 @@ class ControllersResult(ResultView):
                 best = self.capacity_of(self.best).dlcc_kg if self.best else None
                 share = ("" if not best or not self.optimal_bound_kg else
                          f"; the best law carries {100 * best / self.optimal_bound_kg:.0f} % of it")
-                lines.append(f"  {OPTIMAL_BOUND} (dlcc optimal-capacity, held at rest at the "
-                             f"exact end poses): {self.optimal_bound_kg:.3f} kg{share}")
-                lines.append(f"    ({OPTIMAL_BOUND_CAVEAT}: {OPTIMAL_BOUND_HOW})")
+                lines += textwrap.wrap(f"{OPTIMAL_BOUND} (dlcc optimal-capacity, held at rest "
+                                       f"at the exact end poses): {self.optimal_bound_kg:.3f} "
+                                       f"kg{share}", width=96, initial_indent="  ",
+                                       subsequent_indent="    ")
+                lines += textwrap.wrap(f"({OPTIMAL_BOUND_CAVEAT}: {OPTIMAL_BOUND_HOW})",
+                                       width=96, initial_indent="    ",
+                                       subsequent_indent="     ")
             lines.append(f"  largest DLCC: {self.best}{where}")
         return "\n".join(lines)
 
