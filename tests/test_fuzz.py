@@ -454,6 +454,35 @@ def test_urdf_with_motors(case):
             assert_physical_model(robot)
 
 
+# A URDF robot file (dlcc.model.description): the arm's URDF and motors file beside it, the
+# file's own choices and set values, as `dlcc identify` writes one.
+URDF_ROBOT_FILE = {
+    "urdf": "arm.urdf", "name": "fuzz-urdf-file", "description": "a URDF arm with values set",
+    "motors": "arm.motors.toml", "motors.viscous_friction": [0.5, 0.2],
+    "motors.coulomb_friction": [0.3, 0.1],
+    "links": [{"joint": "joint1", "mass": 1.2, "com": [0.25, 0.0, 0.0], "armature": 0.01},
+              {"joint": "joint2", "mass": 0.8, "inertia": [[0.01, 0.0, 0.0], [0.0, 0.012, 0.0],
+                                                           [0.0, 0.0, 0.012]]}]}
+
+
+@examples(400)
+@given(case=mutated(URDF_ROBOT_FILE))
+@pytest.mark.slow
+def test_urdf_robot_file(case):
+    data, notes, must_refuse = case
+    with tempfile.TemporaryDirectory(prefix="dlcc-fuzz-") as temp:
+        folder = Path(temp)
+        (folder / "arm.urdf").write_text(URDF)
+        (folder / "arm.motors.toml").write_text(toml_document(MOTORS))
+        path = folder / "robot.toml"
+        path.write_text(toml_document(data))
+        robot = outcome("URDF robot file", lambda: load_robot(path), str(notes), str(path))
+        if robot is not None:
+            assert not must_refuse, f"accepted although invalid: {notes}"
+            assert_physical_robot(robot.description)
+            assert_physical_model(robot)
+
+
 CELLS = st.one_of(
     st.floats(-10, 10).map(repr), st.integers(-5, 5).map(str),
     st.sampled_from(["1_0", "\xa01", "1\u2009", "\u0661", "nan", "inf", "", "abc", "1e999",
@@ -566,7 +595,7 @@ def test_fuzz_runs_every_loader_and_nothing_else_escaped():
     if not COUNTS:
         pytest.skip("run with the whole module")
     loaders = {key[0] for key in COUNTS}
-    assert {"robot TOML", "scenario TOML", "URDF + motors", "measured CSV",
+    assert {"robot TOML", "scenario TOML", "URDF + motors", "URDF robot file", "measured CSV",
             "run folder"} <= loaders
     assert not OTHERS
     assert load_description("seed6r").dof == 6

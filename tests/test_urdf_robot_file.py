@@ -100,6 +100,10 @@ def test_a_relative_urdf_its_motors_file_and_the_cache_of_both(tmp_path):
     ('urdf = "example-robot-data:ur5"\n[[links]]\nmass = -1.0\n', "mass"),
     ('urdf = "example-robot-data:ur5"\ntip = "nowhere"\n', "tip"),
     ('urdf = "missing.urdf"\n', ""),
+    # the motors choice: a file or "urdf-limits" (the fuzz suite found both named "1" as the
+    # file at fault, not the robot file)
+    ('urdf = "example-robot-data:ur5"\nmotors = 1\n', "motors"),
+    ('urdf = "example-robot-data:ur5"\nmotors = "1"\n', "motors"),
 ])
 def test_a_bad_urdf_robot_file_is_refused_in_one_line(tmp_path, capsys, text, field):
     path = tmp_path / "bad.toml"
@@ -107,6 +111,8 @@ def test_a_bad_urdf_robot_file_is_refused_in_one_line(tmp_path, capsys, text, fi
     with pytest.raises(InputError) as caught:
         load_description(path)
     assert field in caught.value.field
+    if field == "motors":
+        assert caught.value.source == str(path)
     assert main(["inspect", str(path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in err[0], err

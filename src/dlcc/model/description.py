@@ -437,7 +437,7 @@ def _table_overrides(value: dict, source: str | Path, allowed: Sequence[str], pr
     for key, item in value.items():
         overrides.update(_dotted(key, item, rows))
     motors = overrides.get("motors")
-    if isinstance(motors, str) and not motors.strip():
+    if "motors" in overrides and (not isinstance(motors, str) or not motors.strip()):
         raise InputError(source, f"{prefix}motors", motors, "must name a motors file (.toml, "
                          f"relative to the {'scenario' if prefix else 'file'}'s folder) or be "
                          f"{URDF_LIMITS!r}")
@@ -445,6 +445,10 @@ def _table_overrides(value: dict, source: str | Path, allowed: Sequence[str], pr
         local = Path(source).parent / motors
         if not Path(motors).is_absolute() and path_exists(local):
             overrides["motors"] = str(local.resolve())
+        elif not path_exists(motors):
+            raise InputError(source, f"{prefix}motors", motors, "names no file (a motors "
+                             f".toml, relative to the {'scenario' if prefix else 'file'}'s "
+                             f"folder) and is not {URDF_LIMITS!r}")
     return overrides
 
 
