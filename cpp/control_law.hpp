@@ -340,9 +340,9 @@ class Lqr final : public RiccatiLaw {
 
 // sdre: U = M qdd_d + C qd_d + G - R^-1 B(q)^T P x, P the CARE's stabilising solution for
 // A(q, qd) = [[0, I], [0, -M^-1 C]], B(q) = [[0], [M^-1]] at every control sample, by
-// Newton-Kleinman from the previous sample's P (riccati.hpp). M and C are read off the
-// model's reference torque column by column (M e_j + G and C e_j + G, less G), so the law
-// runs on either dynamics engine.
+// Newton-Kleinman from the previous sample's P and Schur form (riccati.hpp). M and C are read
+// off the model's reference torque column by column (M e_j + G and C e_j + G, less G), so the
+// law runs on either dynamics engine.
 class Sdre final : public RiccatiLaw {
  public:
   Sdre(std::shared_ptr<Dynamics> model, Matrix state_weight, Matrix input_weight,
@@ -359,30 +359,36 @@ class Sdre final : public RiccatiLaw {
   void command(Eigen::Index i, const Vector& q, const Vector& qd, Vector& tau) override {
     error_and_feedforward(i, q, qd);
     const Eigen::Index n = q.size();
-    Vector zero = Vector::Zero(n), unit = Vector::Zero(n), column(n), gravity(n);
-    model_->gravity(q, gravity);
-    Matrix mass(n, n), coriolis(n, n);
+    zero_.setZero(n);
+    unit_.setZero(n);
+    model_->gravity(q, gravity_);
+    mass_.resize(n, n);
+    coriolis_.resize(n, n);
     for (Eigen::Index j = 0; j < n; ++j) {
-      unit.setZero();
-      unit[j] = 1.0;
-      model_->reference_torque(q, qd, zero, unit, column);
-      mass.col(j) = column - gravity;
-      model_->reference_torque(q, qd, unit, zero, column);
-      coriolis.col(j) = column - gravity;
+      unit_.setZero();
+      unit_[j] = 1.0;
+      model_->reference_torque(q, qd, zero_, unit_, column_);
+      mass_.col(j) = column_ - gravity_;
+      model_->reference_torque(q, qd, unit_, zero_, column_);
+      coriolis_.col(j) = column_ - gravity_;
     }
-    const Matrix inverse = mass.llt().solve(Matrix::Identity(n, n));
-    Matrix a = Matrix::Zero(2 * n, 2 * n), b = Matrix::Zero(2 * n, n);
-    a.topRightCorner(n, n).setIdentity();
-    a.bottomRightCorner(n, n) = -inverse * coriolis;
-    b.bottomRows(n) = inverse;
-    p_ = solve_riccati(a, b, q_, r_, p_);
-    tau = feedforward_ - r_factor_.solve(b.transpose() * p_) * x_;
+    const Matrix inverse = mass_.llt().solve(Matrix::Identity(n, n));
+    a_.setZero(2 * n, 2 * n);
+    b_.setZero(2 * n, n);
+    a_.topRightCorner(n, n).setIdentity();
+    a_.bottomRightCorner(n, n).noalias() = -inverse * coriolis_;
+    b_.bottomRows(n) = inverse;
+    p_ = solve_riccati(a_, b_, q_, r_, p_, work_);
+    tau = feedforward_ - r_factor_.solve(b_.transpose() * p_) * x_;
   }
 
  private:
   Matrix q_, r_;
   Eigen::LLT<Matrix> r_factor_;
   Matrix p_;  // the previous sample's solution (the warm start)
+  RiccatiWorkspace work_;  // and its solver's kept Schur form (riccati.hpp)
+  Vector zero_, unit_, column_, gravity_;
+  Matrix mass_, coriolis_, a_, b_;
 };
 
 // Every law by name: the twins of dlcc.control.laws.LAWS.
