@@ -1,7 +1,7 @@
 // The continuous algebraic Riccati equation A^T P + P A - P B R^-1 B^T P + Q = 0 for the SDRE
 // law (control_law.hpp): its stabilising solution by Newton-Kleinman iterations (Kleinman
 // 1968) in correction form, each a Lyapunov equation solved by Bartels-Stewart on Eigen's
-// complex Schur form, warm-started from a previous solution; started cold (or where the warm
+// real Schur form, warm-started from a previous solution; started cold (or where the warm
 // start fails) from the matrix sign function of the Hamiltonian (Roberts 1971; Byers 1987,
 // determinant scaling), which Newton then refines to the equation's round-off. A
 // RiccatiWorkspace carried from solve to solve (the SDRE law's, from sample to sample) keeps
@@ -12,8 +12,8 @@
 #pragma once
 
 #include <cmath>
-#include <complex>
 #include <stdexcept>
+#include <vector>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -25,8 +25,9 @@ namespace dlcc {
 
 using Matrix = Eigen::MatrixXd;
 
-// The Lyapunov equation F^T X + X F + W = 0 (W symmetric) for one F, factored once
-// (F = U T U^H, T upper triangular) and solved for any number of W.
+// The Lyapunov equation F^T X + X F + W = 0 (W symmetric) for one F, factored once by the
+// real Schur form F = U T U^T (T quasi upper triangular: 1 x 1 blocks, and 2 x 2 ones for
+// complex pairs) and solved for any number of W (Bartels-Stewart, block by block).
 class LyapunovFactor {
  public:
   // Factors F; false (and nothing factored) unless F is finite and Hurwitz (the equation has
@@ -36,8 +37,25 @@ class LyapunovFactor {
     if (!f.allFinite()) return false;
     schur_.compute(f);
     if (schur_.info() != Eigen::Success) return false;
-    factored_ = (schur_.matrixT().diagonal().real().array() < 0.0).all();
-    return factored_;
+    const Matrix& t = schur_.matrixT();
+    const Eigen::Index n = t.rows();
+    blocks_.clear();
+    for (Eigen::Index i = 0; i < n;) {
+      const Eigen::Index size = i + 1 < n && t(i + 1, i) != 0.0 ? 2 : 1;
+      // the block's eigenvalues' largest real part
+      double real = t(i, i);
+      if (size == 2) {
+        const double mean = 0.5 * (t(i, i) + t(i + 1, i + 1));
+        const double half = 0.5 * (t(i, i) - t(i + 1, i + 1));
+        const double discriminant = half * half + t(i, i + 1) * t(i + 1, i);
+        real = discriminant > 0.0 ? mean + std::sqrt(discriminant) : mean;
+      }
+      if (!(real < 0.0)) return false;
+      blocks_.push_back({i, size});
+      i += size;
+    }
+    factored_ = true;
+    return true;
   }
   bool factored() const { return factored_; }
   Eigen::Index size() const { return factored_ ? schur_.matrixT().rows() : 0; }
@@ -45,32 +63,57 @@ class LyapunovFactor {
 
   // X (symmetric) for W and the factored F.
   void solve(const Matrix& w, Matrix& x) {
-    const Eigen::MatrixXcd& t = schur_.matrixT();
-    const Eigen::MatrixXcd& u = schur_.matrixU();
+    const Matrix& t = schur_.matrixT();
+    const Matrix& u = schur_.matrixU();
     const Eigen::Index n = t.rows();
-    // T^H Y + Y T = -U^H W U; Y is Hermitian: its upper triangle row by row, mirrored.
-    work_ = w.cast<Complex>();
-    product_.noalias() = work_ * u;
-    rhs_.noalias() = u.adjoint() * product_;
+    // T^T Y + Y T = C = -U^T W U, Y symmetric: its upper blocks row by row, each mirrored;
+    // block (I, J) solves T_II^T Y_IJ + Y_IJ T_JJ = C_IJ - sum_K<I T_KI^T Y_KJ
+    // - sum_K<J Y_IK T_KJ, at most 4 unknowns (Kronecker form).
+    product_.noalias() = w * u;
+    rhs_.noalias() = u.transpose() * product_;
     y_.resize(n, n);
-    for (Eigen::Index i = 0; i < n; ++i)
-      for (Eigen::Index j = i; j < n; ++j) {
-        Complex value = -rhs_(i, j);
-        for (Eigen::Index k = 0; k < i; ++k) value -= std::conj(t(k, i)) * y_(k, j);
-        for (Eigen::Index k = 0; k < j; ++k) value -= y_(i, k) * t(k, j);
-        y_(i, j) = value / (std::conj(t(i, i)) + t(j, j));
-        if (j != i) y_(j, i) = std::conj(y_(i, j));
+    for (std::size_t bi = 0; bi < blocks_.size(); ++bi)
+      for (std::size_t bj = bi; bj < blocks_.size(); ++bj) {
+        const auto [i0, p] = blocks_[bi];
+        const auto [j0, q] = blocks_[bj];
+        Eigen::Matrix<double, 4, 4> kron = Eigen::Matrix<double, 4, 4>::Zero();
+        Eigen::Matrix<double, 4, 1> value;
+        for (Eigen::Index c = 0; c < q; ++c)
+          for (Eigen::Index r = 0; r < p; ++r) {
+            const Eigen::Index row = i0 + r, column = j0 + c, m = r + p * c;
+            double sum = -rhs_(row, column);
+            for (Eigen::Index k = 0; k < i0; ++k) sum -= t(k, row) * y_(k, column);
+            for (Eigen::Index k = 0; k < j0; ++k) sum -= y_(row, k) * t(k, column);
+            value[m] = sum;
+            for (Eigen::Index r2 = 0; r2 < p; ++r2) kron(m, r2 + p * c) += t(i0 + r2, row);
+            for (Eigen::Index c2 = 0; c2 < q; ++c2) kron(m, r + p * c2) += t(j0 + c2, column);
+          }
+        const Eigen::Index size = p * q;
+        Eigen::Matrix<double, 4, 1> solution;
+        if (size == 1) {
+          solution[0] = value[0] / kron(0, 0);
+        } else {
+          solution.head(size) =
+              kron.topLeftCorner(size, size).partialPivLu().solve(value.head(size));
+        }
+        for (Eigen::Index c = 0; c < q; ++c)
+          for (Eigen::Index r = 0; r < p; ++r) {
+            y_(i0 + r, j0 + c) = solution[r + p * c];
+            y_(j0 + c, i0 + r) = solution[r + p * c];
+          }
       }
     product_.noalias() = u * y_;
-    work_.noalias() = product_ * u.adjoint();
-    x = work_.real();
+    x.noalias() = product_ * u.transpose();
     x = 0.5 * (x + x.transpose()).eval();
   }
 
  private:
-  using Complex = std::complex<double>;
-  Eigen::ComplexSchur<Matrix> schur_;
-  Eigen::MatrixXcd work_, product_, rhs_, y_;
+  struct Block {
+    Eigen::Index start, size;
+  };
+  Eigen::RealSchur<Matrix> schur_;
+  std::vector<Block> blocks_;
+  Matrix product_, rhs_, y_;
   bool factored_ = false;
 };
 
@@ -119,13 +162,14 @@ struct RiccatiWorkspace {
 //
 // Convergence: P is accepted when its relative residual |A^T P + P A - P G P + Q|_F over
 // (2 |A^T P|_F + |P G P|_F + |Q|_F) is at most 1e-13 (round-off alone leaves 0.5e-14 to
-// 1.2e-14 on the SDRE's 12 x 12 problems; tests/test_laws.py asks 1e-10), or, where round-off
-// stops a Newton step (fresh Schur form) from halving it, at most 1e-10; a warm start
-// already within 1e-13 is taken as it is (no step). A step X solves
-// F^T X + X F + Res(P) = 0, F = A - G P: a Newton step on a Schur form of the current F, a
-// chord step on a kept one (of an earlier F); a chord step that does not cut the residual
-// 10-fold drops the kept form (the next step is Newton's). An accepted P must be positive
-// definite (Cholesky): with (A, B) stabilisable and (Q, A) detectable the positive
+// 1.2e-14 on the SDRE's 12 x 12 problems; tests/test_laws.py asks 1e-10), or at most 1e-10
+// where round-off stops a Newton step from halving it; a warm start already within 1e-13 is
+// taken as it is (no step). A step X solves F^T X + X F + Res(P) = 0, F = A - G P: a Newton
+// step on a Schur form of the current F, or a chord step on the kept one (of an earlier F).
+// A chord step that does not cut the residual 1000-fold drops the kept form (the next step is
+// Newton's). On paper-ptp that is a new Schur form every 17 samples and 2.8 steps a sample
+// (a 10-fold rule takes 6 steps a sample, 100-fold 3.8: both slower). An accepted P must be
+// positive definite (Cholesky): with (A, B) stabilisable and (Q, A) detectable the positive
 // semidefinite solution is the stabilising one, which the laws' weights ensure (Q's position
 // block nonsingular, checked by the Python side); else its closed loop's eigenvalues decide.
 inline Matrix solve_riccati(const Matrix& a, const Matrix& b, const Matrix& q, const Matrix& r,
@@ -166,7 +210,7 @@ inline Matrix solve_riccati(const Matrix& a, const Matrix& b, const Matrix& q, c
       work.lyapunov.solve(work.residual, work.step);
       work.next = p + work.step;
       const double next_relative = residual(work.next);
-      if (!newton && !(next_relative <= 0.1 * relative)) {
+      if (!newton && !(next_relative <= 1e-3 * relative)) {
         work.lyapunov.clear();  // the kept Schur form is too far from this F
         if (next_relative >= relative) {
           relative = residual(p);  // the step is dropped: back to P's residual and F
