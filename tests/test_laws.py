@@ -323,6 +323,26 @@ def test_sdre_riccati_residual_is_round_off_on_both_solvers(seed6r):
         previous = warm
 
 
+def test_compiled_riccati_gives_the_exact_gain_with_complex_closed_loop_poles():
+    """On a decoupled arm with damping 0.8 (each joint's closed loop s^2 + 24 s + 225: a
+    complex pair, a 2 x 2 block of the solver's real Schur form) the C++ solver, cold and
+    warm from a P 1 % off, gives the exact gain (Kp M_jj, Kd M_jj) and a round-off residual."""
+    kernel = load_kernel()
+    inertia = np.array([2.0, 0.5, 0.05])
+    kp, kd = np.full(3, 225.0), np.full(3, 24.0)
+    a, b = error_dynamics(np.diag(inertia), np.zeros((3, 3)))
+    q = np.diag(np.concatenate([kp**2, kd**2 - 2 * kp]))
+    r = np.diag(1 / inertia**2)
+    exact = np.hstack([np.diag(kp * inertia), np.diag(kd * inertia)])
+    cold = kernel.riccati(a, b, q, r, np.zeros((0, 0)))
+    warm = kernel.riccati(a, b, q, r, 1.01 * cold)
+    for p in (cold, warm):
+        assert riccati_error(a, b, q, r, p) < RICCATI_TOLERANCE
+        np.testing.assert_allclose(np.linalg.solve(r, b.T @ p), exact, rtol=1e-9, atol=1e-9)
+    poles = np.linalg.eigvals(a - b @ np.linalg.solve(r, b.T @ warm))
+    assert np.abs(poles.imag).min() > 1.0  # every pole complex: 2 x 2 blocks only
+
+
 def test_sdre_equals_lqr_where_the_state_dependent_matrices_are_constant(seed6r):
     """At the start pose at rest, A(q, qd) and B(q) are LQR's linearisation: for any error
     and reference there, both laws command the same torque (to the solvers' precision)."""
