@@ -117,16 +117,6 @@ class LyapunovFactor {
   bool factored_ = false;
 };
 
-// X solving F^T X + X F + W = 0 (W symmetric; F Hurwitz for a unique solution), symmetrised.
-inline Matrix solve_lyapunov(const Matrix& f, const Matrix& w) {
-  LyapunovFactor lyapunov;
-  if (!lyapunov.factor(f))
-    throw std::invalid_argument("lyapunov: F is not Hurwitz (or not finite)");
-  Matrix x;
-  lyapunov.solve(w, x);
-  return x;
-}
-
 // P from the matrix sign function of H = [[A, -G], [-Q, -A^T]], G = B R^-1 B^T.
 inline Matrix riccati_sign(const Matrix& a, const Matrix& g, const Matrix& q) {
   const Eigen::Index n = a.rows();
