@@ -352,6 +352,17 @@ def assert_sensible_scenario(scenario) -> None:
     assert math.isfinite(c.ceiling_kg / c.step_kg)
 
 
+def judge_robot(loader: str, path: Path, notes, must_refuse: bool, *sources: Path) -> None:
+    """Load a robot from path: refused in one InputError naming a file of `sources` (path
+    itself if none), or accepted only if no mutation made it invalid, and then physical."""
+    robot = outcome(loader, lambda: load_robot(path), str(notes),
+                    *(str(source) for source in (sources or (path,))))
+    if robot is not None:
+        assert not must_refuse, f"accepted although invalid: {notes}"
+        assert_physical_robot(robot.description)
+        assert_physical_model(robot)
+
+
 # -- the loaders ------------------------------------------------------------------------------
 @examples(400)
 @given(case=mutated(ROBOT))
@@ -362,11 +373,7 @@ def test_robot_toml(case):
         folder = Path(temp)
         path = folder / "robot.toml"
         path.write_text(toml_document(data))
-        robot = outcome("robot TOML", lambda: load_robot(path), str(notes), str(path))
-        if robot is not None:
-            assert not must_refuse, f"accepted although invalid: {notes}"
-            assert_physical_robot(robot.description)
-            assert_physical_model(robot)
+        judge_robot("robot TOML", path, notes, must_refuse)
 
 
 @examples(150)
@@ -446,12 +453,8 @@ def test_urdf_with_motors(case):
         folder = Path(temp)
         (folder / "arm.urdf").write_text(urdf)
         (folder / "arm.motors.toml").write_text(toml_document(motors))
-        robot = outcome("URDF + motors", lambda: load_robot(folder / "arm.urdf"), str(notes),
-                        str(folder / "arm.urdf"), str(folder / "arm.motors.toml"))
-        if robot is not None:
-            assert not must_refuse, f"accepted although invalid: {notes}"
-            assert_physical_robot(robot.description)
-            assert_physical_model(robot)
+        judge_robot("URDF + motors", folder / "arm.urdf", notes, must_refuse,
+                    folder / "arm.urdf", folder / "arm.motors.toml")
 
 
 # A URDF robot file (dlcc.model.description): the arm's URDF and motors file beside it, the
@@ -476,11 +479,7 @@ def test_urdf_robot_file(case):
         (folder / "arm.motors.toml").write_text(toml_document(MOTORS))
         path = folder / "robot.toml"
         path.write_text(toml_document(data))
-        robot = outcome("URDF robot file", lambda: load_robot(path), str(notes), str(path))
-        if robot is not None:
-            assert not must_refuse, f"accepted although invalid: {notes}"
-            assert_physical_robot(robot.description)
-            assert_physical_model(robot)
+        judge_robot("URDF robot file", path, notes, must_refuse)
 
 
 CELLS = st.one_of(
