@@ -732,7 +732,8 @@ def library_path(key: str, cache: Path | str | None = None) -> Path:
 
 
 def engine_library(robot: RigidBodyModel, native: bool | None = None,
-                   zero_below: float = ZERO_BELOW, cache: Path | str | None = None) -> Path:
+                   zero_below: float = ZERO_BELOW, cache: Path | str | None = None,
+                   geometry: str | None = None) -> Path:
     """The compiled library of the robot geometry's parametric dynamics (see
     dlcc.dynamics.symbolic.parametric_dynamics: rnea, aba, gravity, reference_torque of
     (state, theta) and the tool position), compiled at first use; what the compiled loop's
@@ -740,9 +741,12 @@ def engine_library(robot: RigidBodyModel, native: bool | None = None,
     payload) shares it; finding it compiled costs neither CasADi nor a symbolic build.
     It is verified (see the module) and closed again before it is returned. Raises
     CompilerUnavailable when it must compile and cannot, and GeneratedCacheUnusable where the
-    cache may not be loaded from. native: as in generated_dynamics."""
+    cache may not be loaded from. native: as in generated_dynamics. geometry: the robot's
+    geometry_key(robot, zero_below), where the caller computed it just before (26 us each)."""
     native = _native(native)
-    key = _library_key(geometry_key(robot, zero_below), PARAMETRIC_FUNCTIONS, native)
+    if geometry is None:
+        geometry = geometry_key(robot, zero_below)
+    key = _library_key(geometry, PARAMETRIC_FUNCTIONS, native)
     where = (key, None if cache is None else str(cache), os.environ.get("XDG_CACHE_HOME"),
              os.environ.get("HOME"))
     library = library_path(key, cache)

@@ -143,7 +143,7 @@ def generated_libraries(spec: ClosedLoopSpec) -> dict[str, str]:
     for key, model in models.items():
         geometry = geometry_key(model, ZERO_BELOW)
         if geometry not in found:
-            found[geometry] = str(engine_library(model))
+            found[geometry] = str(engine_library(model, geometry=geometry))
         libraries[key] = found[geometry]
     return libraries
 
