@@ -18,7 +18,6 @@ Descriptions are immutable: a payload gives a new description (never mutate a ro
 from __future__ import annotations
 
 import difflib
-import hashlib
 import pickle
 import re
 import threading
@@ -64,7 +63,13 @@ from dlcc.model.urdf import (  # noqa: F401 (re-exported)
     urdf_record,
 )
 from dlcc.schema import Table, apply_overrides, bundled_index, path_exists, read_toml, split_path
-from dlcc.schema.files import MAX_TOML_BYTES, MAX_URDF_BYTES, parse_toml, read_bytes, read_text
+from dlcc.schema.files import (
+    MAX_TOML_BYTES,
+    MAX_URDF_BYTES,
+    file_digest,
+    parse_toml,
+    read_text,
+)
 
 ROBOT_SUFFIX = ".toml"
 # a scenario's [robot] table: the arm's name, a URDF arm's choices (tip, locked_joints, motors
@@ -366,8 +371,7 @@ def _cache_key(name_or_path: str | Path, overrides: dict[str, Any]) -> tuple | N
     pickled."""
     try:
         files = robot_files(name_or_path, overrides)
-        contents = tuple((str(path), hashlib.sha256(read_bytes(path, MAX_URDF_BYTES)).digest()
-                          if path_exists(path) else None) for path in files)
+        contents = tuple((str(path), file_digest(path, MAX_URDF_BYTES)) for path in files)
         settings = pickle.dumps(sorted(overrides.items()), protocol=5)
     except (InputError, OSError, TypeError, ValueError, pickle.PicklingError):
         return None

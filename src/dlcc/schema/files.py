@@ -57,6 +57,17 @@ def read_bytes(path: str | Path, max_bytes: int) -> bytes:
     return data
 
 
+def file_digest(path: str | Path, max_bytes: int) -> bytes | None:
+    """SHA-256 of a regular file's bytes (at most max_bytes), what names a parse of it in a
+    cache; None where no file is there (a name that a later file may take); InputError where
+    one is there and cannot be read."""
+    import hashlib
+
+    if not path_exists(path):
+        return None
+    return hashlib.sha256(read_bytes(path, max_bytes)).digest()
+
+
 def read_text(path: str | Path, max_bytes: int) -> str:
     """A regular file's content as strict UTF-8 text (at most max_bytes bytes)."""
     data = read_bytes(path, max_bytes)

@@ -11,7 +11,6 @@ The package: `types` (the dataclasses and limits), `overrides` (the --set mechan
 
 from __future__ import annotations
 
-import hashlib
 import os
 import pickle
 from collections.abc import Mapping
@@ -28,11 +27,10 @@ from dlcc.records import value_type
 from dlcc.schema import (
     apply_overrides,
     bundled_descriptions,
-    path_exists,
     read_toml,
     resolve_bundled,
 )
-from dlcc.schema.files import MAX_CSV_BYTES, MAX_TOML_BYTES, MAX_URDF_BYTES, read_bytes
+from dlcc.schema.files import MAX_CSV_BYTES, MAX_TOML_BYTES, MAX_URDF_BYTES, file_digest
 from dlcc.simulation.scenario.overrides import _as_word, _names_override, parse_override
 from dlcc.simulation.scenario.types import (
     COMPILED_ENGINES,
@@ -245,14 +243,8 @@ _MAX_READ_BYTES = max(MAX_TOML_BYTES, MAX_URDF_BYTES, MAX_CSV_BYTES)
 
 
 def _digest(path: str | Path, max_bytes: int = _MAX_READ_BYTES) -> bytes | None:
-    """SHA-256 of a file's bytes; None where it does not exist (a name that a later file
-    may shadow); InputError where it cannot be read."""
-    try:
-        return hashlib.sha256(read_bytes(path, max_bytes)).digest()
-    except InputError:
-        if path_exists(path):
-            raise
-        return None
+    """SHA-256 of a file a scenario reads (schema's file_digest, up to the largest it reads)."""
+    return file_digest(path, max_bytes)
 
 
 def _read_files(scenario: Scenario) -> tuple[tuple[str, bytes | None], ...]:
